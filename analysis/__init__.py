@@ -1,0 +1,1 @@
+"""Symbolic derivations, Lipschitz and stability checks, study reports."""

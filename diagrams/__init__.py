@@ -1,0 +1,1 @@
+"""Factories that build whole diagrams from typed scenarios."""

@@ -1,0 +1,113 @@
+"""Pinhole camera intrinsics and the pixel <-> normalized image maps.
+
+The paper's eq. (1): ``x = (u - c_u) / a_x``, ``y = (v - c_v) / a_y``.
+Pixel ``u`` grows to the right and ``v`` downwards, with the origin at the
+upper-left corner of the image, so normalized ``x`` is along the camera's
+x axis (right) and ``y`` along its y axis (down).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = [
+    "AUTHORS_FOCAL_PX",
+    "CameraIntrinsics",
+    "project_points",
+]
+
+# The focal length of the authors' simulated camera (720 x 480 px).
+AUTHORS_FOCAL_PX = 252.07
+
+
+@dataclasses.dataclass
+class CameraIntrinsics:
+    """Pinhole intrinsics. The defaults are the authors' 720 x 480 camera.
+
+    Raises ``ValueError`` naming the field if a value is not finite, a size
+    is not a positive integer or a focal length is not positive.
+    """
+
+    width: int = 720  # [px]
+    height: int = 480  # [px]
+    fx: float = AUTHORS_FOCAL_PX  # focal length along u, a_x [px]
+    fy: float = AUTHORS_FOCAL_PX  # focal length along v, a_y [px]
+    cx: float = 360.0  # principal point u, c_u [px]
+    cy: float = 240.0  # principal point v, c_v [px]
+
+    def __post_init__(self):
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if int(value) != value or value <= 0:
+                raise ValueError(
+                    f"CameraIntrinsics.{name} must be a positive integer, "
+                    f"got {value!r}"
+                )
+            setattr(self, name, int(value))
+        for name in ("fx", "fy", "cx", "cy"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ValueError(
+                    f"CameraIntrinsics.{name} must be finite, got {value!r}"
+                )
+        for name in ("fx", "fy"):
+            if getattr(self, name) <= 0:
+                raise ValueError(
+                    f"CameraIntrinsics.{name} must be positive, "
+                    f"got {getattr(self, name)!r}"
+                )
+
+    def pixel_to_normalized(self, uv):
+        """Maps pixel coordinates ``(..., 2)`` to normalized ``(x, y)``."""
+        uv = np.asarray(uv)
+        return np.stack(
+            [(uv[..., 0] - self.cx) / self.fx, (uv[..., 1] - self.cy) / self.fy],
+            axis=-1,
+        )
+
+    def normalized_to_pixel(self, s):
+        """Maps normalized coordinates ``(..., 2)`` to pixels ``(u, v)``."""
+        s = np.asarray(s)
+        return np.stack(
+            [s[..., 0] * self.fx + self.cx, s[..., 1] * self.fy + self.cy],
+            axis=-1,
+        )
+
+    def normalized_bounds(self):
+        """The image borders in normalized coordinates.
+
+        Returns:
+            ``(x_min, x_max, y_min, y_max)``: the normalized coordinates of
+            pixel edges ``u = 0``, ``u = width``, ``v = 0``, ``v = height``.
+        """
+        return (
+            -self.cx / self.fx,
+            (self.width - self.cx) / self.fx,
+            -self.cy / self.fy,
+            (self.height - self.cy) / self.fy,
+        )
+
+    def camera_matrix(self):
+        """The 3 x 3 matrix K of OpenCV's convention."""
+        return np.array(
+            [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
+        )
+
+
+def project_points(p_CP):
+    """Projects points given in the camera frame C onto the normalized plane.
+
+    Args:
+        p_CP: ``(M, 3)`` positions of points P in C [m].
+
+    Returns:
+        ``(s, Z)``: ``(M, 2)`` normalized coordinates and ``(M,)`` depths
+        ``Z`` along the optical axis [m]. Points behind the camera get a
+        non-positive ``Z``; callers decide what to do with them.
+    """
+    p_CP = np.asarray(p_CP)
+    Z = p_CP[:, 2]
+    return p_CP[:, :2] / Z[:, None], Z

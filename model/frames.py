@@ -1,0 +1,167 @@
+"""Frames: the downward camera's mounting, twist maps, the level frame.
+
+Frames (monogram notation, as Drake):
+
+- W, world: z up.
+- B, body: x forward, y left, z up (as Drake's ``QuadrotorPlant``).
+- H, heading: at the body origin, z along world z, x along the body's
+  forward direction projected on the ground (yaw only).
+- C, camera: x right, y down, z along the optical axis, looking down. The
+  top of the image is the drone's forward direction.
+- V, the paper's *level* (virtual) camera: at the camera's origin, with
+  ``R_HV = R_BC``: the camera the drone would carry if roll and pitch were
+  zero. Its optical axis is along gravity.
+
+The camera sits at the body origin (``p_BC = 0``), as the paper assumes.
+
+All functions are scalar-generic: angles and points may be ``float``,
+``AutoDiffXd`` or ``Expression``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "R_BC",
+    "rotation_x",
+    "rotation_y",
+    "rotation_z",
+    "rotation_rpy",
+    "camera_rotation_in_world",
+    "level_camera_rotation_in_world",
+    "camera_twist_to_body",
+    "level_twist_to_heading_command",
+    "heading_command_to_level_twist",
+    "camera_to_level_points",
+    "level_to_camera_points",
+]
+
+# Columns are the camera axes expressed in B: x_C = -y_B (right),
+# y_C = -x_B (down in the image = backwards), z_C = -z_B (down).
+R_BC = np.array(
+    [
+        [0.0, -1.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0],
+    ]
+)
+
+
+def _array(rows):
+    return np.array(rows, dtype=object if _is_object(rows) else float)
+
+
+def _is_object(rows):
+    return any(
+        not isinstance(v, float | int | np.floating | np.integer)
+        for row in rows
+        for v in row
+    )
+
+
+def rotation_x(angle):
+    """Rotation about x by ``angle`` [rad], as a 3 x 3 array."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rotation_y(angle):
+    """Rotation about y by ``angle`` [rad], as a 3 x 3 array."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rotation_z(angle):
+    """Rotation about z by ``angle`` [rad], as a 3 x 3 array."""
+    c, s = np.cos(angle), np.sin(angle)
+    return _array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def rotation_rpy(roll, pitch, yaw):
+    """``R_WB`` of Drake's ``RollPitchYaw``: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
+    return rotation_z(yaw) @ rotation_y(pitch) @ rotation_x(roll)
+
+
+def camera_rotation_in_world(roll, pitch, yaw):
+    """``R_WC = R_WB R_BC`` for a body at the given roll, pitch, yaw."""
+    return rotation_rpy(roll, pitch, yaw) @ R_BC
+
+
+def level_camera_rotation_in_world(yaw):
+    """``R_WV = R_WH R_BC``: the level camera has the body's yaw only."""
+    return rotation_z(yaw) @ R_BC
+
+
+def camera_twist_to_body(nu_C):
+    """Expresses a camera twist ``nu_C = [v, w]`` (in C) in the body frame.
+
+    With the camera at the body origin the translational and angular parts
+    both rotate by ``R_BC``.
+
+    Returns:
+        ``(6,)`` ``[v_B, w_B]``.
+    """
+    nu_C = np.asarray(nu_C)
+    return np.concatenate([R_BC @ nu_C[:3], R_BC @ nu_C[3:]])
+
+
+def level_twist_to_heading_command(nu_V):
+    """Maps a level-camera twist to the velocity command of the autopilot.
+
+    The level camera V is rigidly attached to the heading frame H
+    (``R_HV = R_BC``), so its linear velocity is the drone's velocity in H
+    and its rotation about its optical axis is the yaw rate, with opposite
+    sign. Rotations of V about its x and y axes cannot be commanded to an
+    underactuated multirotor and are dropped.
+
+    Args:
+        nu_V: ``(6,)`` twist ``[vx, vy, vz, wx, wy, wz]`` in V [m/s, rad/s].
+
+    Returns:
+        ``(4,)`` ``[vx_H, vy_H, vz_H, yaw_rate]`` [m/s, rad/s].
+    """
+    nu_V = np.asarray(nu_V)
+    v_H = R_BC @ nu_V[:3]
+    w_H = R_BC @ nu_V[3:]
+    return np.array([v_H[0], v_H[1], v_H[2], w_H[2]], dtype=v_H.dtype)
+
+
+def heading_command_to_level_twist(command_H):
+    """The inverse of :func:`level_twist_to_heading_command` (wx = wy = 0)."""
+    command_H = np.asarray(command_H)
+    v_V = R_BC.T @ command_H[:3]
+    w_V = R_BC.T @ np.array([0.0, 0.0, 1.0]) * command_H[3]
+    return np.concatenate([v_V, w_V])
+
+
+def _rotate_rays(R, s):
+    s = np.asarray(s)
+    rays = np.concatenate([s, np.ones((s.shape[0], 1))], axis=1) @ R.T
+    return rays[:, :2] / rays[:, 2:3]
+
+
+def camera_to_level_points(s_C, roll, pitch):
+    """The paper's level-frame mapping of image points.
+
+    A point seen at normalized ``s_C`` by the camera of a drone at
+    ``roll``, ``pitch`` (any yaw) is where the level camera V at the same
+    place would see it: the ray ``[x, y, 1]`` is rotated by
+    ``R_VC = R_BC^T R_HB R_BC`` with ``R_HB = Ry(pitch) Rx(roll)`` and
+    re-projected. Points are assumed in front of both cameras.
+
+    Args:
+        s_C: ``(N, 2)`` normalized points in C.
+        roll, pitch: the body attitude [rad].
+
+    Returns:
+        ``(N, 2)`` normalized points in V.
+    """
+    R_HB = rotation_y(pitch) @ rotation_x(roll)
+    return _rotate_rays(R_BC.T @ R_HB @ R_BC, s_C)
+
+
+def level_to_camera_points(s_V, roll, pitch):
+    """The inverse of :func:`camera_to_level_points`."""
+    R_HB = rotation_y(pitch) @ rotation_x(roll)
+    return _rotate_rays(R_BC.T @ R_HB.T @ R_BC, s_V)

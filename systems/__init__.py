@@ -1,0 +1,1 @@
+"""Drake ``LeafSystem`` s, one per module, each a thin adapter over ``model``."""
