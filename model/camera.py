@@ -43,8 +43,7 @@ class CameraIntrinsics:
             value = getattr(self, name)
             if int(value) != value or value <= 0:
                 raise ValueError(
-                    f"CameraIntrinsics.{name} must be a positive integer, "
-                    f"got {value!r}"
+                    f"CameraIntrinsics.{name} must be a positive integer, got {value!r}"
                 )
             setattr(self, name, int(value))
         for name in ("fx", "fy", "cx", "cy"):

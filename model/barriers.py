@@ -1,0 +1,292 @@
+"""The paper's barrier functions (section "Constraint embedding via barrier
+functions").
+
+Constraint functions ``L_j >= 0`` (eqs. (1st_bar_function_constraint) and
+(2nd_bar_function_constraint)) share one shape. With ``rho = d / gamma`` the
+distance to the constraint boundary in units of the margin::
+
+    L(rho) = 0                          rho <= 0   (boundary or beyond)
+             1 - exp(-(rho/(rho-1))^2)  0 < rho < 1
+             1                          rho >= 1   (far from the boundary)
+
+which is smooth (C-infinity) at ``rho = 1``.
+
+- ``L1``: ``d`` is the distance of the centroid ``(xbar, ybar)`` to the
+  nearest edge of the field of view; the margin ``gamma`` may differ along
+  x and y (the paper's ``gamma in R^2_+``).
+- ``L2``: ``d`` is the distance of the area ``sigma = exp(x~_3)`` to the
+  nearer of its bounds ``[sigma_min, sigma_max]``, with margin ``delta``.
+
+Barriers ``b_j = 1 / L_j`` grow without bound at the boundary. The
+recentred barrier (Wills and Heath 2004) is
+``r_j(x) = b_j(x) - b_j(x_des) - grad b_j(x_des)' (x - x_des)``, zero at the
+desired state; ``B_x = r_1 + r_2``. The input barrier is
+``B_nu(nu) = sum_p (-2/m_p + 1/(m_p - nu_p) + 1/(m_p + nu_p))``.
+
+Where ``b_j`` is convex along the segment to ``x_des`` (always true if
+``x_des`` lies on the plateau ``rho >= 1``, as it should), ``r_j >= 0``;
+it is zero on the plateau and positive within the margin. The quadratic
+terms of the stage cost make the cost positive away from ``x_des``.
+
+Two families of functions:
+
+- scalar-generic ones (``constraint_L1``, ``constraint_L2``,
+  ``state_barrier``, ``input_barrier``) for float, ``AutoDiffXd`` and
+  ``Expression``, for analysis;
+- float-only ``*_and_gradient`` ones, vectorised over a horizon of states,
+  for the NMPC's speed. Outside the constraint set they return ``inf`` with
+  a zero gradient.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pydrake.math as dmath
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.symbolic import Expression, if_then_else
+
+from model.camera import CameraIntrinsics
+
+__all__ = [
+    "StateBarrierParams",
+    "bump",
+    "bump_and_derivative",
+    "constraint_L1",
+    "constraint_L2",
+    "constraint_L1_and_gradient",
+    "constraint_L2_and_gradient",
+    "state_barrier",
+    "state_barrier_and_gradient",
+    "input_barrier",
+    "input_barrier_and_gradient",
+]
+
+
+@dataclasses.dataclass
+class StateBarrierParams:
+    """Parameters of the visibility (L1) and area (L2) constraints.
+
+    Raises ``ValueError`` naming the field for non-positive margins or
+    empty bounds.
+    """
+
+    # Field-of-view edges (x_min, x_max, y_min, y_max) [normalized].
+    fov_bounds: tuple[float, float, float, float] = (
+        CameraIntrinsics().normalized_bounds()
+    )
+    # Margin of L1 along x and y [normalized].
+    gamma: tuple[float, float] = (0.4, 0.3)
+    # Area bounds (sigma_min, sigma_max) [normalized^2].
+    area_bounds: tuple[float, float] = (0.05, 4.0)
+    # Margin of L2 [normalized^2].
+    delta: float = 0.1
+
+    def __post_init__(self):
+        x_min, x_max, y_min, y_max = self.fov_bounds
+        if not (np.isfinite(self.fov_bounds).all() and x_min < x_max and y_min < y_max):
+            raise ValueError(
+                f"StateBarrierParams.fov_bounds must be finite with "
+                f"x_min < x_max and y_min < y_max, got {self.fov_bounds!r}"
+            )
+        if len(self.gamma) != 2 or not all(
+            np.isfinite(g) and g > 0 for g in self.gamma
+        ):
+            raise ValueError(
+                f"StateBarrierParams.gamma must be two positive margins, "
+                f"got {self.gamma!r}"
+            )
+        a_min, a_max = self.area_bounds
+        if not (np.isfinite(self.area_bounds).all() and 0 < a_min < a_max):
+            raise ValueError(
+                "StateBarrierParams.area_bounds must satisfy "
+                f"0 < sigma_min < sigma_max, got {self.area_bounds!r}"
+            )
+        if not (np.isfinite(self.delta) and self.delta > 0):
+            raise ValueError(
+                f"StateBarrierParams.delta must be positive, got {self.delta!r}"
+            )
+
+
+# ---------------------------------------------------------------- generic
+
+
+def bump(rho):
+    """The constraint shape ``L(rho)`` above, for any scalar type."""
+    if isinstance(rho, Expression):
+        inner = 1.0 - np.exp(-((rho / (rho - 1.0)) ** 2))
+        return if_then_else(
+            rho >= 1.0,
+            Expression(1.0),
+            if_then_else(rho <= 0.0, Expression(0.0), inner),
+        )
+    value = rho.value() if isinstance(rho, AutoDiffXd) else rho
+    if value >= 1.0:
+        return 0.0 * rho + 1.0
+    if value <= 0.0:
+        return 0.0 * rho
+    return 1.0 - np.exp(-((rho / (rho - 1.0)) ** 2))
+
+
+def _fov_ratio(xbar, ybar, params):
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    gamma_x, gamma_y = params.gamma
+    return dmath.min(
+        dmath.min((xbar - x_min) / gamma_x, (x_max - xbar) / gamma_x),
+        dmath.min((ybar - y_min) / gamma_y, (y_max - ybar) / gamma_y),
+    )
+
+
+def constraint_L1(xbar, ybar, params: StateBarrierParams):
+    """``L1`` of the centroid: 1 far inside the view, 0 at its border."""
+    return bump(_fov_ratio(xbar, ybar, params))
+
+
+def _area_ratio(sigma_bar, params):
+    sigma = np.exp(sigma_bar)
+    a_min, a_max = params.area_bounds
+    return dmath.min(sigma - a_min, a_max - sigma) / params.delta
+
+
+def constraint_L2(sigma_bar, params: StateBarrierParams):
+    """``L2`` of the log-area ``sigma_bar = x~_3``."""
+    return bump(_area_ratio(sigma_bar, params))
+
+
+def state_barrier(x_tilde, x_desired, params: StateBarrierParams):
+    """``B_x = r_1 + r_2``, the recentred state barrier (any scalar type).
+
+    The gradient at ``x_desired`` (which is numeric) comes from the float
+    implementation.
+    """
+    x_tilde = np.asarray(x_tilde)
+    x_desired = np.asarray(x_desired, dtype=float)
+    if x_tilde.dtype != object:
+        return state_barrier_and_gradient(x_tilde[None, :], x_desired, params)[0][0]
+    b1 = 1.0 / constraint_L1(x_tilde[0], x_tilde[1], params)
+    b2 = 1.0 / constraint_L2(x_tilde[2], params)
+    b_des, db_des = _barrier_b_and_gradient(x_desired[None, :], params)
+    return b1 + b2 - b_des[0] - db_des[0] @ (x_tilde - x_desired)
+
+
+def input_barrier(nu, nu_max):
+    """``B_nu``: zero at ``nu = 0``, unbounded at ``|nu_p| = nu_max_p``."""
+    nu = np.asarray(nu)
+    m = np.asarray(nu_max, dtype=float)
+    return np.sum(-2.0 / m + 1.0 / (m - nu) + 1.0 / (m + nu))
+
+
+# ------------------------------------------------------ vectorised, float
+
+
+def bump_and_derivative(rho):
+    """``L(rho)`` and ``dL/drho`` for a float array ``rho``."""
+    rho = np.asarray(rho, dtype=float)
+    value = np.where(rho >= 1.0, 1.0, 0.0)
+    derivative = np.zeros_like(rho)
+    inside = (rho > 0.0) & (rho < 1.0)
+    r = rho[inside]
+    q = r / (r - 1.0)
+    e = np.exp(-q * q)
+    value[inside] = 1.0 - e
+    # dq/drho = -1 / (rho - 1)^2.
+    derivative[inside] = e * 2.0 * q * (-1.0 / (r - 1.0) ** 2)
+    return value, derivative
+
+
+def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
+    """``L1`` and its gradient for ``(n, 2)`` centroids.
+
+    Returns:
+        ``(L, dL)`` of shapes ``(n,)`` and ``(n, 2)``.
+    """
+    c = np.atleast_2d(np.asarray(centroids, dtype=float))
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    gamma_x, gamma_y = params.gamma
+    ratios = np.stack(
+        [
+            (c[:, 0] - x_min) / gamma_x,
+            (x_max - c[:, 0]) / gamma_x,
+            (c[:, 1] - y_min) / gamma_y,
+            (y_max - c[:, 1]) / gamma_y,
+        ],
+        axis=1,
+    )
+    d_ratio = np.array(
+        [
+            [1 / gamma_x, 0.0],
+            [-1 / gamma_x, 0.0],
+            [0.0, 1 / gamma_y],
+            [0.0, -1 / gamma_y],
+        ]
+    )
+    active = np.argmin(ratios, axis=1)
+    rho = ratios[np.arange(c.shape[0]), active]
+    L, dL_drho = bump_and_derivative(rho)
+    return L, dL_drho[:, None] * d_ratio[active]
+
+
+def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
+    """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas."""
+    sigma_bars = np.atleast_1d(np.asarray(sigma_bars, dtype=float))
+    sigma = np.exp(sigma_bars)
+    a_min, a_max = params.area_bounds
+    lower = sigma - a_min
+    upper = a_max - sigma
+    use_lower = lower <= upper
+    rho = np.where(use_lower, lower, upper) / params.delta
+    d_rho = np.where(use_lower, sigma, -sigma) / params.delta
+    L, dL_drho = bump_and_derivative(rho)
+    return L, dL_drho * d_rho
+
+
+def _barrier_b_and_gradient(x, params):
+    """``b_1 + b_2`` and its gradient w.r.t. x~ for ``(n, 4)`` states."""
+    L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
+    L2, dL2 = constraint_L2_and_gradient(x[:, 2], params)
+    feasible = (L1 > 0.0) & (L2 > 0.0)
+    b = np.full(x.shape[0], np.inf)
+    db = np.zeros_like(x)
+    L1f, L2f = L1[feasible], L2[feasible]
+    b[feasible] = 1.0 / L1f + 1.0 / L2f
+    db[feasible, :2] = -dL1[feasible] / (L1f**2)[:, None]
+    db[feasible, 2] = -dL2[feasible] / L2f**2
+    return b, db
+
+
+def state_barrier_and_gradient(x_tilde, x_desired, params: StateBarrierParams):
+    """``B_x`` and its gradient for ``(n, 4)`` states, float.
+
+    Raises ``ValueError`` if ``x_desired`` violates the constraints.
+    """
+    x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    x_desired = np.asarray(x_desired, dtype=float).reshape(1, 4)
+    b_des, db_des = _barrier_b_and_gradient(x_desired, params)
+    if not np.isfinite(b_des[0]):
+        raise ValueError(
+            f"x_desired = {x_desired[0]!r} violates the barrier constraints"
+        )
+    b, db = _barrier_b_and_gradient(x, params)
+    value = b - b_des[0] - (x - x_desired) @ db_des[0]
+    gradient = db - db_des[0]
+    gradient[~np.isfinite(value)] = 0.0
+    return value, gradient
+
+
+def input_barrier_and_gradient(nu, nu_max):
+    """``B_nu`` and its gradient for ``(n, m)`` twists, float.
+
+    ``nu_max`` is ``(m,)``. Returns ``(value (n,), gradient (n, m))``;
+    ``inf`` with a zero gradient where a limit is reached.
+    """
+    nu = np.atleast_2d(np.asarray(nu, dtype=float))
+    m = np.asarray(nu_max, dtype=float)
+    inside = np.all(np.abs(nu) < m, axis=1)
+    value = np.full(nu.shape[0], np.inf)
+    gradient = np.zeros_like(nu)
+    upper = m - nu[inside]
+    lower = m + nu[inside]
+    value[inside] = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
+    gradient[inside] = 1.0 / upper**2 - 1.0 / lower**2
+    return value, gradient

@@ -1,0 +1,235 @@
+"""The polygon state of the paper and its dynamics g(x~; s).
+
+The state (the paper's eq. (state_vec))::
+
+    x~ = [xbar, ybar, log(sigma), tan(a)]
+
+with ``(xbar, ybar)`` the mean of the ``N`` vertices, ``sigma`` the area
+(shoelace formula, eq. (area_1)) and ``tan(a) = E2 / E1`` with
+``E2 = y_1 + y_2 - 2 ybar`` and ``E1 = x_1 + x_2 - 2 xbar``: vertices 0 and
+1 (the paper's 1 and 2) are the reference vertices.
+
+Vertex arrays ``s`` are ``(N, 2)``; stacked vectors and gradients use the
+order ``[x_1, y_1, x_2, y_2, ...]`` of ``s.reshape(-1)``.
+
+The dynamics ``x~dot = g(x~; s) nu`` (eq. (full_dynamics_matrix)): rows 1,
+2 and 4 are exact as printed. Row 3 as printed, ``9 sum((y_j + y_{j+1})
+d_j)``, is not the derivative of ``log(sigma)``; the exact row is
+``[0, 0, 2/Z, 3 y_c, -3 x_c, 0]`` with ``(x_c, y_c)`` the *area* centroid
+(see DESIGN.md). :func:`feature_interaction_matrix` is exact;
+:func:`paper_feature_interaction_matrix` keeps the printed row for studies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from model._validation import as_points, check_depth, is_numeric
+from model.interaction import stacked_interaction_matrix
+
+__all__ = [
+    "MIN_AREA",
+    "TAN_DENOMINATOR_TOLERANCE",
+    "signed_area",
+    "polygon_area",
+    "area_centroid",
+    "angle_terms",
+    "polygon_state",
+    "polygon_state_gradient",
+    "feature_interaction_matrix",
+    "paper_feature_interaction_matrix",
+    "exact_feature_interaction_matrix_by_chain_rule",
+]
+
+# Polygons with a smaller area (normalized units, about 6e-6 px^2 at the
+# authors' focal length) are degenerate: log(sigma) is not defined.
+MIN_AREA = 1e-10
+
+# |E1| = |x_1 + x_2 - 2 xbar| below this (normalized units, 2.5e-4 px at the
+# authors' focal length) makes tan(a) singular: an error, never a huge
+# number. The extractor chooses reference vertices far from it.
+TAN_DENOMINATOR_TOLERANCE = 1e-6
+
+
+def _cross_terms(s):
+    """``d_j = x_j y_{j+1} - x_{j+1} y_j`` and the next vertices."""
+    x, y = s[:, 0], s[:, 1]
+    x_next, y_next = np.roll(x, -1), np.roll(y, -1)
+    return x * y_next - x_next * y, x_next, y_next
+
+
+def signed_area(s):
+    """Shoelace area ``(1/2) sum d_j``; positive when the vertices turn
+    from the image's +x axis towards its +y axis."""
+    s = as_points(s, min_count=3)
+    d, _, _ = _cross_terms(s)
+    return 0.5 * np.sum(d)
+
+
+def polygon_area(s):
+    """The area ``sigma = |signed_area(s)|`` of the paper's eq. (area_1)."""
+    return abs(signed_area(s))
+
+
+def _check_area(A):
+    if is_numeric(A) and not abs(A) > MIN_AREA:
+        raise ValueError(
+            f"the polygon is degenerate: its area {abs(A)!r} is not above "
+            f"MIN_AREA = {MIN_AREA}"
+        )
+
+
+def area_centroid(s):
+    """The centroid of the polygon's *area* (not of its vertices).
+
+    ``x_c = (1 / (6 A)) sum (x_j + x_{j+1}) d_j`` and likewise ``y_c``,
+    with ``A`` the signed area. Raises ``ValueError`` for a degenerate
+    polygon.
+    """
+    s = as_points(s, min_count=3)
+    d, x_next, y_next = _cross_terms(s)
+    A = 0.5 * np.sum(d)
+    _check_area(A)
+    return np.array(
+        [
+            np.sum((s[:, 0] + x_next) * d) / (6.0 * A),
+            np.sum((s[:, 1] + y_next) * d) / (6.0 * A),
+        ]
+    )
+
+
+def angle_terms(s):
+    """``(E1, E2)`` of the angle feature, ``tan(a) = E2 / E1``."""
+    s = as_points(s, min_count=3)
+    mean = np.sum(s, axis=0) / s.shape[0]
+    return (
+        s[0, 0] + s[1, 0] - 2.0 * mean[0],
+        s[0, 1] + s[1, 1] - 2.0 * mean[1],
+    )
+
+
+def _check_angle_denominator(E1):
+    if is_numeric(E1) and not abs(E1) > TAN_DENOMINATOR_TOLERANCE:
+        raise ValueError(
+            f"tan(a) is singular: its denominator x_1 + x_2 - 2 xbar = {E1!r} "
+            f"is within TAN_DENOMINATOR_TOLERANCE = "
+            f"{TAN_DENOMINATOR_TOLERANCE} of zero; choose other reference "
+            "vertices"
+        )
+
+
+def polygon_state(s):
+    """The paper's state ``[xbar, ybar, log(sigma), tan(a)]``.
+
+    Raises ``ValueError`` for fewer than 3 vertices, non-finite
+    coordinates, a degenerate polygon or a singular angle.
+    """
+    s = as_points(s, min_count=3)
+    N = s.shape[0]
+    mean = np.sum(s, axis=0) / N
+    A = signed_area(s)
+    _check_area(A)
+    E1, E2 = angle_terms(s)
+    _check_angle_denominator(E1)
+    return np.array([mean[0], mean[1], np.log(abs(A)), E2 / E1])
+
+
+def polygon_state_gradient(s):
+    """The ``(4, 2N)`` gradient of :func:`polygon_state` w.r.t. ``s``."""
+    s = as_points(s, min_count=3)
+    N = s.shape[0]
+    x, y = s[:, 0], s[:, 1]
+    A = signed_area(s)
+    _check_area(A)
+    E1, E2 = angle_terms(s)
+    _check_angle_denominator(E1)
+    tan_a = E2 / E1
+    # d(log|A|)/d s_j = (1 / (2 A)) [y_{j+1} - y_{j-1}, x_{j-1} - x_{j+1}].
+    dlog_dx = (np.roll(y, -1) - np.roll(y, 1)) / (2.0 * A)
+    dlog_dy = (np.roll(x, 1) - np.roll(x, -1)) / (2.0 * A)
+    # dE1/dx_j = dE2/dy_j = [j in {0, 1}] - 2/N.
+    dE = np.full(N, -2.0 / N)
+    dE[:2] += 1.0
+    G = np.zeros((4, 2 * N), dtype=np.result_type(dlog_dx, tan_a, float))
+    G[0, 0::2] = 1.0 / N
+    G[1, 1::2] = 1.0 / N
+    G[2, 0::2] = dlog_dx
+    G[2, 1::2] = dlog_dy
+    G[3, 0::2] = -tan_a / E1 * dE
+    G[3, 1::2] = dE / E1
+    return G
+
+
+def _rows_1_2_4(s, Z):
+    """Rows 1, 2 and 4 of g, as printed in the paper (they are exact)."""
+    N = s.shape[0]
+    x, y = s[:, 0], s[:, 1]
+    xbar, ybar = np.sum(x) / N, np.sum(y) / N
+    mean_xy = np.sum(x * y) / N
+    E1, E2 = angle_terms(s)
+    _check_angle_denominator(E1)
+    tan_a = E2 / E1
+    # g_44, g_45, g_46 of the paper.
+    sum_y2 = y[0] ** 2 + y[1] ** 2 - 2.0 * np.sum(y * y) / N
+    sum_x2 = x[0] ** 2 + x[1] ** 2 - 2.0 * np.sum(x * x) / N
+    sum_xy = x[0] * y[0] + x[1] * y[1] - 2.0 * mean_xy
+    g44 = sum_y2 / E1 - tan_a * sum_xy / E1
+    g45 = tan_a * sum_x2 / E1 - sum_xy / E1
+    g46 = -(tan_a**2) - 1.0
+    zero = 0.0 * xbar
+    row1 = [-1.0 / Z + zero, zero, xbar / Z, mean_xy, -(1.0 + np.sum(x * x) / N), ybar]
+    row2 = [zero, -1.0 / Z + zero, ybar / Z, 1.0 + np.sum(y * y) / N, -mean_xy, -xbar]
+    row4 = [zero, zero, zero, g44, g45, g46]
+    return row1, row2, row4
+
+
+def feature_interaction_matrix(s, Z):
+    """The exact ``(4, 6)`` g(x~; s) of ``x~dot = g nu``, in closed form.
+
+    Eq. (full_dynamics_matrix) of the paper, with row 3 corrected to
+    ``[0, 0, 2/Z, 3 y_c, -3 x_c, 0]`` (area centroid; see DESIGN.md).
+
+    Args:
+        s: ``(N, 2)`` vertices, N >= 3, normalized coordinates.
+        Z: the common depth of the vertices [m], positive.
+    """
+    s = as_points(s, min_count=3)
+    check_depth(Z)
+    row1, row2, row4 = _rows_1_2_4(s, Z)
+    x_c, y_c = area_centroid(s)
+    zero = 0.0 * x_c
+    row3 = [zero, zero, 2.0 / Z + zero, 3.0 * y_c, -3.0 * x_c, zero]
+    return np.array([row1, row2, row3, row4])
+
+
+def paper_feature_interaction_matrix(s, Z):
+    """g(x~; s) with row 3 *exactly as printed* in the paper.
+
+    Row 3 reads ``[0, 0, 2/Z, 9 sum((y_j + y_{j+1}) d_j),
+    -9 sum((x_j + x_{j+1}) d_j), 0]``. It is wrong (the exact entries are
+    ``3 y_c`` and ``-3 x_c``, a ratio of ``18 A`` with ``A`` the signed
+    area); it is kept, named as such, to study its effect.
+    """
+    s = as_points(s, min_count=3)
+    check_depth(Z)
+    row1, row2, row4 = _rows_1_2_4(s, Z)
+    d, x_next, y_next = _cross_terms(s)
+    _check_area(0.5 * np.sum(d))
+    zero = 0.0 * row1[2]
+    row3 = [
+        zero,
+        zero,
+        2.0 / Z + zero,
+        9.0 * np.sum((s[:, 1] + y_next) * d),
+        -9.0 * np.sum((s[:, 0] + x_next) * d),
+        zero,
+    ]
+    return np.array([row1, row2, row3, row4])
+
+
+def exact_feature_interaction_matrix_by_chain_rule(s, Z):
+    """``polygon_state_gradient(s) @ stacked_interaction_matrix(s, Z)``.
+
+    The definition of g by the chain rule, used to check the closed forms.
+    """
+    return polygon_state_gradient(s) @ stacked_interaction_matrix(s, Z)
