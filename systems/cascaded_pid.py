@@ -1,0 +1,334 @@
+"""An ArduPilot-style cascaded P/PID velocity controller for the quadrotor.
+
+The paper's drone flies ArduPilot in velocity mode (section "Low-level
+control" of the paper): the NMPC's velocity, mapped to the heading frame H
+by ``model.frames.level_twist_to_heading_command``, is tracked by cascaded
+loops, as ArduCopter's ``AC_PosControl`` and ``AC_AttitudeControl``:
+
+1. the command is shaped by a first-order reference model (ArduPilot's
+   input shaping), giving a reference velocity ``v_ref_H`` and its
+   acceleration ``a_ref_H``;
+2. velocity PI in H plus feed-forward ``a_ref_H`` and the plant's drag at
+   ``v_ref_H`` -> desired acceleration ``a_des_H``;
+3. ``a_des_H`` -> desired roll, pitch (limited to ``max_tilt``) and
+   collective thrust (with ArduPilot's tilt "angle boost");
+4. attitude P on roll and pitch, yaw commanded as a rate -> desired body
+   rates ``w_des_B`` (limited);
+5. body-rate PID (derivative filtered) -> angular acceleration -> torques
+   ``tau_B = I alpha``;
+6. the mixer, the inverse of the plant's rotor allocation -> four
+   propeller forces, saturated to the rotor limits.
+
+All maths is scalar-generic (``float``, ``AutoDiffXd``, ``Expression``):
+limits use ``pydrake.math.min/max``.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.containers import namedview
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from model.frames import rotation_z
+from systems.quadrotor_plant import (
+    QuadrotorParams,
+    QuadrotorState,
+    angular_velocity_in_body_from_rpy_rates,
+    saturate,
+)
+
+__all__ = [
+    "CascadedPidGains",
+    "CascadedPidState",
+    "CascadedPidController_",
+    "CascadedPidController",
+    "cascaded_pid_outputs",
+]
+
+CascadedPidState = namedview(
+    "CascadedPidState",
+    [
+        # Shaped reference velocity, in H [m/s].
+        "v_ref_x", "v_ref_y", "v_ref_z",
+        # Integral terms of the velocity loop, in H [m/s^2].
+        "i_vel_x", "i_vel_y", "i_vel_z",
+        # Integral terms of the rate loop, in B [rad/s^2].
+        "i_rate_x", "i_rate_y", "i_rate_z",
+        # Low-pass filtered body-rate error, for the D term [rad/s].
+        "filtered_rate_error_x", "filtered_rate_error_y",
+        "filtered_rate_error_z",
+    ],
+)  # fmt: skip
+
+# Rate at which an integral term beyond its limit is pulled back
+# (back-calculation anti-windup) [1/s].
+_ANTI_WINDUP_RATE = 10.0
+
+
+@dataclasses.dataclass
+class CascadedPidGains:
+    """Gains and limits of :class:`CascadedPidController_`.
+
+    The defaults are tuned for ``QuadrotorParams.iris()`` (1.5 kg, 1.9
+    thrust to weight). The loops are separated in bandwidth by about 3x:
+    rate loop 25 rad/s (half ArduPilot's ~50 Hz motor lag-free margin
+    we do not model), attitude 8 rad/s (ArduPilot ATC_ANG_*_P 4.5, raised
+    since no motor lag is modelled), velocity 3 rad/s (ArduPilot
+    PSC_VELXY_P = 2), vertical 5 rad/s (PSC_VELZ_P = 5). Integral gains
+    put the PI zeros well below each loop's bandwidth: velocity
+    ``ki = kp^2 / 4.5`` (near-critical disturbance response, so a 20 %
+    gust is rejected in ~3 s), rate ``ki = kp`` (a slow pole at ~1 rad/s
+    with a small residue). The input shaping time constants (0.4 s
+    horizontal, 0.3 s vertical) keep a 1 m/s step at ~2.5 m/s^2 (about
+    15 deg of tilt) and ~3.3 m/s^2 vertically, clear of the rotor limits.
+    Tilt 30 deg (ArduPilot ANGLE_MAX), rates 200 deg/s roll and pitch and
+    90 deg/s yaw.
+
+    Raises ``ValueError`` naming the field if a value is not finite, a
+    gain is negative, or a time constant or limit is not positive.
+    """
+
+    velocity_shaping_time_constant_xy: float = 0.4  # [s]
+    velocity_shaping_time_constant_z: float = 0.3  # [s]
+    velocity_kp_xy: float = 3.0  # [1/s]
+    velocity_ki_xy: float = 2.0  # [1/s^2]
+    velocity_kp_z: float = 5.0  # [1/s]
+    velocity_ki_z: float = 4.0  # [1/s^2]
+    velocity_integral_limit: float = 5.0  # |integral term| [m/s^2]
+    max_tilt: float = math.radians(30.0)  # roll and pitch, each [rad]
+    attitude_kp: float = 8.0  # roll and pitch angle -> rate [1/s]
+    max_roll_pitch_rate: float = math.radians(200.0)  # [rad/s]
+    max_yaw_rate: float = math.radians(90.0)  # [rad/s]
+    rate_kp_roll_pitch: float = 25.0  # [1/s]
+    rate_ki_roll_pitch: float = 25.0  # [1/s^2]
+    rate_kd_roll_pitch: float = 0.02  # [-]
+    rate_kp_yaw: float = 6.0  # [1/s]
+    rate_ki_yaw: float = 1.0  # [1/s^2]
+    rate_kd_yaw: float = 0.0  # [-]
+    rate_derivative_filter_time_constant: float = 0.02  # [s]
+    rate_integral_limit: float = 10.0  # |integral term| [rad/s^2]
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        """Raises ``ValueError`` naming the first bad field."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(
+                    f"CascadedPidGains.{field.name} must be finite, got {value!r}"
+                )
+            strictly = (
+                "time_constant" in field.name
+                or "limit" in field.name
+                or field.name.startswith("max_")
+                or field.name.endswith("_kp")
+                or "_kp_" in field.name
+            )
+            if value < 0 or (strictly and value == 0):
+                raise ValueError(
+                    f"CascadedPidGains.{field.name} must be "
+                    f"{'positive' if strictly else 'non-negative'}, "
+                    f"got {value!r}"
+                )
+        if self.max_tilt >= math.pi / 2:
+            raise ValueError(
+                f"CascadedPidGains.max_tilt must be below pi/2, got {self.max_tilt!r}"
+            )
+
+
+def _anti_windup(integral, limit):
+    """Back-calculation: pulls an integral term back inside +-limit."""
+    return -_ANTI_WINDUP_RATE * (integral - saturate(integral, -limit, limit))
+
+
+def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
+    """The controller's output and its state's time derivative.
+
+    Args:
+        controller_state: ``(12,)`` :class:`CascadedPidState`.
+        command: ``(4,)`` ``[vx_H, vy_H, vz_H, yaw_rate]`` [m/s, rad/s].
+        plant_state: ``(12,)`` ``QuadrotorState``.
+        gains: the :class:`CascadedPidGains`.
+        params: the plant's ``QuadrotorParams`` (the model the
+            feed-forward and the mixer invert).
+
+    Returns:
+        ``(propeller_force (4,), controller_state_dot (12,))``.
+    """
+    x = QuadrotorState(plant_state)
+    g = gains
+    v_ref_H = controller_state[0:3]
+    i_vel_H = controller_state[3:6]
+    i_rate_B = controller_state[6:9]
+    filtered_rate_error_B = controller_state[9:12]
+
+    # 1. Input shaping of the commanded velocity.
+    tau_shape = np.array(
+        [
+            g.velocity_shaping_time_constant_xy,
+            g.velocity_shaping_time_constant_xy,
+            g.velocity_shaping_time_constant_z,
+        ]
+    )
+    a_ref_H = (np.asarray(command[0:3]) - v_ref_H) / tau_shape
+
+    # 2. Velocity PI + feed-forward in H (yaw-only rotation of W).
+    R_WH = rotation_z(x.yaw)
+    v_WB_H = R_WH.T @ plant_state[6:9]
+    velocity_error_H = v_ref_H - v_WB_H
+    kp_vel = np.array([g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z])
+    ki_vel = np.array([g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z])
+    drag_per_mass = np.array([params.drag_x, params.drag_y, params.drag_z])
+    drag_per_mass = drag_per_mass / params.mass
+    a_des_H = a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
+    i_vel_H_dot = ki_vel * velocity_error_H + _anti_windup(
+        i_vel_H, g.velocity_integral_limit
+    )
+
+    # 3. Desired roll and pitch tilt the thrust along a_des_H + g z_H:
+    # z_B = [cr sp, -sr, cr cp] in H.
+    f_H = a_des_H + np.array([0.0, 0.0, params.gravity])
+    pitch_des = np.arctan2(f_H[0], f_H[2])
+    roll_des = np.arctan2(-f_H[1], np.sqrt(f_H[0] ** 2 + f_H[2] ** 2))
+    roll_des, pitch_des = saturate([roll_des, pitch_des], -g.max_tilt, g.max_tilt)
+    # Collective thrust, boosted by the actual tilt (ArduPilot's angle
+    # boost), floored at the boost of the tilt limit in both axes.
+    cos_tilt = saturate(
+        [np.cos(x.roll) * np.cos(x.pitch)], math.cos(g.max_tilt) ** 2, 1.0
+    )[0]
+    thrust = params.mass * f_H[2] / cos_tilt
+
+    # 4. Attitude P, yaw as a rate; the Euler-rate target mapped to B.
+    rpyDt_des = np.array(
+        [
+            g.attitude_kp * (roll_des - x.roll),
+            g.attitude_kp * (pitch_des - x.pitch),
+            saturate([command[3]], -g.max_yaw_rate, g.max_yaw_rate)[0],
+        ]
+    )
+    w_des_B = angular_velocity_in_body_from_rpy_rates(plant_state[3:6], rpyDt_des)
+    w_des_B = np.concatenate(
+        [
+            saturate(w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
+            saturate(w_des_B[2:3], -g.max_yaw_rate, g.max_yaw_rate),
+        ]
+    )
+
+    # 5. Body-rate PID; D on the low-pass filtered error.
+    w_WB_B = angular_velocity_in_body_from_rpy_rates(
+        plant_state[3:6], plant_state[9:12]
+    )
+    rate_error_B = w_des_B - w_WB_B
+    tau_d = g.rate_derivative_filter_time_constant
+    filtered_rate_error_dot = (rate_error_B - filtered_rate_error_B) / tau_d
+    kp_rate = np.array([g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw])
+    ki_rate = np.array([g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw])
+    kd_rate = np.array([g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw])
+    alpha_des_B = kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
+    i_rate_B_dot = ki_rate * rate_error_B + _anti_windup(
+        i_rate_B, g.rate_integral_limit
+    )
+    tau_B = params.inertia() @ alpha_des_B
+
+    # 6. Mixer: the inverse of the plant's allocation
+    # [T, Mx, My, Mz] = [kF sum(u), L kF (u1 - u3), L kF (u2 - u0),
+    #                    kM (u0 - u1 + u2 - u3)].
+    kF, kM, L = params.force_constant, params.moment_constant, params.arm_length
+    collective = thrust / (4.0 * kF)
+    roll_part = tau_B[0] / (2.0 * L * kF)
+    pitch_part = tau_B[1] / (2.0 * L * kF)
+    yaw_part = tau_B[2] / (4.0 * kM)
+    u = np.array(
+        [
+            collective - pitch_part + yaw_part,
+            collective + roll_part - yaw_part,
+            collective + pitch_part + yaw_part,
+            collective - roll_part - yaw_part,
+        ]
+    )
+    u = saturate(u, params.min_propeller_force, params.max_propeller_force)
+    return u, np.concatenate(
+        [a_ref_H, i_vel_H_dot, i_rate_B_dot, filtered_rate_error_dot]
+    )
+
+
+@TemplateSystem.define("CascadedPidController_")
+def CascadedPidController_(T):
+    class Impl(LeafSystem_[T]):
+        """ArduPilot-style cascaded velocity controller of a quadrotor.
+
+        .. pydrake_system::
+
+            name: CascadedPidController
+            input_ports:
+            - velocity_command
+            - state
+            output_ports:
+            - propeller_force
+
+        ``velocity_command`` (4) is ``[vx, vy, vz]`` in the heading frame
+        H [m/s] and the yaw rate [rad/s]; ``state`` (12) is the plant's
+        ``QuadrotorState``; ``propeller_force`` (4) are the rotor inputs,
+        saturated to the rotor limits. The continuous state (12) is the
+        :class:`CascadedPidState` (shaped reference and integrators).
+
+        Args:
+            params: the plant's ``QuadrotorParams`` (default ``iris()``).
+            gains: the :class:`CascadedPidGains` (default: tuned for
+                ``iris()``).
+        """
+
+        def _construct(self, params=None, gains=None, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.params = (
+                QuadrotorParams.iris()
+                if params is None
+                else dataclasses.replace(params)
+            )
+            self.gains = (
+                CascadedPidGains() if gains is None else dataclasses.replace(gains)
+            )
+            self.params.validate()
+            self.gains.validate()
+            self.DeclareContinuousState(12)
+            self._velocity_command = self.DeclareVectorInputPort("velocity_command", 4)
+            self._state = self.DeclareVectorInputPort("state", 12)
+            self._propeller_force = self.DeclareVectorOutputPort(
+                "propeller_force", 4, self._CalcPropellerForce
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params, other.gains, converter=converter)
+
+        def get_velocity_command_input_port(self):
+            return self._velocity_command
+
+        def get_state_input_port(self):
+            return self._state
+
+        def get_propeller_force_output_port(self):
+            return self._propeller_force
+
+        def _Evaluate(self, context):
+            return cascaded_pid_outputs(
+                context.get_continuous_state_vector().CopyToVector(),
+                self._velocity_command.Eval(context),
+                self._state.Eval(context),
+                self.gains,
+                self.params,
+            )
+
+        def _CalcPropellerForce(self, context, output):
+            output.SetFromVector(self._Evaluate(context)[0])
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            derivatives.get_mutable_vector().SetFromVector(self._Evaluate(context)[1])
+
+    return Impl
+
+
+CascadedPidController = CascadedPidController_[None]

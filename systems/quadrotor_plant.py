@@ -1,0 +1,441 @@
+"""A Newton-Euler quadrotor with Drake's ``QuadrotorPlant`` layout.
+
+The drone the paper's NMPC flies (section "Quadrotor dynamics" of the
+paper; its simulations use a 3DR Iris under ArduPilot). The state, input
+and rotor layout are those of ``pydrake.examples.QuadrotorPlant``:
+
+- state ``[x, y, z, roll, pitch, yaw, xdot, ydot, zdot, rolldot, pitchdot,
+  yawdot]``: ``p_WB_W`` [m], Drake's ``RollPitchYaw`` of ``R_WB`` [rad]
+  and their time derivatives;
+- input: four rotor commands ``u`` (propeller forces when
+  ``force_constant = 1``); rotor ``i`` pushes ``force_constant * u_i``
+  along ``+z_B`` and twists ``moment_constant * u_i`` about ``z_B`` with
+  sign ``+, -, +, -``. Rotors 0, 1, 2, 3 sit at ``+x_B, +y_B, -x_B, -y_B``,
+  ``arm_length`` from the centre of mass (a "+" frame).
+
+Beyond Drake's plant: a linear drag in the body frame, a world-frame
+disturbance force (wind) and rotor saturation. With zero drag, no
+disturbance and unsaturated inputs the time derivatives equal Drake's.
+Mass, inertia and drag are numeric parameters of the Context, so a
+symbolic study can make them variables.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.common.containers import namedview
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform_, RollPitchYaw_
+from pydrake.math import max as scalar_max
+from pydrake.math import min as scalar_min
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from model.frames import rotation_rpy
+
+__all__ = [
+    "QuadrotorParams",
+    "QuadrotorState",
+    "QuadrotorPhysicalParameters",
+    "QuadrotorPlant_",
+    "QuadrotorPlant",
+    "angular_velocity_in_body_from_rpy_rates",
+    "rpy_rates_from_angular_velocity_in_body",
+    "quadrotor_time_derivatives",
+    "saturate",
+]
+
+QuadrotorState = namedview(
+    "QuadrotorState",
+    [
+        "x", "y", "z", "roll", "pitch", "yaw",
+        "xdot", "ydot", "zdot", "rolldot", "pitchdot", "yawdot",
+    ],
+)  # fmt: skip
+
+# The numeric parameter of the plant's Context.
+QuadrotorPhysicalParameters = namedview(
+    "QuadrotorPhysicalParameters",
+    [
+        "mass", "inertia_xx", "inertia_yy", "inertia_zz",
+        "inertia_xy", "inertia_xz", "inertia_yz",
+        "drag_x", "drag_y", "drag_z",
+    ],
+)  # fmt: skip
+
+
+@dataclasses.dataclass
+class QuadrotorParams:
+    """Physical constants of a "+" quadrotor (Drake's rotor layout).
+
+    Raises ``ValueError`` naming the field if a value is not finite (the
+    force limits may be infinite), a mass, length, constant or principal
+    inertia is not positive, the inertia is not positive definite, a drag
+    is negative or the force limits are not ordered.
+    """
+
+    mass: float = 0.775  # [kg]
+    inertia_xx: float = 0.0015  # about x_B through the centre of mass [kg m^2]
+    inertia_yy: float = 0.0025  # [kg m^2]
+    inertia_zz: float = 0.0035  # [kg m^2]
+    inertia_xy: float = 0.0  # product of inertia [kg m^2]
+    inertia_xz: float = 0.0  # [kg m^2]
+    inertia_yz: float = 0.0  # [kg m^2]
+    arm_length: float = 0.15  # centre of mass to each rotor [m]
+    force_constant: float = 1.0  # rotor thrust per unit input, kF [N/input]
+    moment_constant: float = 0.0245  # rotor torque per unit input, kM [N m/input]
+    drag_x: float = 0.0  # linear drag along x_B [N s/m]
+    drag_y: float = 0.0  # linear drag along y_B [N s/m]
+    drag_z: float = 0.0  # linear drag along z_B [N s/m]
+    min_propeller_force: float = -math.inf  # per-rotor input floor [input]
+    max_propeller_force: float = math.inf  # per-rotor input ceiling [input]
+    gravity: float = 9.81  # [m/s^2], Drake's QuadrotorPlant value
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        """Raises ``ValueError`` naming the first bad field."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not isinstance(value, int | float) or math.isnan(value):
+                raise ValueError(
+                    f"QuadrotorParams.{field.name} must be a number, got {value!r}"
+                )
+            if field.name.endswith("_propeller_force"):
+                continue
+            if not math.isfinite(value):
+                raise ValueError(
+                    f"QuadrotorParams.{field.name} must be finite, got {value!r}"
+                )
+        for name in (
+            "mass",
+            "inertia_xx",
+            "inertia_yy",
+            "inertia_zz",
+            "arm_length",
+            "force_constant",
+            "moment_constant",
+            "gravity",
+        ):
+            if getattr(self, name) <= 0:
+                raise ValueError(
+                    f"QuadrotorParams.{name} must be positive, "
+                    f"got {getattr(self, name)!r}"
+                )
+        if np.linalg.eigvalsh(self.inertia())[0] <= 0:
+            raise ValueError(
+                "QuadrotorParams.inertia_xy/xz/yz make the inertia not "
+                f"positive definite: {self.inertia().tolist()}"
+            )
+        for name in ("drag_x", "drag_y", "drag_z"):
+            if getattr(self, name) < 0:
+                raise ValueError(
+                    f"QuadrotorParams.{name} must be non-negative, "
+                    f"got {getattr(self, name)!r}"
+                )
+        if not self.min_propeller_force < self.max_propeller_force:
+            raise ValueError(
+                "QuadrotorParams.max_propeller_force must exceed "
+                f"min_propeller_force, got {self.max_propeller_force!r} <= "
+                f"{self.min_propeller_force!r}"
+            )
+
+    def inertia(self):
+        """The 3 x 3 inertia about the centre of mass, in B [kg m^2]."""
+        return np.array(
+            [
+                [self.inertia_xx, self.inertia_xy, self.inertia_xz],
+                [self.inertia_xy, self.inertia_yy, self.inertia_yz],
+                [self.inertia_xz, self.inertia_yz, self.inertia_zz],
+            ]
+        )
+
+    def hover_propeller_force(self):
+        """The per-rotor input that holds the drone level [input]."""
+        return self.mass * self.gravity / (4.0 * self.force_constant)
+
+    def physical_parameters(self):
+        """The Context's numeric parameter vector (see the namedview)."""
+        return np.array(
+            [getattr(self, name) for name in QuadrotorPhysicalParameters._fields]
+        )
+
+    @staticmethod
+    def drake_default():
+        """``pydrake.examples.QuadrotorPlant()``'s constants, no saturation.
+
+        From drake ``examples/quadrotor/quadrotor_plant.cc`` (Drake 1.51):
+        m = 0.775 kg, L = 0.15 m, I = diag(0.0015, 0.0025, 0.0035) kg m^2,
+        kF = 1, kM = 0.0245, g = 9.81 m/s^2; Drake models no drag and no
+        rotor limits.
+        """
+        return QuadrotorParams()
+
+    @staticmethod
+    def iris():
+        """A 3DR Iris-class vehicle (about 1.5 kg), the paper's platform.
+
+        Numbers from PX4's Gazebo Iris model
+        (``PX4/PX4-SITL_gazebo-classic: models/iris/iris.sdf.jinja``):
+        base mass 1.5 kg, inertia (0.029125, 0.029125, 0.055225) kg m^2,
+        rotors at (+-0.13, +-0.22/0.20) m, so 0.255 m from the centre
+        (used here as the arm of Drake's "+" layout), motorConstant
+        5.84e-6 N s^2 and maxRotVelocity 1100 rad/s, so at most
+        5.84e-6 * 1100^2 = 7.07 N a rotor (thrust to weight 1.9),
+        momentConstant 0.06 m, rotorDragCoefficient 1.75e-4 N s^2 / m per
+        rotor at the hover speed sqrt(1.5 * 9.81 / (4 * 5.84e-6)) = 794
+        rad/s, so 4 * 1.75e-4 * 794 = 0.56 N s/m of horizontal drag in
+        B. PX4 models no vertical rotor drag. The input is the force
+        (kF = 1).
+        """
+        return QuadrotorParams(
+            mass=1.5,
+            inertia_xx=0.029125,
+            inertia_yy=0.029125,
+            inertia_zz=0.055225,
+            arm_length=0.255,
+            force_constant=1.0,
+            moment_constant=0.06,
+            drag_x=0.56,
+            drag_y=0.56,
+            drag_z=0.0,
+            min_propeller_force=0.0,
+            max_propeller_force=7.07,
+        )
+
+
+def saturate(value, lower, upper):
+    """Elementwise ``min(max(value, lower), upper)``, scalar-generic."""
+    return np.array(
+        [scalar_min(scalar_max(v, lower), upper) for v in np.asarray(value)]
+    )
+
+
+def angular_velocity_in_body_from_rpy_rates(rpy, rpyDt):
+    """``w_WB_B`` from roll-pitch-yaw and their rates (Drake's convention).
+
+    ``w_WB_B = E(roll, pitch) rpyDt`` with
+    ``E = [[1, 0, -sp], [0, cr, sr cp], [0, -sr, cr cp]]``.
+    """
+    roll, pitch = rpy[0], rpy[1]
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    return np.array(
+        [
+            rpyDt[0] - sp * rpyDt[2],
+            cr * rpyDt[1] + sr * cp * rpyDt[2],
+            -sr * rpyDt[1] + cr * cp * rpyDt[2],
+        ]
+    )
+
+
+def rpy_rates_from_angular_velocity_in_body(rpy, w_WB_B):
+    """The inverse of :func:`angular_velocity_in_body_from_rpy_rates`.
+
+    Singular at ``cos(pitch) = 0`` (gimbal lock), as Drake's RPY.
+    """
+    roll, pitch = rpy[0], rpy[1]
+    sr, cr = np.sin(roll), np.cos(roll)
+    cp, tp = np.cos(pitch), np.tan(pitch)
+    wx, wy, wz = w_WB_B[0], w_WB_B[1], w_WB_B[2]
+    return np.array(
+        [
+            wx + sr * tp * wy + cr * tp * wz,
+            cr * wy - sr * wz,
+            (sr * wy + cr * wz) / cp,
+        ]
+    )
+
+
+def _solve_symmetric_3x3(M, b):
+    """``M^-1 b`` for a symmetric 3 x 3 ``M`` by its adjugate (generic)."""
+    a, d, e = M[0, 0], M[0, 1], M[0, 2]
+    bb, f = M[1, 1], M[1, 2]
+    c = M[2, 2]
+    adjugate = np.array(
+        [
+            [bb * c - f * f, e * f - d * c, d * f - e * bb],
+            [e * f - d * c, a * c - e * e, d * e - a * f],
+            [d * f - e * bb, d * e - a * f, a * bb - d * d],
+        ]
+    )
+    determinant = a * adjugate[0, 0] + d * adjugate[0, 1] + e * adjugate[0, 2]
+    return adjugate @ b / determinant
+
+
+def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
+    """Newton-Euler time derivative of the quadrotor state.
+
+    Args:
+        state: ``(12,)`` in :class:`QuadrotorState` layout.
+        u: ``(4,)`` rotor inputs, already saturated [input].
+        physical: ``(10,)`` in :class:`QuadrotorPhysicalParameters` layout
+            (mass [kg], inertia [kg m^2], drag [N s/m]).
+        params: the :class:`QuadrotorParams` giving the arm, the rotor
+            constants and gravity.
+        f_disturbance_W: ``(3,)`` external force on B, in W [N].
+
+    Returns:
+        ``(12,)`` ``[xyzDt, rpyDt, xyzDDt, rpyDDt]``.
+    """
+    s = QuadrotorState(state)
+    p = QuadrotorPhysicalParameters(physical)
+    rpy = state[3:6]
+    rpyDt = state[9:12]
+    v_WB_W = state[6:9]
+
+    uF_Bz = params.force_constant * u
+    uTau_Bz = params.moment_constant * u
+    L = params.arm_length
+    F_aero_B = np.array([0.0, 0.0, uF_Bz[0] + uF_Bz[1] + uF_Bz[2] + uF_Bz[3]])
+    tau_B = np.array(
+        [
+            L * (uF_Bz[1] - uF_Bz[3]),
+            L * (uF_Bz[2] - uF_Bz[0]),
+            uTau_Bz[0] - uTau_Bz[1] + uTau_Bz[2] - uTau_Bz[3],
+        ]
+    )
+
+    # Newton: m a = m g + R_WB (F_aero_B - D v_B) + F_disturbance_W.
+    R_WB = rotation_rpy(s.roll, s.pitch, s.yaw)
+    v_WB_B = R_WB.T @ v_WB_W
+    F_drag_B = -np.array([p.drag_x, p.drag_y, p.drag_z]) * v_WB_B
+    F_gravity_W = np.array([0.0, 0.0, -p.mass * params.gravity])
+    xyzDDt = (
+        F_gravity_W + R_WB @ (F_aero_B + F_drag_B) + np.asarray(f_disturbance_W)
+    ) / p.mass
+
+    # Euler: I alpha + w x (I w) = tau, all in B.
+    inertia = np.array(
+        [
+            [p.inertia_xx, p.inertia_xy, p.inertia_xz],
+            [p.inertia_xy, p.inertia_yy, p.inertia_yz],
+            [p.inertia_xz, p.inertia_yz, p.inertia_zz],
+        ]
+    )
+    w_WB_B = angular_velocity_in_body_from_rpy_rates(rpy, rpyDt)
+    alpha_WB_B = _solve_symmetric_3x3(
+        inertia, tau_B - np.cross(w_WB_B, inertia @ w_WB_B)
+    )
+
+    # alpha_WB_B = d/dt (E rpyDt) = E rpyDDt + Edot rpyDt.
+    sr, cr = np.sin(s.roll), np.cos(s.roll)
+    sp, cp = np.sin(s.pitch), np.cos(s.pitch)
+    Edot_rpyDt = np.array(
+        [
+            -cp * s.pitchdot * s.yawdot,
+            -sr * s.rolldot * s.pitchdot
+            + (cr * cp * s.rolldot - sr * sp * s.pitchdot) * s.yawdot,
+            -cr * s.rolldot * s.pitchdot
+            - (sr * cp * s.rolldot + cr * sp * s.pitchdot) * s.yawdot,
+        ]
+    )
+    rpyDDt = rpy_rates_from_angular_velocity_in_body(rpy, alpha_WB_B - Edot_rpyDt)
+    return np.concatenate([state[6:12], xyzDDt, rpyDDt])
+
+
+@TemplateSystem.define("QuadrotorPlant_")
+def QuadrotorPlant_(T):
+    class Impl(LeafSystem_[T]):
+        """A quadrotor written from Newton-Euler, with Drake's layout.
+
+        .. pydrake_system::
+
+            name: QuadrotorPlant
+            input_ports:
+            - propeller_force
+            - disturbance_force_W (optional)
+            output_ports:
+            - state
+            - X_WB
+
+        ``propeller_force`` (4) are the rotor inputs, each saturated to
+        ``[min_propeller_force, max_propeller_force]``;
+        ``disturbance_force_W`` (3) is an external force on the body in W
+        [N], zero when unconnected. ``state`` (12) is the
+        :class:`QuadrotorState`; ``X_WB`` (``RigidTransform_[T]``) is the
+        body pose for the camera and visualisation.
+
+        The Context's numeric parameter 0 is the
+        :class:`QuadrotorPhysicalParameters` (mass, inertia, drag).
+
+        Args:
+            params: the :class:`QuadrotorParams`; default
+                :meth:`QuadrotorParams.drake_default`.
+        """
+
+        def _construct(self, params=None, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.params = (
+                QuadrotorParams.drake_default()
+                if params is None
+                else dataclasses.replace(params)
+            )
+            self.params.validate()
+            self._physical_index = self.DeclareNumericParameter(
+                BasicVector_[T](self.params.physical_parameters())
+            )
+            self._propeller_force = self.DeclareVectorInputPort("propeller_force", 4)
+            self._disturbance_force_W = self.DeclareVectorInputPort(
+                "disturbance_force_W", 3
+            )
+            state_index = self.DeclareContinuousState(12)
+            self._state = self.DeclareStateOutputPort("state", state_index)
+            self._X_WB = self.DeclareAbstractOutputPort(
+                "X_WB",
+                lambda: AbstractValue.Make(RigidTransform_[T]()),
+                self._CalcX_WB,
+                prerequisites_of_calc={self.xc_ticket()},
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.params, converter=converter)
+
+        def get_propeller_force_input_port(self):
+            return self._propeller_force
+
+        def get_disturbance_force_input_port(self):
+            return self._disturbance_force_W
+
+        def get_state_output_port(self):
+            return self._state
+
+        def get_pose_output_port(self):
+            return self._X_WB
+
+        def get_physical_parameters(self, context):
+            """The mutable numeric parameter (a ``BasicVector_[T]``)."""
+            return context.get_mutable_numeric_parameter(self._physical_index)
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            state = context.get_continuous_state_vector().CopyToVector()
+            u = saturate(
+                self._propeller_force.Eval(context),
+                self.params.min_propeller_force,
+                self.params.max_propeller_force,
+            )
+            if self._disturbance_force_W.HasValue(context):
+                f_disturbance_W = self._disturbance_force_W.Eval(context)
+            else:
+                f_disturbance_W = np.zeros(3)
+            physical = context.get_numeric_parameter(
+                self._physical_index
+            ).CopyToVector()
+            derivatives.get_mutable_vector().SetFromVector(
+                quadrotor_time_derivatives(
+                    state, u, physical, self.params, f_disturbance_W
+                )
+            )
+
+        def _CalcX_WB(self, context, output):
+            state = context.get_continuous_state_vector().CopyToVector()
+            output.set_value(
+                RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])
+            )
+
+    return Impl
+
+
+QuadrotorPlant = QuadrotorPlant_[None]
