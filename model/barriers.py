@@ -115,7 +115,7 @@ class StateBarrierParams:
 def bump(rho):
     """The constraint shape ``L(rho)`` above, for any scalar type."""
     if isinstance(rho, Expression):
-        inner = 1.0 - np.exp(-((rho / (rho - 1.0)) ** 2))
+        inner = 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
         return if_then_else(
             rho >= 1.0,
             Expression(1.0),
@@ -126,7 +126,7 @@ def bump(rho):
         return 0.0 * rho + 1.0
     if value <= 0.0:
         return 0.0 * rho
-    return 1.0 - np.exp(-((rho / (rho - 1.0)) ** 2))
+    return 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
 
 
 def _fov_ratio(xbar, ybar, params):
@@ -144,7 +144,7 @@ def constraint_L1(xbar, ybar, params: StateBarrierParams):
 
 
 def _area_ratio(sigma_bar, params):
-    sigma = np.exp(sigma_bar)
+    sigma = dmath.exp(sigma_bar)
     a_min, a_max = params.area_bounds
     return dmath.min(sigma - a_min, a_max - sigma) / params.delta
 

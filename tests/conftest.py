@@ -1,0 +1,24 @@
+"""Shared fixtures: random polygons in either orientation."""
+
+import numpy as np
+import pytest
+
+
+def random_polygon(rng, N, clockwise=False, scale=0.3, center=(0.05, -0.03)):
+    """A star-shaped simple polygon with N vertices, normalized coordinates.
+
+    Reference vertices 0 and 1 are chosen well away from the angle
+    feature's singularity by construction (the first two angles are close
+    together, so their midpoint is off the centroid in x).
+    """
+    angles = np.sort(rng.uniform(0.4, 2 * np.pi - 0.4, N - 2))
+    angles = np.concatenate([[-0.25, 0.25], angles])
+    radii = scale * rng.uniform(0.6, 1.0, N)
+    s = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
+    s += np.asarray(center)
+    return s[::-1].copy() if clockwise else s
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20261213)
