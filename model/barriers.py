@@ -35,7 +35,8 @@ Two families of functions:
   ``Expression``, for analysis;
 - float-only ``*_and_gradient`` ones, vectorised over a horizon of states,
   for the NMPC's speed. Outside the constraint set they return ``inf`` with
-  a zero gradient.
+  a zero gradient. ``state_barrier_curvature`` and ``input_barrier_hessian``
+  give the second-order terms of a Gauss-Newton Hessian.
 """
 
 from __future__ import annotations
@@ -61,6 +62,9 @@ __all__ = [
     "state_barrier_and_gradient",
     "input_barrier",
     "input_barrier_and_gradient",
+    "bump_second_derivative",
+    "state_barrier_curvature",
+    "input_barrier_hessian",
 ]
 
 
@@ -290,3 +294,105 @@ def input_barrier_and_gradient(nu, nu_max):
     value[inside] = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
     gradient[inside] = 1.0 / upper**2 - 1.0 / lower**2
     return value, gradient
+
+
+def bump_second_derivative(rho):
+    """``d^2 L / d rho^2`` for a float array ``rho`` (zero off ``(0, 1)``).
+
+    With ``q = rho / (rho - 1)``, ``q' = -1 / (rho - 1)^2`` and
+    ``q'' = 2 / (rho - 1)^3``:
+    ``L'' = 2 exp(-q^2) (q'^2 + q q'' - 2 q^2 q'^2)``.
+    """
+    rho = np.asarray(rho, dtype=float)
+    second = np.zeros_like(rho)
+    inside = (rho > 0.0) & (rho < 1.0)
+    r = rho[inside]
+    q = r / (r - 1.0)
+    dq = -1.0 / (r - 1.0) ** 2
+    ddq = 2.0 / (r - 1.0) ** 3
+    second[inside] = 2.0 * np.exp(-q * q) * (dq * dq + q * ddq - 2.0 * q * q * dq * dq)
+    return second
+
+
+def _barrier_second_derivative(rho):
+    """``b = 1 / L`` as a function of ``rho``: ``(b', b'')`` (float arrays)."""
+    L, dL = bump_and_derivative(rho)
+    ddL = bump_second_derivative(rho)
+    db = np.zeros_like(L)
+    ddb = np.zeros_like(L)
+    ok = L > 0.0
+    db[ok] = -dL[ok] / L[ok] ** 2
+    ddb[ok] = -ddL[ok] / L[ok] ** 2 + 2.0 * dL[ok] ** 2 / L[ok] ** 3
+    return db, ddb
+
+
+def state_barrier_curvature(x_tilde, params: StateBarrierParams):
+    """A positive semidefinite approximation of the Hessian of ``B_x``.
+
+    ``B_x`` is ``b_1(rho_1(xbar, ybar)) + b_2(rho_2(x~_3))`` plus terms
+    linear in x~ (the recentring), so its Hessian is
+    ``b_1'' grad rho_1 grad rho_1' + (b_2'' rho_2'^2 + b_2' rho_2'')``
+    on the x~_3 diagonal; negative curvature is dropped (clipped to 0), as
+    a generalised Gauss-Newton method does. Float only.
+
+    Args:
+        x_tilde: ``(n, 4)`` states.
+
+    Returns:
+        ``(n, 4, 4)``; zero where a state violates the constraints.
+    """
+    x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    n = x.shape[0]
+    H = np.zeros((n, 4, 4))
+    # L1: the active ratio is linear in the centroid.
+    L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    gamma_x, gamma_y = params.gamma
+    ratios = np.stack(
+        [
+            (x[:, 0] - x_min) / gamma_x,
+            (x_max - x[:, 0]) / gamma_x,
+            (x[:, 1] - y_min) / gamma_y,
+            (y_max - x[:, 1]) / gamma_y,
+        ],
+        axis=1,
+    )
+    d_ratio = np.array(
+        [
+            [1 / gamma_x, 0.0],
+            [-1 / gamma_x, 0.0],
+            [0.0, 1 / gamma_y],
+            [0.0, -1 / gamma_y],
+        ]
+    )
+    active = np.argmin(ratios, axis=1)
+    _, ddb1 = _barrier_second_derivative(ratios[np.arange(n), active])
+    grad_rho1 = d_ratio[active]
+    H[:, :2, :2] = np.maximum(ddb1, 0.0)[:, None, None] * (
+        grad_rho1[:, :, None] * grad_rho1[:, None, :]
+    )
+    # L2: rho_2 = +-(exp(x~_3) - bound) / delta, so rho_2' = rho_2''.
+    sigma = np.exp(x[:, 2])
+    a_min, a_max = params.area_bounds
+    use_lower = sigma - a_min <= a_max - sigma
+    rho2 = np.where(use_lower, sigma - a_min, a_max - sigma) / params.delta
+    d_rho2 = np.where(use_lower, sigma, -sigma) / params.delta
+    db2, ddb2 = _barrier_second_derivative(rho2)
+    H[:, 2, 2] = np.maximum(ddb2 * d_rho2**2 + db2 * d_rho2, 0.0)
+    infeasible = (L1 <= 0.0) | (bump_and_derivative(rho2)[0] <= 0.0)
+    H[infeasible] = 0.0
+    return H
+
+
+def input_barrier_hessian(nu, nu_max):
+    """The diagonal of the Hessian of ``B_nu``, ``(n, m)``, float.
+
+    ``2 / (m_p - nu_p)^3 + 2 / (m_p + nu_p)^3``, positive inside the
+    limits; zero where a limit is reached.
+    """
+    nu = np.atleast_2d(np.asarray(nu, dtype=float))
+    m = np.asarray(nu_max, dtype=float)
+    inside = np.all(np.abs(nu) < m, axis=1)
+    hessian = np.zeros_like(nu)
+    hessian[inside] = 2.0 / (m - nu[inside]) ** 3 + 2.0 / (m + nu[inside]) ** 3
+    return hessian

@@ -9,21 +9,37 @@ coupled model (eq. (coupled_dynamics_model))::
 The vertices ``s`` and the state ``x~`` are propagated side by side, as the
 paper does; the target-motion term ``ds_dt`` is held over the horizon and
 the depth ``Z`` is constant (the paper's Assumption 1).
+
+Two families of functions: :func:`euler_step` and :func:`rollout` are
+scalar-generic (float, ``AutoDiffXd``, ``Expression``), for analysis; the
+float-only :func:`vertex_rollout` and :func:`euler_step_jacobians` are
+vectorised over a horizon and give the NMPC the closed-form Jacobians of
+the step (for an adjoint gradient and a Gauss-Newton Hessian).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from model._validation import as_points, check_depth
 from model.interaction import stacked_interaction_matrix
 from model.polygon import (
+    MIN_AREA,
+    TAN_DENOMINATOR_TOLERANCE,
     feature_interaction_matrix,
     paper_feature_interaction_matrix,
     polygon_state_gradient,
 )
 
-__all__ = ["euler_step", "rollout"]
+__all__ = [
+    "euler_step",
+    "rollout",
+    "vertex_rollout",
+    "StepJacobians",
+    "euler_step_jacobians",
+]
 
 
 def _feature_matrix(g_form):
@@ -85,3 +101,190 @@ def rollout(s, x_tilde, nus, Z, dt, ds_dt=None, g_form="exact"):
         s_traj.append(s_next)
         x_traj.append(x_next)
     return np.array(s_traj), np.array(x_traj)
+
+
+def vertex_rollout(s, nus, Z, dt, ds_dt=None):
+    """The vertex half of :func:`rollout`, float and fast.
+
+    The vertices do not depend on ``x~``, so they are propagated alone;
+    :func:`euler_step_jacobians` then gives every step's ``x~`` increment
+    at once.
+
+    Args:
+        s: ``(N, 2)`` vertices, normalized.
+        nus: ``(n, 6)`` camera twists [m/s, rad/s].
+        Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
+
+    Returns:
+        ``(n + 1, N, 2)`` vertices, starting with ``s``.
+    """
+    s = np.asarray(s, dtype=float)
+    nus = np.asarray(nus, dtype=float)
+    traj = np.empty((nus.shape[0] + 1, *s.shape))
+    traj[0] = s
+    inverse_Z = 1.0 / Z
+    drift = 0.0 if ds_dt is None else np.asarray(ds_dt, dtype=float)
+    for k, (vx, vy, vz, wx, wy, wz) in enumerate(nus):
+        x, y = traj[k, :, 0], traj[k, :, 1]
+        s_dot = np.stack(
+            [
+                (x * vz - vx) * inverse_Z + x * y * wx - (1.0 + x * x) * wy + y * wz,
+                (y * vz - vy) * inverse_Z + (1.0 + y * y) * wx - x * y * wy - x * wz,
+            ],
+            axis=1,
+        )
+        traj[k + 1] = traj[k] + (s_dot + drift) * dt
+    return traj
+
+
+class StepJacobians(NamedTuple):
+    """One Euler step and its Jacobians, for a batch of ``K`` steps.
+
+    The step's Jacobian w.r.t. ``x~`` is the identity. The Jacobian of the
+    next vertices w.r.t. the current ones is block diagonal (a vertex
+    moves by its own interaction matrix), so only its ``2 x 2`` blocks are
+    kept.
+    """
+
+    s_next: np.ndarray  # (K, N, 2) next vertices [normalized].
+    x_increment: np.ndarray  # (K, 4) x~_{k+1} - x~_k.
+    ds_ds: np.ndarray  # (K, N, 2, 2) block j: d s_{k+1, j} / d s_{k, j}.
+    dx_ds: np.ndarray  # (K, 4, 2N) d x~_{k+1} / d s_k (order x1 y1 x2 ...).
+    ds_dnu: np.ndarray  # (K, 2N, 6) d s_{k+1} / d nu_k [s/m, s/rad].
+    dx_dnu: np.ndarray  # (K, 4, 6) d x~_{k+1} / d nu_k = g dt.
+
+
+def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
+    """:func:`euler_step` and its closed-form Jacobians, vectorised.
+
+    With the vertex velocity ``v = L(s) nu + ds_dt``, the exact ``x~``
+    dynamics are ``x~dot = grad_s x~(s) v`` (the chain rule that defines g),
+    so ``d x~dot / d s = (d grad_s x~ / d s) v + grad_s x~ (d v / d s)``;
+    the Hessians of ``log(sigma)`` and ``tan(a) = E2 / E1`` contract with
+    ``v`` in O(N). ``g_form="paper"`` replaces row 3 by the printed one
+    (see :func:`model.polygon.paper_feature_interaction_matrix`).
+
+    Args:
+        s: ``(K, N, 2)`` (or ``(N, 2)``) vertices, float.
+        nu: ``(K, 6)`` (or ``(6,)``) twists [m/s, rad/s].
+        Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
+        g_form: ``"exact"`` or ``"paper"``.
+
+    Returns:
+        :class:`StepJacobians` (with a leading ``K`` axis, also for one
+        step).
+
+    Raises:
+        ValueError: for a degenerate polygon or a singular angle at any
+            step (as :func:`model.polygon.polygon_state`).
+    """
+    _feature_matrix(g_form)
+    s = np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:])
+    nu = np.asarray(nu, dtype=float).reshape(-1, 6)
+    K, N, _ = s.shape
+    x, y = s[..., 0], s[..., 1]
+    vx, vy, vz, wx, wy, wz = (nu[:, i, None] for i in range(6))
+    inverse_Z = 1.0 / Z
+    drift = np.zeros((N, 2)) if ds_dt is None else np.asarray(ds_dt, dtype=float)
+
+    # Point interaction matrices, rows [x_1, y_1, x_2, ...] (interaction.py).
+    L = np.empty((K, N, 2, 6))
+    ones, zeros = np.full_like(x, inverse_Z), np.zeros_like(x)
+    L[:, :, 0] = np.stack([-ones, zeros, x * inverse_Z, x * y, -(1 + x * x), y], -1)
+    L[:, :, 1] = np.stack([zeros, -ones, y * inverse_Z, 1 + y * y, -x * y, -x], -1)
+    v = np.einsum("knai,ki->kna", L, nu) + drift
+    dv = np.empty((K, N, 2, 2))
+    dv[..., 0, 0] = vz * inverse_Z + y * wx - 2 * x * wy
+    dv[..., 0, 1] = x * wx + wz
+    dv[..., 1, 0] = -y * wy - wz
+    dv[..., 1, 1] = vz * inverse_Z + 2 * y * wx - x * wy
+
+    # grad_s x~ (polygon.polygon_state_gradient), as (K, 4, N, 2).
+    x_next, y_next = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    x_prev, y_prev = np.roll(x, 1, axis=1), np.roll(y, 1, axis=1)
+    cross = x * y_next - x_next * y
+    A = 0.5 * np.sum(cross, axis=1)
+    c = np.full(N, -2.0 / N)
+    c[:2] += 1.0
+    E1, E2 = x @ c, y @ c
+    bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise ValueError(
+            f"step {k}: the polygon is degenerate (area {abs(A[k])!r}) or its "
+            f"angle is singular (x_1 + x_2 - 2 xbar = {E1[k]!r})"
+        )
+    T = E2 / E1
+    grad_A = 0.5 * np.stack([y_next - y_prev, x_prev - x_next], axis=-1)
+    G = np.zeros((K, 4, N, 2))
+    G[:, 0, :, 0] = 1.0 / N
+    G[:, 1, :, 1] = 1.0 / N
+    G[:, 2] = grad_A / A[:, None, None]
+    G[:, 3, :, 0] = -(T / E1)[:, None] * c
+    G[:, 3, :, 1] = c / E1[:, None]
+
+    def log_area_hessian_times(w):
+        # H_logA w = H_A w / A - grad_A (grad_A . w) / A^2, H_A bilinear.
+        w_x, w_y = w[..., 0], w[..., 1]
+        H_A_w = 0.5 * np.stack(
+            [
+                np.roll(w_y, -1, axis=1) - np.roll(w_y, 1, axis=1),
+                np.roll(w_x, 1, axis=1) - np.roll(w_x, -1, axis=1),
+            ],
+            axis=-1,
+        )
+        grad_A_w = np.einsum("kna,kna->k", grad_A, w)
+        return H_A_w / A[:, None, None] - grad_A * (grad_A_w / A**2)[:, None, None]
+
+    # (d grad_s x~ / d s) v, row by row; rows 1 and 2 are constant.
+    dGv = np.zeros((K, 4, N, 2))
+    dGv[:, 2] = log_area_hessian_times(v)
+    c_vx, c_vy = v[..., 0] @ c, v[..., 1] @ c
+    dGv[:, 3, :, 0] = ((-c_vy + 2 * T * c_vx) / E1**2)[:, None] * c
+    dGv[:, 3, :, 1] = (-c_vx / E1**2)[:, None] * c
+    dx_ds = dGv + np.einsum("krja,kjab->krjb", G, dv)
+
+    x_dot = np.einsum("krna,kna->kr", G, v)
+    g = np.einsum("krna,knai->kri", G, L)
+    if g_form == "paper":
+        # Row 3 as printed: [0, 0, 2/Z, 9 S_y, -9 S_x, 0] + grad log A ds_dt.
+        S_x = np.sum((x + x_next) * cross, axis=1)
+        S_y = np.sum((y + y_next) * cross, axis=1)
+        cross_prev = np.roll(cross, 1, axis=1)
+        dS_x = np.stack(
+            [
+                cross + cross_prev + (x + x_next) * y_next - (x_prev + x) * y_prev,
+                -(x + x_next) * x_next + (x_prev + x) * x_prev,
+            ],
+            axis=-1,
+        )
+        dS_y = np.stack(
+            [
+                (y + y_next) * y_next - (y_prev + y) * y_prev,
+                cross + cross_prev - (y + y_next) * x_next + (y_prev + y) * x_prev,
+            ],
+            axis=-1,
+        )
+        g[:, 2] = 0.0
+        g[:, 2, 2] = 2.0 * inverse_Z
+        g[:, 2, 3] = 9.0 * S_y
+        g[:, 2, 4] = -9.0 * S_x
+        drift_k = np.broadcast_to(drift, (K, N, 2))
+        x_dot[:, 2] = np.einsum("ki,ki->k", g[:, 2], nu) + np.einsum(
+            "kna,na->k", G[:, 2], drift
+        )
+        dx_ds[:, 2] = (
+            9.0 * wx[:, :, None] * dS_y
+            - 9.0 * wy[:, :, None] * dS_x
+            + log_area_hessian_times(drift_k)
+        )
+
+    ds_ds = np.eye(2) + dt * dv
+    return StepJacobians(
+        s_next=s + dt * v,
+        x_increment=dt * x_dot,
+        ds_ds=ds_ds,
+        dx_ds=dt * dx_ds.reshape(K, 4, 2 * N),
+        ds_dnu=dt * L.reshape(K, 2 * N, 6),
+        dx_dnu=dt * g,
+    )
