@@ -1,0 +1,277 @@
+"""Tests of systems.cascaded_pid in closed loop with the quadrotor plant.
+
+Figures measured with the default gains on ``QuadrotorParams.iris()``
+(5 % settling band, 10 ms samples):
+
+- 1 m/s forward or lateral step: settles in 0.85 s, no overshoot;
+- 1 m/s vertical step: settles in 0.90 s, no overshoot;
+- 0.5 rad/s yaw-rate step: settles in 0.45 s, 2.4 % overshoot;
+- 20 % of the weight as a horizontal gust: 0.53 m/s peak error, back
+  within 0.1 m/s after 2.9 s, no steady-state error.
+
+The tests allow some margin over these figures.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    Linearize,
+    LogVectorOutput,
+)
+
+from systems.cascaded_pid import (
+    CascadedPidController,
+    CascadedPidController_,
+    CascadedPidGains,
+    CascadedPidState,
+)
+from systems.quadrotor_plant import QuadrotorParams, QuadrotorPlant
+
+IRIS = QuadrotorParams.iris()
+SAMPLE_PERIOD = 0.01  # [s]
+
+
+def _closed_loop(command, disturbance_W=None, gains=None):
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", QuadrotorPlant(IRIS))
+    controller = builder.AddNamedSystem(
+        "controller", CascadedPidController(IRIS, gains)
+    )
+    builder.Connect(
+        plant.GetOutputPort("state"), controller.GetInputPort("state")
+    )
+    builder.Connect(
+        controller.GetOutputPort("propeller_force"),
+        plant.GetInputPort("propeller_force"),
+    )
+    command_source = builder.AddSystem(ConstantVectorSource(command))
+    builder.Connect(
+        command_source.get_output_port(),
+        controller.GetInputPort("velocity_command"),
+    )
+    if disturbance_W is not None:
+        wind = builder.AddSystem(ConstantVectorSource(disturbance_W))
+        builder.Connect(
+            wind.get_output_port(), plant.GetInputPort("disturbance_force_W")
+        )
+    state_log = LogVectorOutput(
+        plant.GetOutputPort("state"), builder, SAMPLE_PERIOD
+    )
+    force_log = LogVectorOutput(
+        controller.GetOutputPort("propeller_force"), builder, SAMPLE_PERIOD
+    )
+    return builder.Build(), plant, controller, state_log, force_log
+
+
+def _simulate(command, duration, disturbance_W=None, gains=None):
+    diagram, plant, controller, state_log, force_log = _closed_loop(
+        np.asarray(command, dtype=float), disturbance_W, gains
+    )
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration)
+    root = simulator.get_context()
+    states = state_log.FindLog(root)
+    controller_state = (
+        controller.GetMyContextFromRoot(root)
+        .get_continuous_state_vector()
+        .CopyToVector()
+    )
+    return (
+        states.sample_times(),
+        states.data(),
+        force_log.FindLog(root).data(),
+        controller_state,
+    )
+
+
+def _last_time_outside(times, error, bound):
+    """The first sample time after which ``|error| <= bound`` for good."""
+    outside = np.flatnonzero(np.abs(error) > bound)
+    assert outside.size == 0 or outside[-1] + 1 < len(times), "never settles"
+    return times[outside[-1] + 1] if outside.size else 0.0
+
+
+def test_ports_and_sizes():
+    controller = CascadedPidController()
+    assert controller.num_input_ports() == 2
+    assert controller.GetInputPort("velocity_command").size() == 4
+    assert controller.GetInputPort("state").size() == 12
+    assert controller.GetOutputPort("propeller_force").size() == 4
+    assert controller.num_continuous_states() == len(CascadedPidState._fields)
+    assert controller.params == IRIS
+
+
+def test_no_input_raises_and_hover_command_gives_hover_forces():
+    controller = CascadedPidController()
+    context = controller.CreateDefaultContext()
+    with pytest.raises(RuntimeError, match="velocity_command|state"):
+        controller.GetOutputPort("propeller_force").Eval(context)
+    controller.GetInputPort("velocity_command").FixValue(context, np.zeros(4))
+    controller.GetInputPort("state").FixValue(context, np.zeros(12))
+    np.testing.assert_allclose(
+        controller.GetOutputPort("propeller_force").Eval(context),
+        IRIS.hover_propeller_force(),
+        rtol=1e-12,
+    )
+    np.testing.assert_allclose(
+        controller.EvalTimeDerivatives(context).CopyToVector(), 0.0
+    )
+
+
+def test_mixer_inverts_the_plant_allocation():
+    # A level drone asked to yaw: the yaw torque alone, no net thrust change,
+    # so the plant's rotor torques reproduce I * alpha_des exactly.
+    controller = CascadedPidController()
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("velocity_command").FixValue(
+        context, [0.0, 0.0, 0.0, 0.5]
+    )
+    controller.GetInputPort("state").FixValue(context, np.zeros(12))
+    u = controller.GetOutputPort("propeller_force").Eval(context)
+    gains = controller.gains
+    alpha_z = (
+        gains.rate_kp_yaw * 0.5
+        + gains.rate_kd_yaw * 0.5 / gains.rate_derivative_filter_time_constant
+    )
+    assert np.sum(u) == pytest.approx(IRIS.mass * IRIS.gravity, rel=1e-12)
+    assert IRIS.moment_constant * (u[0] - u[1] + u[2] - u[3]) == (
+        pytest.approx(IRIS.inertia_zz * alpha_z, rel=1e-12)
+    )
+    assert u[1] - u[3] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_scalar_conversion_and_symbolic_output():
+    controller = CascadedPidController()
+    for converted in (controller.ToAutoDiffXd(), controller.ToSymbolic()):
+        assert converted.gains == controller.gains
+        assert converted.params == controller.params
+    assert type(controller.ToSymbolic()) is CascadedPidController_[Expression]
+    ad = controller.ToAutoDiffXd()
+    context = ad.CreateDefaultContext()
+    ad.GetInputPort("velocity_command").FixValue(
+        context, [AutoDiffXd(v) for v in (0.3, -0.2, 0.1, 0.2)]
+    )
+    ad.GetInputPort("state").FixValue(context, [AutoDiffXd(0.0)] * 12)
+    forces = ad.GetOutputPort("propeller_force").Eval(context)
+    assert all(np.isfinite([f.value() for f in forces]))
+
+    symbolic = controller.ToSymbolic()
+    context = symbolic.CreateDefaultContext()
+    x = MakeVectorVariable(12, "x")
+    symbolic.GetInputPort("velocity_command").FixValue(context, np.zeros(4))
+    symbolic.GetInputPort("state").FixValue(context, x)
+    forces = symbolic.GetOutputPort("propeller_force").Eval(context)
+    # Rotor 0 (on +x_B) pitches, rotor 1 (on +y_B) rolls.
+    assert {v.get_name() for v in forces[0].GetVariables()} >= {"x(4)", "x(10)"}
+    assert {v.get_name() for v in forces[1].GetVariables()} >= {"x(3)", "x(9)"}
+
+
+def test_closed_loop_hover_is_stable():
+    diagram, plant, controller, _, _ = _closed_loop(np.zeros(4))
+    context = diagram.CreateDefaultContext()
+    A = Linearize(diagram, context, equilibrium_check_tolerance=1e-10).A()
+    # Where x, y, z and yaw sit in the diagram's state.
+    plant.GetMyContextFromRoot(context).SetContinuousState(np.arange(1, 13))
+    diagram_state = context.get_continuous_state_vector().CopyToVector()
+    free = [
+        int(np.flatnonzero(diagram_state == i + 1)[0]) for i in (0, 1, 2, 5)
+    ]
+    # Velocity mode feeds back neither position nor yaw: their columns are
+    # zero, so they contribute four zero eigenvalues and nothing else.
+    assert np.all(A[:, free] == 0.0)
+    kept = [i for i in range(A.shape[0]) if i not in free]
+    eigenvalues = np.linalg.eigvals(A[np.ix_(kept, kept)])
+    assert len(eigenvalues) == 20
+    assert np.max(eigenvalues.real) < -0.1, np.sort_complex(eigenvalues)
+
+
+@pytest.mark.parametrize(
+    "command, index, settle_by, max_overshoot",
+    [
+        ([1.0, 0.0, 0.0, 0.0], 6, 1.2, 0.03),  # forward, xdot
+        ([0.0, 1.0, 0.0, 0.0], 7, 1.2, 0.03),  # lateral (left), ydot
+        ([0.0, 0.0, 1.0, 0.0], 8, 1.2, 0.03),  # up, zdot
+        ([0.0, 0.0, 0.0, 0.5], 11, 0.8, 0.05),  # yaw rate
+    ],
+    ids=["forward", "lateral", "vertical", "yaw_rate"],
+)
+def test_step_response(command, index, settle_by, max_overshoot):
+    times, states, forces, _ = _simulate(command, duration=4.0)
+    target = command[index - 8] if index == 11 else command[index - 6]
+    response = states[index]
+    settling_time = _last_time_outside(
+        times, response - target, 0.05 * abs(target)
+    )
+    assert settling_time <= settle_by
+    assert np.max(response) <= target * (1.0 + max_overshoot)
+    # The other velocities stay small: the loops are decoupled.
+    others = [i for i in (6, 7, 8, 11) if i != index]
+    assert np.max(np.abs(states[others])) < 0.05
+    # No saturation at all, hence no saturation chatter.
+    assert np.all(forces > IRIS.min_propeller_force)
+    assert np.all(forces < IRIS.max_propeller_force)
+
+
+def test_gust_is_rejected_with_integral_action():
+    gust = 0.2 * IRIS.mass * IRIS.gravity
+    duration = 8.0
+    times, states, forces, controller_state = _simulate(
+        np.zeros(4), duration, disturbance_W=[0.0, gust, 0.0]
+    )
+    error = np.linalg.norm(states[6:9], axis=0)
+    assert 0.2 < np.max(error)  # the gust is felt
+    assert _last_time_outside(times, error, 0.1) <= 3.5
+    assert error[-1] < 0.005  # no steady-state error
+    # The integral term holds the gust: -F / m along y_H (yaw stays 0).
+    c = CascadedPidState(controller_state)
+    assert c.i_vel_y == pytest.approx(-gust / IRIS.mass, abs=0.02)
+    assert np.all(forces < IRIS.max_propeller_force)
+
+    # Without the integral term, a steady error remains.
+    proportional_only = dataclasses.replace(
+        CascadedPidGains(), velocity_ki_xy=0.0
+    )
+    _, states, _, _ = _simulate(
+        np.zeros(4),
+        duration,
+        disturbance_W=[0.0, gust, 0.0],
+        gains=proportional_only,
+    )
+    assert np.abs(states[7, -1]) > 0.3
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"velocity_kp_xy": math.nan}, "velocity_kp_xy"),
+        ({"rate_ki_yaw": math.inf}, "rate_ki_yaw"),
+        ({"attitude_kp": -1.0}, "attitude_kp"),
+        ({"rate_kp_roll_pitch": 0.0}, "rate_kp_roll_pitch"),
+        ({"rate_derivative_filter_time_constant": 0.0},
+         "rate_derivative_filter_time_constant"),
+        ({"max_tilt": 2.0}, "max_tilt"),
+    ],
+)  # fmt: skip
+def test_bad_gains_raise(changes, field):
+    with pytest.raises(ValueError, match=field):
+        CascadedPidGains(**changes)
+    gains = CascadedPidGains()
+    for name, value in changes.items():
+        setattr(gains, name, value)
+    with pytest.raises(ValueError, match=field):
+        CascadedPidController(IRIS, gains)
+
+
+def test_bad_plant_parameters_raise():
+    params = QuadrotorParams.iris()
+    params.mass = -1.5
+    with pytest.raises(ValueError, match="mass"):
+        CascadedPidController(params)

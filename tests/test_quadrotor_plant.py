@@ -1,0 +1,268 @@
+"""Contract tests of systems.quadrotor_plant against Drake's QuadrotorPlant."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.examples import QuadrotorPlant as DrakeQuadrotorPlant
+from pydrake.math import RollPitchYaw
+from pydrake.symbolic import Evaluate, Expression, MakeVectorVariable, Variable
+from pydrake.systems.primitives import Linearize
+
+from systems.quadrotor_plant import (
+    QuadrotorParams,
+    QuadrotorPhysicalParameters,
+    QuadrotorPlant,
+    QuadrotorPlant_,
+    QuadrotorState,
+)
+
+
+def _drake_plant(params):
+    return DrakeQuadrotorPlant(
+        params.mass,
+        params.arm_length,
+        params.inertia(),
+        params.force_constant,
+        params.moment_constant,
+    )
+
+
+def _derivatives(plant, x, u, f_W=None):
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(x)
+    plant.get_input_port(0).FixValue(context, u)
+    if f_W is not None:
+        plant.GetInputPort("disturbance_force_W").FixValue(context, f_W)
+    return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+def test_ports_and_sizes():
+    plant = QuadrotorPlant()
+    assert plant.num_input_ports() == 2
+    assert plant.num_output_ports() == 2
+    assert plant.GetInputPort("propeller_force").size() == 4
+    assert plant.GetInputPort("disturbance_force_W").size() == 3
+    assert plant.GetOutputPort("state").size() == 12
+    assert plant.num_continuous_states() == 12
+    assert plant.get_propeller_force_input_port().get_name() == (
+        "propeller_force"
+    )
+    assert not plant.HasAnyDirectFeedthrough()
+    assert list(QuadrotorState._fields[:6]) == [
+        "x", "y", "z", "roll", "pitch", "yaw",
+    ]  # fmt: skip
+
+
+def test_drake_default_matches_pydrake_constants():
+    params = QuadrotorParams.drake_default()
+    drake = DrakeQuadrotorPlant()
+    assert params.mass == drake.m()
+    assert params.gravity == drake.g()
+    assert params.arm_length == drake.length()
+    assert params.force_constant == drake.force_constant()
+    assert params.moment_constant == drake.moment_constant()
+    np.testing.assert_array_equal(params.inertia(), drake.inertia())
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        QuadrotorParams.drake_default(),
+        dataclasses.replace(
+            QuadrotorParams.iris(),
+            drag_x=0.0,
+            drag_y=0.0,
+            min_propeller_force=-math.inf,
+            max_propeller_force=math.inf,
+        ),
+        QuadrotorParams(inertia_xy=1e-4, inertia_xz=-2e-4, inertia_yz=3e-4),
+    ],
+    ids=["drake_default", "iris_undragged", "full_inertia"],
+)
+def test_derivatives_equal_drake_at_random_states(params):
+    ours, drake = QuadrotorPlant(params), _drake_plant(params)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        x = rng.uniform(-2.0, 2.0, 12)
+        x[4] = rng.uniform(-1.2, 1.2)  # away from gimbal lock
+        u = rng.uniform(-1.0, 6.0, 4)
+        np.testing.assert_allclose(
+            _derivatives(ours, x, u), _derivatives(drake, x, u), atol=1e-9
+        )
+
+
+def test_disturbance_drag_and_saturation():
+    params = QuadrotorParams.iris()
+    plant = QuadrotorPlant(params)
+    x = np.zeros(12)
+    x[6:9] = [1.0, -2.0, 0.5]
+    u = np.array([9.0, -1.0, 3.0, 3.0])  # rotors 0 and 1 saturate
+    f_W = np.array([0.3, -0.2, 0.1])
+    xdot = _derivatives(plant, x, u, f_W)
+    clamped = np.array([params.max_propeller_force, 0.0, 3.0, 3.0])
+    expected = (
+        np.array(
+            [
+                -params.drag_x * 1.0,
+                -params.drag_y * -2.0,
+                clamped.sum() - params.mass * params.gravity,
+            ]
+        )
+        + f_W
+    ) / params.mass
+    np.testing.assert_allclose(xdot[6:9], expected, atol=1e-12)
+    # Saturated inputs give the same dynamics as the clamped inputs.
+    np.testing.assert_allclose(
+        xdot, _derivatives(plant, x, clamped, f_W), atol=1e-12
+    )
+
+
+def test_no_input():
+    plant = QuadrotorPlant()
+    context = plant.CreateDefaultContext()
+    with pytest.raises(RuntimeError, match="propeller_force"):
+        plant.EvalTimeDerivatives(context)
+    # Zero thrust, no disturbance connected: free fall.
+    xdot = _derivatives(plant, np.zeros(12), np.zeros(4))
+    np.testing.assert_allclose(xdot, [0] * 8 + [-9.81, 0, 0, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "params", [QuadrotorParams.drake_default(), QuadrotorParams.iris()]
+)
+def test_hover_is_an_equilibrium(params):
+    x = np.zeros(12)
+    x[0:3] = [1.0, -2.0, 3.0]
+    x[5] = 0.7  # any yaw
+    u = np.full(4, params.hover_propeller_force())
+    np.testing.assert_allclose(
+        _derivatives(QuadrotorPlant(params), x, u), 0.0, atol=1e-12
+    )
+
+
+def test_linearization_at_hover_equals_drake():
+    params = QuadrotorParams.drake_default()
+    u0 = np.full(4, params.hover_propeller_force())
+    linear = []
+    for plant in (QuadrotorPlant(params), _drake_plant(params)):
+        context = plant.CreateDefaultContext()
+        plant.get_input_port(0).FixValue(context, u0)
+        linear.append(
+            Linearize(
+                plant,
+                context,
+                input_port_index=plant.get_input_port(0).get_index(),
+                output_port_index=plant.GetOutputPort("state").get_index(),
+            )
+        )
+    np.testing.assert_allclose(linear[0].A(), linear[1].A(), atol=1e-12)
+    np.testing.assert_allclose(linear[0].B(), linear[1].B(), atol=1e-12)
+    # Thrust and torques: a rotor-0 push pitches the nose up (-y moment).
+    assert linear[0].B()[10, 0] < 0
+
+
+def test_scalar_conversion():
+    plant = QuadrotorPlant(QuadrotorParams.iris())
+    for converted in (plant.ToAutoDiffXd(), plant.ToSymbolic()):
+        assert converted.params == plant.params
+    ad = plant.ToAutoDiffXd()
+    rng = np.random.default_rng(5)
+    x, u = rng.uniform(-1, 1, 12), rng.uniform(0, 6, 4)
+    context = ad.CreateDefaultContext()
+    context.SetContinuousState([AutoDiffXd(v) for v in x])
+    ad.get_input_port(0).FixValue(context, [AutoDiffXd(v) for v in u])
+    values = [d.value() for d in ad.EvalTimeDerivatives(context).CopyToVector()]
+    np.testing.assert_allclose(values, _derivatives(plant, x, u), atol=1e-12)
+    assert QuadrotorPlant_[Expression] is type(plant.ToSymbolic())
+
+
+def test_symbolic_first_six_derivatives_are_the_velocities():
+    plant = QuadrotorPlant().ToSymbolic()
+    context = plant.CreateDefaultContext()
+    x = MakeVectorVariable(12, "x")
+    u = MakeVectorVariable(4, "u")
+    context.SetContinuousState(x)
+    plant.get_input_port(0).FixValue(context, u)
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    for i in range(6):
+        assert xdot[i].EqualTo(Expression(x[i + 6])), (i, xdot[i])
+
+
+def test_physical_parameters_are_symbolic_in_the_context():
+    plant = QuadrotorPlant().ToSymbolic()
+    context = plant.CreateDefaultContext()
+    mass, drag_x = Variable("m"), Variable("d_x")
+    physical = QuadrotorPhysicalParameters(
+        QuadrotorParams.drake_default().physical_parameters().astype(object)
+    )
+    physical.mass, physical.drag_x = mass, drag_x
+    plant.get_physical_parameters(context).SetFromVector(physical[:])
+    state = np.zeros(12)
+    state[6] = 2.0  # flying along x_B
+    context.SetContinuousState(state)
+    plant.get_input_port(0).FixValue(context, np.full(4, 3.0))
+    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
+    env = {mass: 1.2, drag_x: 0.5}
+    np.testing.assert_allclose(
+        Evaluate(xdot[6:9], env).ravel(),
+        [-0.5 * 2.0 / 1.2, 0.0, 12.0 / 1.2 - 9.81],
+        atol=1e-12,
+    )
+
+
+def test_pose_output():
+    plant = QuadrotorPlant()
+    context = plant.CreateDefaultContext()
+    x = np.array([1.0, 2.0, 3.0, 0.1, -0.2, 0.3] + [0.0] * 6)
+    context.SetContinuousState(x)
+    X_WB = plant.GetOutputPort("X_WB").Eval(context)
+    np.testing.assert_allclose(X_WB.translation(), x[0:3])
+    np.testing.assert_allclose(
+        X_WB.rotation().matrix(),
+        RollPitchYaw(x[3:6]).ToRotationMatrix().matrix(),
+        atol=1e-15,
+    )
+    symbolic = plant.ToSymbolic()
+    X_WB = symbolic.GetOutputPort("X_WB").Eval(symbolic.CreateDefaultContext())
+    assert X_WB.translation()[2].EqualTo(0.0)
+
+
+def test_yaml_round_trip():
+    params = QuadrotorParams.iris()
+    loaded = yaml_load_typed(
+        schema=QuadrotorParams, data=yaml_dump_typed(params)
+    )
+    assert loaded == params
+    drake = yaml_load_typed(
+        schema=QuadrotorParams,
+        data=yaml_dump_typed(QuadrotorParams.drake_default()),
+    )
+    assert drake.max_propeller_force == math.inf
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"mass": -1.0}, "mass"),
+        ({"mass": math.nan}, "mass"),
+        ({"inertia_zz": math.inf}, "inertia_zz"),
+        ({"inertia_xy": 0.01}, "inertia_xy"),
+        ({"arm_length": 0.0}, "arm_length"),
+        ({"drag_y": -0.1}, "drag_y"),
+        ({"min_propeller_force": 5.0, "max_propeller_force": 1.0},
+         "max_propeller_force"),
+        ({"max_propeller_force": math.nan}, "max_propeller_force"),
+    ],
+)  # fmt: skip
+def test_bad_parameters_raise(changes, field):
+    with pytest.raises(ValueError, match=field):
+        QuadrotorParams(**changes)
+    params = QuadrotorParams()
+    for name, value in changes.items():
+        setattr(params, name, value)
+    with pytest.raises(ValueError, match=field):
+        QuadrotorPlant(params)
