@@ -142,20 +142,21 @@ class SceneOverlay(LeafSystem):
             "/overlay/contour",
             min(contour_points, 400),
             Rgba(1.0, 0.95, 0.2, 1.0),
-            width=0.15,
+            width=0.5,
         )
         self._footprint = AnimatedPolyline(
-            meshcat, "/overlay/footprint", 4, Rgba(0.2, 1.0, 0.3, 1.0), width=0.1
+            meshcat, "/overlay/footprint", 4, Rgba(0.2, 1.0, 0.3, 1.0), width=0.3
         )
         self._trail = AnimatedPolyline(
             meshcat,
             "/overlay/trail",
             trail_length,
             Rgba(1.0, 0.3, 0.8, 1.0),
-            width=0.06,
+            width=0.2,
         )
         self._trail_points: list[np.ndarray] = []
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Draw)
+        self.DeclareForcedPublishEvent(self._Draw)
 
     def _Draw(self, context):
         t = context.get_time()
