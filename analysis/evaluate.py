@@ -8,9 +8,6 @@ Two walks of an expression tree (``Expression.Unapply``):
 - :func:`to_rational_function` turns an expression built from ``+ - * /``
   and integer powers into a ``RationalFunction``, so that two expressions
   are compared exactly (numerator of the difference), not at points.
-
-Shared sub-trees are evaluated once (a memo keyed by the expression's hash,
-checked with ``EqualTo``).
 """
 
 from __future__ import annotations
@@ -63,44 +60,32 @@ def _power(base, exponent):
     return np.power(base, exponent)
 
 
-class _Memo:
-    def __init__(self):
-        self._table: dict[int, list[tuple[Expression, object]]] = {}
-
-    def get(self, e):
-        for other, value in self._table.get(hash(e), ()):
-            if e.EqualTo(other):
-                return True, value
-        return False, None
-
-    def put(self, e, value):
-        self._table.setdefault(hash(e), []).append((e, value))
-
-
 def _as_expression(a):
     return a if isinstance(a, Expression) else Expression(a)
 
 
-def _walk(e: Expression, env, memo: _Memo):
+def _by_id(env):
+    """Keys variables by id (a ``Variable`` compares to a ``Formula``)."""
+    return {v.get_id(): value for v, value in env.items()}
+
+
+def _walk(e: Expression, env):
     kind = e.get_kind()
     if kind == ExpressionKind.Constant:
         return e.Evaluate()
     if kind == ExpressionKind.Var:
-        return env[e.GetVariables().to_vec()[0]]
-    found, value = memo.get(e)
-    if found:
-        return value
+        return env[e.Unapply()[1][0].get_id()]
     _, args = e.Unapply()
     if kind == ExpressionKind.Add:
         value = args[0]
         for term in args[1:]:
-            value = value + _walk(_as_expression(term), env, memo)
+            value = value + _walk(_as_expression(term), env)
     elif kind == ExpressionKind.Mul:
         value = args[0]
         for factor in args[1:]:
-            value = value * _walk(_as_expression(factor), env, memo)
+            value = value * _walk(_as_expression(factor), env)
     else:
-        operands = [_walk(_as_expression(a), env, memo) for a in args]
+        operands = [_walk(_as_expression(a), env) for a in args]
         if kind == ExpressionKind.Div:
             value = operands[0] / operands[1]
         elif kind == ExpressionKind.Pow:
@@ -122,7 +107,6 @@ def _walk(e: Expression, env, memo: _Memo):
             value = _maximum(operands[0], operands[1])
         else:
             raise ValueError(f"evaluate does not support {kind} in {e}")
-    memo.put(e, value)
     return value
 
 
@@ -144,18 +128,18 @@ def evaluate(e, env: dict[Variable, object]):
     The value, of the type of the inputs (a constant expression returns a
     float).
     """
-    return _walk(_as_expression(e), env, _Memo())
+    return _walk(_as_expression(e), _by_id(env))
 
 
 def evaluate_matrix(M, env: dict[Variable, object]):
-    """Evaluates each entry of an array of expressions, sharing one memo.
+    """Evaluates each entry of an array of expressions.
 
     Returns a nested list of the same shape as ``M`` (entries may be
     floats, arrays or intervals).
     """
     M = np.asarray(M, dtype=object)
-    memo = _Memo()
-    flat = [_walk(_as_expression(e), env, memo) for e in M.reshape(-1)]
+    env = _by_id(env)
+    flat = [_walk(_as_expression(e), env) for e in M.reshape(-1)]
     return np.array(flat, dtype=object).reshape(M.shape).tolist()
 
 
