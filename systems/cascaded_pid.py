@@ -1,7 +1,8 @@
 """An ArduPilot-style cascaded P/PID velocity controller for the quadrotor.
 
-The paper's drone flies ArduPilot in velocity mode (section "Low-level
-control" of the paper): the NMPC's velocity, mapped to the heading frame H
+The paper's drone flies ArduPilot in velocity mode (sections "Multirotor
+Low-Level Control" and "Multirotor Under-actuation" of the paper): the
+NMPC's velocity, mapped to the heading frame H
 by ``model.frames.level_twist_to_heading_command``, is tracked by cascaded
 loops, as ArduCopter's ``AC_PosControl`` and ``AC_AttitudeControl``:
 
@@ -71,20 +72,28 @@ _ANTI_WINDUP_RATE = 10.0
 class CascadedPidGains:
     """Gains and limits of :class:`CascadedPidController_`.
 
-    The defaults are tuned for ``QuadrotorParams.iris()`` (1.5 kg, 1.9
-    thrust to weight). The loops are separated in bandwidth by about 3x:
-    rate loop 25 rad/s (half ArduPilot's ~50 Hz motor lag-free margin
-    we do not model), attitude 8 rad/s (ArduPilot ATC_ANG_*_P 4.5, raised
-    since no motor lag is modelled), velocity 3 rad/s (ArduPilot
-    PSC_VELXY_P = 2), vertical 5 rad/s (PSC_VELZ_P = 5). Integral gains
-    put the PI zeros well below each loop's bandwidth: velocity
-    ``ki = kp^2 / 4.5`` (near-critical disturbance response, so a 20 %
-    gust is rejected in ~3 s), rate ``ki = kp`` (a slow pole at ~1 rad/s
-    with a small residue). The input shaping time constants (0.4 s
-    horizontal, 0.3 s vertical) keep a 1 m/s step at ~2.5 m/s^2 (about
-    15 deg of tilt) and ~3.3 m/s^2 vertically, clear of the rotor limits.
-    Tilt 30 deg (ArduPilot ANGLE_MAX), rates 200 deg/s roll and pitch and
-    90 deg/s yaw.
+    The defaults are tuned for ``QuadrotorParams.iris()`` (1.5 kg, thrust
+    to weight 1.9, no motor lag modelled). The loops are separated in
+    bandwidth by about 3x, inner to outer:
+
+    - rate loop: ``kp = 25 /s`` (closed-loop poles near -50 /s with the
+      D filter), ``ki = kp`` (PI zero at 1 /s, a slow pole with a small
+      residue), a light D (0.02) filtered at 20 ms (the role of
+      ArduPilot's ATC_RAT_*_FLTD); yaw ``kp = 6 /s``, ``ki = 1 /s^2`` (zero at
+      0.17 /s, so a 0.5 rad/s step overshoots ~2 %);
+    - attitude P: 8 /s (ArduPilot's ATC_ANG_RLL_P default is 4.5 with
+      real motor lag; no lag here allows more);
+    - velocity: ``kp = 3 /s`` horizontally (ArduPilot PSC_VELXY_P = 2)
+      and 5 /s vertically (PSC_VELZ_P = 5), ``ki = 2 /s^2`` and
+      ``4 /s^2``, at or below critical damping of the disturbance
+      response (``ki <= kp^2 / 4``), so a gust of 20 % of the weight is
+      rejected within 0.1 m/s in ~3 s;
+    - input shaping: 0.4 s horizontally and 0.3 s vertically, so a
+      1 m/s step asks at most ~2.5 m/s^2 (about 15 deg of tilt) and
+      ~3.3 m/s^2 vertically, clear of the rotor limits;
+    - limits: 30 deg tilt in roll and in pitch (ArduPilot ANGLE_MAX),
+      200 deg/s roll and pitch rate, 90 deg/s yaw rate, integral terms
+      at 5 m/s^2 and 10 rad/s^2 (ArduPilot's IMAX).
 
     Raises ``ValueError`` naming the field if a value is not finite, a
     gain is negative, or a time constant or limit is not positive.
@@ -119,7 +128,8 @@ class CascadedPidGains:
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(
-                    f"CascadedPidGains.{field.name} must be finite, got {value!r}"
+                    f"CascadedPidGains.{field.name} must be finite, "
+                    f"got {value!r}"
                 )
             strictly = (
                 "time_constant" in field.name
@@ -136,7 +146,8 @@ class CascadedPidGains:
                 )
         if self.max_tilt >= math.pi / 2:
             raise ValueError(
-                f"CascadedPidGains.max_tilt must be below pi/2, got {self.max_tilt!r}"
+                "CascadedPidGains.max_tilt must be below pi/2, "
+                f"got {self.max_tilt!r}"
             )
 
 
@@ -184,7 +195,9 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     ki_vel = np.array([g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z])
     drag_per_mass = np.array([params.drag_x, params.drag_y, params.drag_z])
     drag_per_mass = drag_per_mass / params.mass
-    a_des_H = a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
+    a_des_H = (
+        a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
+    )
     i_vel_H_dot = ki_vel * velocity_error_H + _anti_windup(
         i_vel_H, g.velocity_integral_limit
     )
@@ -194,7 +207,9 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     f_H = a_des_H + np.array([0.0, 0.0, params.gravity])
     pitch_des = np.arctan2(f_H[0], f_H[2])
     roll_des = np.arctan2(-f_H[1], np.sqrt(f_H[0] ** 2 + f_H[2] ** 2))
-    roll_des, pitch_des = saturate([roll_des, pitch_des], -g.max_tilt, g.max_tilt)
+    roll_des, pitch_des = saturate(
+        [roll_des, pitch_des], -g.max_tilt, g.max_tilt
+    )
     # Collective thrust, boosted by the actual tilt (ArduPilot's angle
     # boost), floored at the boost of the tilt limit in both axes.
     cos_tilt = saturate(
@@ -210,10 +225,14 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
             saturate([command[3]], -g.max_yaw_rate, g.max_yaw_rate)[0],
         ]
     )
-    w_des_B = angular_velocity_in_body_from_rpy_rates(plant_state[3:6], rpyDt_des)
+    w_des_B = angular_velocity_in_body_from_rpy_rates(
+        plant_state[3:6], rpyDt_des
+    )
     w_des_B = np.concatenate(
         [
-            saturate(w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
+            saturate(
+                w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate
+            ),
             saturate(w_des_B[2:3], -g.max_yaw_rate, g.max_yaw_rate),
         ]
     )
@@ -225,10 +244,18 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     rate_error_B = w_des_B - w_WB_B
     tau_d = g.rate_derivative_filter_time_constant
     filtered_rate_error_dot = (rate_error_B - filtered_rate_error_B) / tau_d
-    kp_rate = np.array([g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw])
-    ki_rate = np.array([g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw])
-    kd_rate = np.array([g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw])
-    alpha_des_B = kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
+    kp_rate = np.array(
+        [g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw]
+    )
+    ki_rate = np.array(
+        [g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw]
+    )
+    kd_rate = np.array(
+        [g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw]
+    )
+    alpha_des_B = (
+        kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
+    )
     i_rate_B_dot = ki_rate * rate_error_B + _anti_windup(
         i_rate_B, g.rate_integral_limit
     )
@@ -290,19 +317,25 @@ def CascadedPidController_(T):
                 else dataclasses.replace(params)
             )
             self.gains = (
-                CascadedPidGains() if gains is None else dataclasses.replace(gains)
+                CascadedPidGains()
+                if gains is None
+                else dataclasses.replace(gains)
             )
             self.params.validate()
             self.gains.validate()
             self.DeclareContinuousState(12)
-            self._velocity_command = self.DeclareVectorInputPort("velocity_command", 4)
+            self._velocity_command = self.DeclareVectorInputPort(
+                "velocity_command", 4
+            )
             self._state = self.DeclareVectorInputPort("state", 12)
             self._propeller_force = self.DeclareVectorOutputPort(
                 "propeller_force", 4, self._CalcPropellerForce
             )
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.params, other.gains, converter=converter)
+            Impl._construct(
+                self, other.params, other.gains, converter=converter
+            )
 
         def get_velocity_command_input_port(self):
             return self._velocity_command
@@ -326,7 +359,9 @@ def CascadedPidController_(T):
             output.SetFromVector(self._Evaluate(context)[0])
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            derivatives.get_mutable_vector().SetFromVector(self._Evaluate(context)[1])
+            derivatives.get_mutable_vector().SetFromVector(
+                self._Evaluate(context)[1]
+            )
 
     return Impl
 

@@ -1,7 +1,7 @@
 """A Newton-Euler quadrotor with Drake's ``QuadrotorPlant`` layout.
 
-The drone the paper's NMPC flies (section "Quadrotor dynamics" of the
-paper; its simulations use a 3DR Iris under ArduPilot). The state, input
+The vehicle under the paper's NMPC (a 3DR Iris under ArduPilot in the
+paper's section "Realistic Simulation Results"). The state, input
 and rotor layout are those of ``pydrake.examples.QuadrotorPlant``:
 
 - state ``[x, y, z, roll, pitch, yaw, xdot, ydot, zdot, rolldot, pitchdot,

@@ -35,6 +35,13 @@ from systems.cascaded_pid import (
 )
 from systems.quadrotor_plant import QuadrotorParams, QuadrotorPlant
 
+# pydrake silences this numpy warning on `dtype=object` (Expression) arrays
+# at import (RobotLocomotion/drake#17898); pytest resets warning filters for
+# each test, so the filter is repeated here.
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:invalid value encountered in:RuntimeWarning"
+)
+
 IRIS = QuadrotorParams.iris()
 SAMPLE_PERIOD = 0.01  # [s]
 

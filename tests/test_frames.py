@@ -26,6 +26,13 @@ GROUND_POINTS_W = np.array(
     [[1.0, -2.0, 0.0], [3.0, -1.0, 0.0], [-1.5, -3.0, 0.0], [2.0, -4.5, 0.0]]
 )
 
+# pydrake silences this numpy warning on `dtype=object` (Expression) arrays
+# at import (RobotLocomotion/drake#17898); pytest resets warning filters for
+# each test, so the filter is repeated here.
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:invalid value encountered in:RuntimeWarning"
+)
+
 
 def _project(R_WC, p_WP):
     """Normalized points and depths of ``p_WP`` in a camera at P_WB."""

@@ -20,6 +20,13 @@ from systems.quadrotor_plant import (
     QuadrotorState,
 )
 
+# pydrake silences this numpy warning on `dtype=object` (Expression) arrays
+# at import (RobotLocomotion/drake#17898); pytest resets warning filters for
+# each test, so the filter is repeated here.
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:invalid value encountered in:RuntimeWarning"
+)
+
 
 def _drake_plant(params):
     return DrakeQuadrotorPlant(
