@@ -1,0 +1,141 @@
+"""A kinematic, free-flying 6-DoF camera (the paper's first study).
+
+The camera C is mounted by ``R_BC`` (model/frames.py) at the origin of a
+virtual body B, so this system is interchangeable with the quadrotor plant:
+its state is the body pose ``[x, y, z, roll, pitch, yaw]`` (Drake's
+``RollPitchYaw``) and it outputs ``X_WB``. It integrates a commanded camera
+twist ``nu = [v, w]`` expressed in C::
+
+    p_WB_dot = R_WB R_BC v_C
+    rpy_dot  = E(rpy)^-1 R_BC w_C      (body angular velocity to RPY rates)
+
+With ``hold_roll_pitch`` the camera moves as the paper's first study has
+it (roll and pitch held, mimicking an underactuated multirotor): roll and
+pitch keep their initial values (zero by default), the twist's ``wx`` and
+``wy`` are ignored and the yaw rate is the body z rate, ``-wz``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.containers import namedview
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform_, RollPitchYaw_
+from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from model.frames import R_BC, rotation_rpy
+
+__all__ = [
+    "FreeFlyingCameraState",
+    "free_camera_time_derivatives",
+    "FreeFlyingCamera_",
+    "FreeFlyingCamera",
+]
+
+FreeFlyingCameraState = namedview(
+    "FreeFlyingCameraState", ["x", "y", "z", "roll", "pitch", "yaw"]
+)
+
+
+def free_camera_time_derivatives(state, nu_C, hold_roll_pitch: bool = False):
+    """The state derivative for a camera twist ``nu_C`` (scalar-generic).
+
+    Args:
+        state: ``(6,)`` body pose ``[x, y, z, roll, pitch, yaw]`` [m, rad].
+        nu_C: ``(6,)`` camera twist ``[vx, vy, vz, wx, wy, wz]`` in C
+            [m/s, rad/s].
+        hold_roll_pitch: hold roll and pitch (see the module docstring).
+
+    Returns:
+        ``(6,)`` ``[p_WB_dot (in W), roll_dot, pitch_dot, yaw_dot]``.
+    """
+    roll, pitch, yaw = state[3], state[4], state[5]
+    R_WB = rotation_rpy(roll, pitch, yaw)
+    p_dot = R_WB @ (R_BC @ np.asarray(nu_C[:3]))
+    w_B = R_BC @ np.asarray(nu_C[3:6])
+    if hold_roll_pitch:
+        zero = 0.0 * w_B[2]
+        rpy_dot = np.array([zero, zero, w_B[2]])
+    else:
+        sr, cr = np.sin(roll), np.cos(roll)
+        sp, cp = np.sin(pitch), np.cos(pitch)
+        # The inverse of w_B = E(rpy) rpy_dot; singular at cos(pitch) = 0.
+        rpy_dot = np.array(
+            [
+                w_B[0] + (sr * w_B[1] + cr * w_B[2]) * sp / cp,
+                cr * w_B[1] - sr * w_B[2],
+                (sr * w_B[1] + cr * w_B[2]) / cp,
+            ]
+        )
+    return np.concatenate([p_dot, rpy_dot])
+
+
+@TemplateSystem.define("FreeFlyingCamera_")
+def FreeFlyingCamera_(T):
+    class Impl(LeafSystem_[T]):
+        """A kinematic camera integrating a twist commanded in C.
+
+        .. pydrake_system::
+
+            name: FreeFlyingCamera
+            input_ports:
+            - camera_twist
+            output_ports:
+            - state
+            - X_WB
+
+        ``camera_twist`` (6) is ``[vx, vy, vz, wx, wy, wz]`` in C [m/s,
+        rad/s]. ``state`` (6) is the :data:`FreeFlyingCameraState` of the
+        virtual body B ``[x, y, z, roll, pitch, yaw]`` [m, rad], zero by
+        default; ``X_WB`` (``RigidTransform_[T]``) its pose, the camera
+        being at B's origin with ``R_BC``.
+
+        Args:
+            hold_roll_pitch: hold roll and pitch at their initial values and
+                ignore the twist's ``wx`` and ``wy`` (the paper's first
+                study).
+        """
+
+        def _construct(self, hold_roll_pitch: bool = False, converter=None):
+            LeafSystem_[T].__init__(self, converter=converter)
+            self.hold_roll_pitch = bool(hold_roll_pitch)
+            self._camera_twist = self.DeclareVectorInputPort("camera_twist", 6)
+            state_index = self.DeclareContinuousState(6)
+            self._state = self.DeclareStateOutputPort("state", state_index)
+            self._X_WB = self.DeclareAbstractOutputPort(
+                "X_WB",
+                lambda: AbstractValue.Make(RigidTransform_[T]()),
+                self._CalcX_WB,
+                prerequisites_of_calc={self.xc_ticket()},
+            )
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.hold_roll_pitch, converter=converter)
+
+        def get_camera_twist_input_port(self):
+            return self._camera_twist
+
+        def get_state_output_port(self):
+            return self._state
+
+        def get_pose_output_port(self):
+            return self._X_WB
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            state = context.get_continuous_state_vector().CopyToVector()
+            nu_C = self._camera_twist.Eval(context)
+            derivatives.get_mutable_vector().SetFromVector(
+                free_camera_time_derivatives(state, nu_C, self.hold_roll_pitch)
+            )
+
+        def _CalcX_WB(self, context, output):
+            state = context.get_continuous_state_vector().CopyToVector()
+            output.set_value(
+                RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])
+            )
+
+    return Impl
+
+
+FreeFlyingCamera = FreeFlyingCamera_[None]
