@@ -39,8 +39,6 @@ Two families of functions:
   give the second-order terms of a Gauss-Newton Hessian.
 """
 
-from __future__ import annotations
-
 import dataclasses
 
 import numpy as np
@@ -62,6 +60,7 @@ __all__ = [
     "state_barrier_and_gradient",
     "input_barrier",
     "input_barrier_and_gradient",
+    "barrier_sum_and_gradient",
     "bump_second_derivative",
     "state_barrier_curvature",
     "input_barrier_hessian",
@@ -76,18 +75,23 @@ class StateBarrierParams:
     empty bounds.
     """
 
-    # Field-of-view edges (x_min, x_max, y_min, y_max) [normalized].
-    fov_bounds: tuple[float, float, float, float] = (
-        CameraIntrinsics().normalized_bounds()
+    # Field-of-view edges [x_min, x_max, y_min, y_max] [normalized].
+    fov_bounds: list[float] = dataclasses.field(
+        default_factory=lambda: list(CameraIntrinsics().normalized_bounds())
     )
     # Margin of L1 along x and y [normalized].
-    gamma: tuple[float, float] = (0.4, 0.3)
-    # Area bounds (sigma_min, sigma_max) [normalized^2].
-    area_bounds: tuple[float, float] = (0.05, 4.0)
+    gamma: list[float] = dataclasses.field(default_factory=lambda: [0.4, 0.3])
+    # Area bounds [sigma_min, sigma_max] [normalized^2].
+    area_bounds: list[float] = dataclasses.field(default_factory=lambda: [0.05, 4.0])
     # Margin of L2 [normalized^2].
     delta: float = 0.1
 
     def __post_init__(self):
+        if len(self.fov_bounds) != 4:
+            raise ValueError(
+                "StateBarrierParams.fov_bounds must be [x_min, x_max, y_min, "
+                f"y_max], got {self.fov_bounds!r}"
+            )
         x_min, x_max, y_min, y_max = self.fov_bounds
         if not (np.isfinite(self.fov_bounds).all() and x_min < x_max and y_min < y_max):
             raise ValueError(
@@ -100,6 +104,11 @@ class StateBarrierParams:
             raise ValueError(
                 f"StateBarrierParams.gamma must be two positive margins, "
                 f"got {self.gamma!r}"
+            )
+        if len(self.area_bounds) != 2:
+            raise ValueError(
+                "StateBarrierParams.area_bounds must be [sigma_min, sigma_max], "
+                f"got {self.area_bounds!r}"
             )
         a_min, a_max = self.area_bounds
         if not (np.isfinite(self.area_bounds).all() and 0 < a_min < a_max):
@@ -396,3 +405,15 @@ def input_barrier_hessian(nu, nu_max):
     hessian = np.zeros_like(nu)
     hessian[inside] = 2.0 / (m - nu[inside]) ** 3 + 2.0 / (m + nu[inside]) ** 3
     return hessian
+
+
+def barrier_sum_and_gradient(x_tilde, params: StateBarrierParams):
+    """``b_1 + b_2`` (not recentred) and its gradient for ``(n, 4)`` states.
+
+    ``B_x(x) = b(x) - b(x_des) - grad b(x_des)' (x - x_des)``: a caller that
+    evaluates ``B_x`` often for one ``x_des`` computes ``b(x_des)`` once.
+    ``inf`` with a zero gradient outside the constraint set. Float only.
+    """
+    return _barrier_b_and_gradient(
+        np.atleast_2d(np.asarray(x_tilde, dtype=float)), params
+    )

@@ -6,8 +6,6 @@ upper-left corner of the image, so normalized ``x`` is along the camera's
 x axis (right) and ``y`` along its y axis (down).
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 
