@@ -37,6 +37,7 @@ __all__ = [
     "euler_step",
     "rollout",
     "vertex_rollout",
+    "state_increments",
     "StepJacobians",
     "euler_step_jacobians",
 ]
@@ -107,8 +108,8 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None):
     """The vertex half of :func:`rollout`, float and fast.
 
     The vertices do not depend on ``x~``, so they are propagated alone;
-    :func:`euler_step_jacobians` then gives every step's ``x~`` increment
-    at once.
+    :func:`state_increments` then gives every step's ``x~`` increment at
+    once.
 
     Args:
         s: ``(N, 2)`` vertices, normalized.
@@ -120,21 +121,94 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None):
     """
     s = np.asarray(s, dtype=float)
     nus = np.asarray(nus, dtype=float)
-    traj = np.empty((nus.shape[0] + 1, *s.shape))
-    traj[0] = s
-    inverse_Z = 1.0 / Z
-    drift = 0.0 if ds_dt is None else np.asarray(ds_dt, dtype=float)
-    for k, (vx, vy, vz, wx, wy, wz) in enumerate(nus):
-        x, y = traj[k, :, 0], traj[k, :, 1]
-        s_dot = np.stack(
-            [
-                (x * vz - vx) * inverse_Z + x * y * wx - (1.0 + x * x) * wy + y * wz,
-                (y * vz - vy) * inverse_Z + (1.0 + y * y) * wx - x * y * wy - x * wz,
-            ],
-            axis=1,
+    n = nus.shape[0]
+    xs = np.empty((n + 1, s.shape[0]))
+    ys = np.empty((n + 1, s.shape[0]))
+    xs[0], ys[0] = s[:, 0], s[:, 1]
+    drift = np.zeros_like(s) if ds_dt is None else np.asarray(ds_dt, dtype=float)
+    # Per step: x += dt (a x + wx x y - wy x^2 + wz y + b_x), and likewise y,
+    # with a = vz / Z, b_x = -vx / Z - wy + drift_x, b_y = -vy / Z + wx + drift_y.
+    a = nus[:, 2] / Z * dt
+    wx, wy, wz = nus[:, 3] * dt, nus[:, 4] * dt, nus[:, 5] * dt
+    b_x = (-nus[:, 0] / Z - nus[:, 4])[:, None] * dt + drift[:, 0] * dt
+    b_y = (-nus[:, 1] / Z + nus[:, 3])[:, None] * dt + drift[:, 1] * dt
+    for k in range(n):
+        x, y = xs[k], ys[k]
+        xy = x * y
+        xs[k + 1] = x + (a[k] * x + wx[k] * xy - wy[k] * x * x + wz[k] * y + b_x[k])
+        ys[k + 1] = y + (a[k] * y - wy[k] * xy + wx[k] * y * y - wz[k] * x + b_y[k])
+    return np.stack([xs, ys], axis=-1)
+
+
+def _polygon_terms(s):
+    """Area, angle terms and their gradients for a ``(K, N, 2)`` batch."""
+    K, N, _ = s.shape
+    x, y = s[..., 0], s[..., 1]
+    x_next, y_next = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    x_prev, y_prev = np.roll(x, 1, axis=1), np.roll(y, 1, axis=1)
+    cross = x * y_next - x_next * y
+    A = 0.5 * np.sum(cross, axis=1)
+    c = np.full(N, -2.0 / N)
+    c[:2] += 1.0
+    E1, E2 = x @ c, y @ c
+    bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise ValueError(
+            f"step {k}: the polygon is degenerate (area {abs(A[k])!r}) or its "
+            f"angle is singular (x_1 + x_2 - 2 xbar = {E1[k]!r})"
         )
-        traj[k + 1] = traj[k] + (s_dot + drift) * dt
-    return traj
+    grad_A = 0.5 * np.stack([y_next - y_prev, x_prev - x_next], axis=-1)
+    return A, grad_A, c, E1, E2, cross
+
+
+def _paper_row_3(s, cross, Z):
+    """Row 3 of g as printed, ``(K, 6)``."""
+    x, y = s[..., 0], s[..., 1]
+    S_x = np.sum((x + np.roll(x, -1, axis=1)) * cross, axis=1)
+    S_y = np.sum((y + np.roll(y, -1, axis=1)) * cross, axis=1)
+    row = np.zeros((s.shape[0], 6))
+    row[:, 2] = 2.0 / Z
+    row[:, 3] = 9.0 * S_y
+    row[:, 4] = -9.0 * S_x
+    return row
+
+
+def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact"):
+    """The x~ increments ``x~_{k+1} - x~_k`` along a vertex trajectory.
+
+    For the exact g, ``x~_{k+1} - x~_k = grad_s x~(s_k) (s_{k+1} - s_k)``
+    (the chain rule that defines g, and the Euler step of the vertices);
+    ``g_form="paper"`` replaces row 3 by the printed one.
+
+    Args:
+        s_traj: ``(n + 1, N, 2)`` from :func:`vertex_rollout`.
+        nus, Z, dt, ds_dt: as :func:`vertex_rollout`.
+
+    Returns:
+        ``(n, 4)``.
+
+    Raises:
+        ValueError: for a degenerate polygon or a singular angle.
+    """
+    _feature_matrix(g_form)
+    s = s_traj[:-1]
+    delta = s_traj[1:] - s
+    N = s.shape[1]
+    A, grad_A, c, E1, E2, cross = _polygon_terms(s)
+    dx, dy = delta[..., 0], delta[..., 1]
+    increments = np.empty((s.shape[0], 4))
+    increments[:, 0] = np.sum(dx, axis=1) / N
+    increments[:, 1] = np.sum(dy, axis=1) / N
+    increments[:, 2] = np.einsum("kna,kna->k", grad_A, delta) / A
+    increments[:, 3] = (dy @ c - E2 / E1 * (dx @ c)) / E1
+    if g_form == "paper":
+        row = _paper_row_3(s, cross, Z)
+        drift = 0.0
+        if ds_dt is not None:
+            drift = np.einsum("kna,na->k", grad_A, np.asarray(ds_dt, dtype=float)) / A
+        increments[:, 2] = dt * (np.einsum("ki,ki->k", row, np.asarray(nus)) + drift)
+    return increments
 
 
 class StepJacobians(NamedTuple):
@@ -200,22 +274,10 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
     dv[..., 1, 1] = vz * inverse_Z + 2 * y * wx - x * wy
 
     # grad_s x~ (polygon.polygon_state_gradient), as (K, 4, N, 2).
+    A, grad_A, c, E1, E2, cross = _polygon_terms(s)
     x_next, y_next = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
     x_prev, y_prev = np.roll(x, 1, axis=1), np.roll(y, 1, axis=1)
-    cross = x * y_next - x_next * y
-    A = 0.5 * np.sum(cross, axis=1)
-    c = np.full(N, -2.0 / N)
-    c[:2] += 1.0
-    E1, E2 = x @ c, y @ c
-    bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        raise ValueError(
-            f"step {k}: the polygon is degenerate (area {abs(A[k])!r}) or its "
-            f"angle is singular (x_1 + x_2 - 2 xbar = {E1[k]!r})"
-        )
     T = E2 / E1
-    grad_A = 0.5 * np.stack([y_next - y_prev, x_prev - x_next], axis=-1)
     G = np.zeros((K, 4, N, 2))
     G[:, 0, :, 0] = 1.0 / N
     G[:, 1, :, 1] = 1.0 / N
@@ -248,8 +310,6 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
     g = np.einsum("krna,knai->kri", G, L)
     if g_form == "paper":
         # Row 3 as printed: [0, 0, 2/Z, 9 S_y, -9 S_x, 0] + grad log A ds_dt.
-        S_x = np.sum((x + x_next) * cross, axis=1)
-        S_y = np.sum((y + y_next) * cross, axis=1)
         cross_prev = np.roll(cross, 1, axis=1)
         dS_x = np.stack(
             [
@@ -265,10 +325,7 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
             ],
             axis=-1,
         )
-        g[:, 2] = 0.0
-        g[:, 2, 2] = 2.0 * inverse_Z
-        g[:, 2, 3] = 9.0 * S_y
-        g[:, 2, 4] = -9.0 * S_x
+        g[:, 2] = _paper_row_3(s, cross, Z)
         drift_k = np.broadcast_to(drift, (K, N, 2))
         x_dot[:, 2] = np.einsum("ki,ki->k", g[:, 2], nu) + np.einsum(
             "kna,na->k", G[:, 2], drift
