@@ -229,6 +229,7 @@ def _interval_bounds(J, variables, lo, hi, n_vertex_coords):
     signs = np.array(np.meshgrid(*[[0, 1]] * n_inputs, indexing="ij"))
     signs = signs.reshape(n_inputs, -1).T  # (corners, inputs)
     corners = np.where(signs == 1, hi[:1, n_vertex_coords:], lo[:1, n_vertex_coords:])
+    corners = np.unique(corners, axis=0)  # inputs fixed at zero repeat
     boxes, count = lo.shape[0], corners.shape[0]
     env = {
         v: Interval(np.repeat(lo[:, k], count), np.repeat(hi[:, k], count))
@@ -385,6 +386,23 @@ class StateBox:
     upper: np.ndarray  # (4,)
 
 
+def _bump_slope_interval(r: Interval) -> np.ndarray:
+    """Interval bound of ``2 rho t^3 exp(-u) / (1 - exp(-u))^2`` on
+    ``0 < rho <= 0.9`` (``t = 1/(1 - rho)``, ``u = (rho t)^2``)."""
+    t = (1.0 - r).reciprocal()
+    u = (r * t) ** 2
+    e = (-u).exp()
+    return (2.0 * r * t**3 * e / (1.0 - e) ** 2).magnitude()
+
+
+@functools.cache
+def _bump_slope_table(pieces: int = 4000, smallest: float = 1e-6):
+    """Bounds of the bump's slope on a fine, geometric partition of
+    ``[smallest, 0.9]``: narrow pieces keep interval overestimation small."""
+    edges = np.geomspace(smallest, 0.9, pieces + 1)
+    return edges, _bump_slope_interval(Interval(edges[:-1], edges[1:]))
+
+
 def _bump_slope_over_square(rho: Interval):
     """An upper bound of ``|L'(rho)| / L(rho)^2`` over each rho interval.
 
@@ -392,25 +410,36 @@ def _bump_slope_over_square(rho: Interval):
 
         |L'| / L^2 = 2 rho t^3 exp(-u) / (1 - exp(-u))^2
 
-    (``L' = 0`` for ``rho > 1``, and ``L = 0`` at ``rho <= 0``: infinite).
-    Intervals are used on ``[rho_lo, min(rho_hi, 0.9)]``; on
-    ``[0.9, 1)``, ``t >= 10`` and ``t^3 exp(-0.81 t^2)`` decreases for
-    ``t > 1.37``, so its value at ``t = 10`` (``1e3 e^-81``) bounds it, and
+    (``L' = 0`` for ``rho >= 1``, and ``L = 0`` at ``rho <= 0``: infinite).
+    On ``(0, 0.9]`` the bound is the largest of interval bounds on the
+    pieces of a fine partition that meet the rho interval (intervals
+    directly below the partition's first edge). On ``[0.9, 1)``,
+    ``t >= 10`` and ``t^3 exp(-0.81 t^2)`` decreases for ``t > 1.37``, so
+    its value at ``t = 10`` (``1e3 e^-81``) bounds it, and
     ``1 / (1 - e^-81)^2 < 2`` bounds the rest.
     """
+    edges, table = _bump_slope_table()
     lo, hi = rho.lo, rho.hi
     result = np.zeros_like(lo)
-    result[lo <= 0.0] = np.inf
-    inside = (lo > 0.0) & (lo < 0.9)
-    if np.any(inside):
-        r = Interval(lo[inside], np.minimum(hi[inside], 0.9))
-        t = (1.0 - r).reciprocal()
-        u = (r * t) ** 2
-        e = (-u).exp()
-        value = 2.0 * r * t**3 * e / (1.0 - e) ** 2
-        result[inside] = value.magnitude()
-    tail = (hi > 0.9) & (lo > 0.0) & (lo < 1.0)
-    result[tail] = np.maximum(result[tail], 2.0 * 1e3 * np.exp(-81.0) * 2.0)
+    for k in range(lo.size):
+        a, b = lo.flat[k], hi.flat[k]
+        if a <= 0.0:
+            result.flat[k] = np.inf
+            continue
+        if a >= 1.0:
+            continue
+        value = 0.0
+        if a < 0.9:
+            top = min(b, 0.9)
+            if a < edges[0]:
+                value = float(_bump_slope_interval(Interval(a, min(top, edges[0]))))
+            first = max(np.searchsorted(edges, a, side="right") - 1, 0)
+            last = np.searchsorted(edges, top, side="left")
+            if top > edges[0]:
+                value = max(value, float(table[first : max(last, first + 1)].max()))
+        if b > 0.9:
+            value = max(value, 2.0 * 1e3 * np.exp(-81.0) * 2.0)
+        result.flat[k] = value
     return result
 
 
@@ -546,11 +575,13 @@ def check_stage_cost_lower_bound(
     x = rng.uniform(lo, hi, size=(samples, 4))
     nu_max = np.asarray(config.nu_max)
     nu = rng.uniform(-nu_max, nu_max, size=(samples, 6)) * 0.99
+    fixed = [p for p in range(6) if p not in config.free_components]
+    nu[:, fixed] = 0.0
     x_des = config.x_desired()
     x[0], nu[0] = x_des, 0.0
     F = stage_cost(x, nu, config)
     finite = np.isfinite(F)
-    c = min(min(config.Q), min(config.R))
+    c = min(min(config.Q), min(config.mpc.R))
     paper_margin = F - c * np.sum(x**2, axis=1)
     error_margin = F - c * np.sum((x - x_des) ** 2, axis=1)
     paper_margin[~finite] = np.inf
