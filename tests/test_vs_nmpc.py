@@ -271,8 +271,8 @@ INITIAL_POLYGONS = [
     ((0.45, -0.35), 0.22, 0.35, 2.0),
     ((-0.6, 0.4), 0.3, -0.3, 2.5),
     ((0.2, 0.5), 0.38, 0.2, 1.5),
-    # Starts inside the visibility barrier's margin (L1 < 1).
-    ((1.15, 0.6), 0.12, 0.2, 2.0),
+    # Starts inside both barriers' margins (L1, L2 < 1).
+    ((1.25, 0.5), 0.13, 0.05, 2.0),
 ]
 # Bounds on |e| after DURATION s: centroid [normalized], log area, tan(a).
 DURATION = 6.0
@@ -303,7 +303,7 @@ def test_closed_loop_rti_converges_within_limits(center, half, angle, Z):
     check_run(mpc, log, config)
     assert np.all(np.abs(polygon_state(s) - X_DESIRED) < E_BOUNDS)
     if center[0] > 1.0:
-        assert log[0][1].L1 < 0.9
+        assert log[0][1].L1 < 0.7 and log[0][1].L2 < 0.7
 
 
 def test_closed_loop_ipopt_agrees_with_rti():
