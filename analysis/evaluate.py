@@ -23,7 +23,13 @@ from pydrake.symbolic import (
 
 from analysis.interval import Interval
 
-__all__ = ["evaluate", "evaluate_matrix", "to_rational_function", "is_zero_polynomial"]
+__all__ = [
+    "CompiledExpressions",
+    "evaluate",
+    "evaluate_matrix",
+    "to_rational_function",
+    "is_zero_polynomial",
+]
 
 
 def _log(a):
@@ -64,83 +70,119 @@ def _as_expression(a):
     return a if isinstance(a, Expression) else Expression(a)
 
 
-def _by_id(env):
-    """Keys variables by id (a ``Variable`` compares to a ``Formula``)."""
-    return {v.get_id(): value for v, value in env.items()}
+class CompiledExpressions:
+    """An array of expressions compiled once into a straight-line program.
 
+    The trees are walked once; identical sub-trees become one node
+    (hash-consing on the node's kind and children), so each evaluation is
+    one pass over the unique nodes with numpy or interval arithmetic.
 
-def _walk(e: Expression, env):
-    kind = e.get_kind()
-    if kind == ExpressionKind.Constant:
-        return e.Evaluate()
-    if kind == ExpressionKind.Var:
-        return env[e.Unapply()[1][0].get_id()]
-    _, args = e.Unapply()
-    if kind == ExpressionKind.Add:
-        value = args[0]
-        for term in args[1:]:
-            value = value + _walk(_as_expression(term), env)
-    elif kind == ExpressionKind.Mul:
-        value = args[0]
-        for factor in args[1:]:
-            value = value * _walk(_as_expression(factor), env)
-    else:
-        operands = [_walk(_as_expression(a), env) for a in args]
-        if kind == ExpressionKind.Div:
-            value = operands[0] / operands[1]
-        elif kind == ExpressionKind.Pow:
-            exponent = operands[1]
-            if not np.isscalar(exponent):
+    Parameters
+    ----------
+    M : array_like of Expression or float
+        The expressions. Supported: constants, variables, ``+ - * /``,
+        powers with constant exponents, ``log``, ``exp``, ``sqrt``,
+        ``abs``, ``min``, ``max``.
+
+    Raises
+    ------
+    ValueError
+        For any other operation.
+    """
+
+    def __init__(self, M):
+        M = np.asarray(M, dtype=object)
+        self.shape = M.shape
+        self._nodes: list[tuple] = []
+        self._index: dict[tuple, int] = {}
+        self._outputs = [self._compile(_as_expression(e)) for e in M.reshape(-1)]
+
+    def _node(self, key):
+        if key not in self._index:
+            self._index[key] = len(self._nodes)
+            self._nodes.append(key)
+        return self._index[key]
+
+    def _compile(self, e: Expression) -> int:
+        kind = e.get_kind()
+        if kind == ExpressionKind.Constant:
+            return self._node(("const", e.Evaluate()))
+        _, args = e.Unapply()
+        if kind == ExpressionKind.Var:
+            return self._node(("var", args[0].get_id()))
+        if kind == ExpressionKind.Pow:
+            exponent = _as_expression(args[1])
+            if exponent.get_kind() != ExpressionKind.Constant:
                 raise ValueError(f"non-constant exponent in {e}")
-            value = _power(operands[0], float(exponent))
-        elif kind == ExpressionKind.Log:
-            value = _log(operands[0])
-        elif kind == ExpressionKind.Exp:
-            value = _exp(operands[0])
-        elif kind == ExpressionKind.Sqrt:
-            value = _sqrt(operands[0])
-        elif kind == ExpressionKind.Abs:
-            value = abs(operands[0])
-        elif kind == ExpressionKind.Min:
-            value = _minimum(operands[0], operands[1])
-        elif kind == ExpressionKind.Max:
-            value = _maximum(operands[0], operands[1])
-        else:
-            raise ValueError(f"evaluate does not support {kind} in {e}")
+            base = self._compile(_as_expression(args[0]))
+            return self._node(("pow", base, exponent.Evaluate()))
+        if kind not in _OPERATIONS:
+            raise ValueError(f"evaluation does not support {kind} in {e}")
+        children = tuple(self._compile(_as_expression(a)) for a in args)
+        return self._node((kind.name, *children))
+
+    def __call__(self, env: dict[Variable, object]):
+        """Evaluates on ``env`` (variable -> float, array or ``Interval``).
+
+        Returns a nested list of the shape of ``M``.
+        """
+        by_id = {v.get_id(): value for v, value in env.items()}
+        values = []
+        for node in self._nodes:
+            op = node[0]
+            if op == "const":
+                values.append(node[1])
+            elif op == "var":
+                values.append(by_id[node[1]])
+            elif op == "pow":
+                values.append(_power(values[node[1]], float(node[2])))
+            else:
+                values.append(_OPERATIONS_BY_NAME[op]([values[i] for i in node[1:]]))
+        flat = [values[i] for i in self._outputs]
+        return np.array(flat + [None], dtype=object)[:-1].reshape(self.shape).tolist()
+
+
+def _sum(operands):
+    value = operands[0]
+    for term in operands[1:]:
+        value = value + term
     return value
+
+
+def _product(operands):
+    value = operands[0]
+    for factor in operands[1:]:
+        value = value * factor
+    return value
+
+
+_OPERATIONS = {
+    ExpressionKind.Add: _sum,
+    ExpressionKind.Mul: _product,
+    ExpressionKind.Div: lambda o: o[0] / o[1],
+    ExpressionKind.Log: lambda o: _log(o[0]),
+    ExpressionKind.Exp: lambda o: _exp(o[0]),
+    ExpressionKind.Sqrt: lambda o: _sqrt(o[0]),
+    ExpressionKind.Abs: lambda o: abs(o[0]),
+    ExpressionKind.Min: lambda o: _minimum(o[0], o[1]),
+    ExpressionKind.Max: lambda o: _maximum(o[0], o[1]),
+}
+_OPERATIONS_BY_NAME = {kind.name: op for kind, op in _OPERATIONS.items()}
 
 
 def evaluate(e, env: dict[Variable, object]):
     """Evaluates one expression on arrays or intervals.
 
-    Parameters
-    ----------
-    e : Expression or float
-        The expression. Supported: constants, variables, ``+ - * /``,
-        powers with constant exponents, ``log``, ``exp``, ``sqrt``,
-        ``abs``, ``min``, ``max``.
-    env : dict
-        Maps each variable of ``e`` to a value: a float, a numpy array
-        (all of one shape: one sample per element) or an ``Interval``.
-
-    Returns
-    -------
-    The value, of the type of the inputs (a constant expression returns a
-    float).
+    ``env`` maps each variable of ``e`` to a float, a numpy array (all of
+    one shape: one sample per element) or an ``Interval``; the value has
+    the type of the inputs. See :class:`CompiledExpressions`.
     """
-    return _walk(_as_expression(e), _by_id(env))
+    return CompiledExpressions([e])(env)[0]
 
 
 def evaluate_matrix(M, env: dict[Variable, object]):
-    """Evaluates each entry of an array of expressions.
-
-    Returns a nested list of the same shape as ``M`` (entries may be
-    floats, arrays or intervals).
-    """
-    M = np.asarray(M, dtype=object)
-    env = _by_id(env)
-    flat = [_walk(_as_expression(e), env) for e in M.reshape(-1)]
-    return np.array(flat, dtype=object).reshape(M.shape).tolist()
+    """Evaluates each entry of an array of expressions (a nested list)."""
+    return CompiledExpressions(M)(env)
 
 
 def to_rational_function(e) -> RationalFunction:

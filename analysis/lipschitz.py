@@ -38,7 +38,7 @@ from pydrake.symbolic import Expression, Jacobian, Variable
 from scipy.optimize import minimize
 
 from analysis.config import VerificationConfig
-from analysis.evaluate import evaluate_matrix
+from analysis.evaluate import CompiledExpressions
 from analysis.interval import Interval
 from model.barriers import (
     constraint_L1_and_gradient,
@@ -183,9 +183,9 @@ def discrete_map_jacobian(N: int, depth: float, dt: float):
     Returns
     -------
     (J, variables)
-        ``J`` is a ``(2N + 4, 2N + 4)`` array of Expressions in the vertex
-        and input variables; ``variables`` lists them in the order of
-        :meth:`VertexBox.lower_upper`.
+        ``J`` is the ``(2N + 4, 2N + 4)`` array of Expressions in the
+        vertex and input variables, compiled (:class:`CompiledExpressions`);
+        ``variables`` lists them in the order of :meth:`VertexBox.lower_upper`.
     """
     s_vars = np.array([[Variable(f"x{j}"), Variable(f"y{j}")] for j in range(N)])
     x_vars = np.array([Variable(f"xt{i}") for i in range(4)])
@@ -197,7 +197,7 @@ def discrete_map_jacobian(N: int, depth: float, dt: float):
     )  # fmt: skip
     state = np.concatenate([s_vars.reshape(-1), x_vars])
     J = Jacobian(np.concatenate([s_next.reshape(-1), x_next]), state)
-    return J, list(s_vars.reshape(-1)) + list(nu_vars)
+    return CompiledExpressions(J), list(s_vars.reshape(-1)) + list(nu_vars)
 
 
 def _assemble(entries, batch_shape):
@@ -213,7 +213,7 @@ def _assemble(entries, batch_shape):
 def _spectral_norms(J, variables, points):
     """``||J||_2`` at each row of ``points`` (``(M, len(variables))``)."""
     env = {v: points[:, k] for k, v in enumerate(variables)}
-    entries = evaluate_matrix(J, env)
+    entries = J(env)
     return np.linalg.norm(_assemble(entries, (points.shape[0],)), 2, axis=(1, 2))
 
 
@@ -237,7 +237,7 @@ def _interval_bounds(J, variables, lo, hi, n_vertex_coords):
     }
     for k, v in enumerate(variables[n_vertex_coords:]):
         env[v] = np.tile(corners[:, k], boxes)
-    entries = evaluate_matrix(J, env)
+    entries = J(env)
     M = np.empty((boxes * count, len(entries), len(entries)))
     for i, row in enumerate(entries):
         for j, value in enumerate(row):

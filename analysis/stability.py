@@ -39,6 +39,7 @@ __all__ = [
     "hover_linearization",
     "parametric_plant_linearization",
     "ibvs_law",
+    "ibvs_gain_matrix",
     "Assumption2Result",
     "check_assumption_2",
     "sos_assumption_2",
@@ -193,6 +194,18 @@ def ibvs_law(s, x_tilde, config: VerificationConfig, gain: float):
     return nu
 
 
+def ibvs_gain_matrix(config: VerificationConfig, gain: float) -> np.ndarray:
+    """``K`` with ``h = K e`` at the desired polygon, ``(6, 4)``.
+
+    Rows of the components the drone does not move are zero.
+    """
+    free = list(config.free_components)
+    G = feature_interaction_matrix(config.desired_vertices(), config.depth)
+    K = np.zeros((6, 4))
+    K[free] = -gain * np.linalg.pinv(G[:, free])
+    return K
+
+
 @dataclasses.dataclass
 class Assumption2Result:
     """Sampled check of Assumption 2 for one gain lambda."""
@@ -294,21 +307,22 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
       ``nubar_p`` the largest ``|h_p|`` on the ball (valid if below
       ``m_p``).
 
-    Then ``p(e) = E(e) - E(e+) - F(e, h(e))`` is a quadratic form, and the
-    program asks for an SOS multiplier ``mu >= 0`` (a constant) with
-    ``p(e) - mu (eps0^2 - |e|^2)`` SOS (S-procedure on the ball).
+    Then ``p(e) = E(e) - E(e+) - F(e, h(e))`` is a quadratic form in e, and
+    the program asks that it be a sum of squares (for a homogeneous
+    quadratic, non-negativity on the ball ``|e| <= eps0``, non-negativity
+    everywhere and SOS coincide: the certificate is the LMI ``W >= 0``).
 
     Returns
     -------
     dict
         ``feasible`` (the solver's verdict), ``solver``, ``min_eig`` of
-        the quadratic form of ``p`` (the certificate's margin), ``nubar``.
+        the quadratic form of ``p`` (the certificate's margin), ``nubar``,
+        ``P_scale_needed`` (the smallest k for which ``k P`` passes; the
+        decrease ``P - C'PC`` of the frozen closed loop ``C`` is definite
+        for ``0 < lambda dt < 2``).
     """
     s_des = config.desired_vertices()
-    free = list(config.free_components)
-    G = feature_interaction_matrix(s_des, config.depth)[:, free]
-    K = np.zeros((6, 4))
-    K[free] = -gain * np.linalg.pinv(G)
+    K = ibvs_gain_matrix(config, gain)
     closed = np.eye(4) + config.dt * feature_interaction_matrix(s_des, config.depth) @ K
     nu_max = np.asarray(config.nu_max)
     nubar = eps0 * np.linalg.norm(K, axis=1)
@@ -318,19 +332,27 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
             "solver": "none",
             "min_eig": -np.inf,
             "nubar": nubar,
+            "P_scale_needed": np.inf,
             "reason": "h leaves the input limits on the ball",
         }
     barrier_weights = 2.0 / (nu_max * (nu_max**2 - nubar**2))
     P, Q, R = np.diag(config.P), np.diag(config.Q), np.diag(config.R)
-    W = P - closed.T @ P @ closed - Q - K.T @ (R + np.diag(barrier_weights)) @ K
-    W = 0.5 * (W + W.T)
+    decrease = P - closed.T @ P @ closed
+    cost = Q + K.T @ (R + np.diag(barrier_weights)) @ K
+    W = 0.5 * (decrease + decrease.T) - cost
+    # The smallest k with k * decrease - cost >= 0 (scaling P by k).
+    D = np.linalg.cholesky(0.5 * (decrease + decrease.T))
+    D_inv = np.linalg.inv(D)
+    scale_needed = float(np.linalg.eigvalsh(D_inv @ cost @ D_inv.T)[-1])
 
+    # p is a homogeneous quadratic, so p >= 0 on the ball iff everywhere,
+    # and an S-procedure multiplier would be 0: the program is "p is SOS".
+    # A positive diagonal congruence S W S (PSD-ness is kept) conditions it:
+    # the raw entries span seven orders of magnitude.
+    S = np.diag(1.0 / np.sqrt(np.maximum(np.abs(np.diag(W)), 1e-300)))
     prog = MathematicalProgram()
-    e = prog.NewIndeterminates(4, "e")
-    mu = prog.NewContinuousVariables(1, "mu")[0]
-    prog.AddBoundingBoxConstraint(0.0, np.inf, mu)
-    p = e @ W @ e - mu * (eps0**2 - e @ e)
-    prog.AddSosConstraint(p)
+    z = prog.NewIndeterminates(4, "z")
+    prog.AddSosConstraint(z @ (S @ W @ S) @ z)
     solver = ClarabelSolver()
     result = solver.Solve(prog)
     return {
@@ -338,6 +360,7 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
         "solver": solver.solver_id().name(),
         "min_eig": float(np.linalg.eigvalsh(W)[0]),
         "nubar": nubar,
+        "P_scale_needed": scale_needed,
         "reason": "" if result.is_success() else str(result.get_solution_result()),
     }
 

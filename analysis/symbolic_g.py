@@ -42,6 +42,7 @@ __all__ = [
     "make_symbolic_polygon",
     "derive_g",
     "compare_g",
+    "exactly_equal",
     "row3_ratio_on_samples",
     "regular_polygon",
 ]
@@ -103,7 +104,7 @@ def derive_g(polygon: SymbolicPolygon) -> np.ndarray:
     return gradient @ L
 
 
-def _equal(a, b) -> bool:
+def exactly_equal(a, b) -> bool:
     """Exact equality of two rational expressions (see module docstring)."""
     ra, rb = to_rational_function(a), to_rational_function(b)
     left = ra.numerator() * rb.denominator()
@@ -127,8 +128,8 @@ def compare_g(N: int) -> GComparison:
     agrees_paper = np.zeros((4, 6), dtype=bool)
     for i in range(4):
         for j in range(6):
-            agrees_exact[i, j] = _equal(derived[i, j], exact[i, j])
-            agrees_paper[i, j] = _equal(derived[i, j], paper[i, j])
+            agrees_exact[i, j] = exactly_equal(derived[i, j], exact[i, j])
+            agrees_paper[i, j] = exactly_equal(derived[i, j], paper[i, j])
     return GComparison(
         N, agrees_exact, agrees_paper, [str(derived[2, 3]), str(derived[2, 4])]
     )
