@@ -217,6 +217,7 @@ def _section_lipschitz(config, options, findings):
         area = box.area_range()
         E1 = box.angle_denominator_range()
         brackets.append((res.lower, res.upper))
+        findings.setdefault("L_f_verdicts", []).append((box.name, res))
         rows.append(
             [box.name, f"[{_g(area.lo)}, {_g(area.hi)}]",
              f"[{_g(E1[0])}, {_g(E1[1])}]", _g(res.paper), _g(res.lower),
@@ -232,6 +233,7 @@ def _section_lipschitz(config, options, findings):
             options.stage_cost_leaves,
         )  # fmt: skip
         stage_brackets.append((res.lower, res.upper))
+        findings.setdefault("L_F_verdicts", []).append((box.name, res))
         stage_rows.append(
             [box.name, _g(res.paper), _g(res.lower), _g(res.upper), res.leaves,
              res.verdict()]
@@ -426,7 +428,10 @@ def _section_disturbance(config, options, records, findings):
             ],
         ),  # fmt: skip
         "",
-        "The bound shrinks like L_f^-(n-1): with n = "
+        "A larger L_f gives a smaller xi_max, and the true L_f is at least "
+        "the sampled lower bound, so the true admissible xi is at most the "
+        "second figure: the runs violate the condition whatever the true "
+        "constant. The bound shrinks like L_f^-(n-1): with n = "
         f"{n} it admits almost no disturbance, far below what the loops met "
         "(and met without losing the target), so the condition is "
         "sufficient at best and says little about this controller.",
@@ -452,6 +457,7 @@ def _section_stability(config, options, records, findings):
     params = QuadrotorParams.iris()
     hover = hover_linearization(params)
     findings["hover_stable"] = hover.stable
+    findings["hover"] = hover
     order = np.argsort(hover.reduced_eigenvalues.real)
     eig_rows = [
         [f"{lam.real:.4g} {'+' if lam.imag >= 0 else '-'} {abs(lam.imag):.3g}j",
@@ -602,6 +608,63 @@ def _section_stability(config, options, records, findings):
     return "\n".join(text)
 
 
+def _summary(findings) -> str:
+    """One line per finding, with its figure."""
+    lines = ["## Summary", ""]
+    bad = ", ".join(findings["g_paper_disagreeing_entries"])
+    lines.append(
+        f"- g: symbolic derivation = closed form for every entry "
+        f"({'yes' if findings['g_closed_form_exact'] else 'NO'}); printed "
+        f"entries wrong: {bad}; printed/exact = 18 A to "
+        f"{findings['g_row3_ratio_relative_error']:.0e}."
+    )
+    for name, res in findings["L_f_verdicts"]:
+        lines.append(
+            f"- Lemma 2, {name}: paper L_f {_g(res.paper)}, true in "
+            f"[{_g(res.lower)}, {_g(res.upper)}]: {res.verdict().split(':')[0]}."
+        )
+    for name, res in findings["L_F_verdicts"]:
+        lines.append(
+            f"- Lemma 3, {name}: paper L_F {_g(res.paper)}, true in "
+            f"[{_g(res.lower)}, {_g(res.upper)}]: {res.verdict().split(':')[0]}."
+        )
+    lines.append(
+        f"- Lemma 4 as printed: min F - c|x~|^2 = "
+        f"{_g(findings['lemma4_paper_margin'])} (fails at x~_des); error form: "
+        f"min {_g(findings['lemma4_error_margin'])} (holds)."
+    )
+    lines.append(
+        f"- Lemma 1: {'holds' if findings['lemma1_holds_paper'] else 'FAILS'}; "
+        f"measured e(k+n|k) is {_g(findings['lemma1_ratio_at_n'])} of the bound."
+    )
+    f = findings["feasibility"]
+    lines.append(
+        f"- Feasibility bound: xi_max = {_g(f.xi_max_paper)} (paper L_f), "
+        f"<= {_g(f.xi_max_lower)} (true L_f); measured xi {_g(f.xi_measured)}: "
+        f"{'satisfied' if f.satisfied_paper else 'violated'}, yet the loops ran."
+    )
+    hover = findings["hover"]
+    lines.append(
+        f"- Plant + PID at hover: {'stable' if hover.stable else 'NOT stable'}, "
+        f"slowest pole {_g(hover.reduced_eigenvalues.real.max())} /s, least "
+        f"damping {_g(hover.damping.min(), 3)}."
+    )
+    iss = findings["iss"]
+    lines.append(
+        f"- J* (Lemma 5): decreased on {100 * iss.fraction_decreasing:.0f} % of "
+        f"{iss.steps} steps, largest increase {_g(iss.largest_increase)}; "
+        f"bound exceeded {iss.violations} times (L_z0 = {_g(iss.L_z0)}: vacuous)."
+    )
+    for a2, sos in findings["assumption2"]:
+        lines.append(
+            f"- Assumption 2, IBVS lambda = {_g(a2.gain)}: holds on "
+            f"{100 * a2.fraction_holding:.0f} % of samples (P = Q cannot work); "
+            f"SOS on the surrogate passes iff P >= {_g(sos['P_scale_needed'])} "
+            f"x the configured P."
+        )
+    return "\n".join(lines)
+
+
 def build_report(
     config: VerificationConfig | None = None, options: ReportOptions | None = None
 ):
@@ -641,4 +704,5 @@ def build_report(
         + ", ".join(f"{k} {v:.1f} s" for k, v in timings.items())
         + ".",
     ]
+    sections.insert(0, _summary(findings))
     return "\n\n".join(["\n".join(header)] + sections) + "\n", findings
