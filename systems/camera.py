@@ -27,8 +27,6 @@ x [j, j+1)`` (as ``CameraIntrinsics.normalized_bounds``); OpenCV's integer
 coordinates are pixel centres, ``u_cv = u - 0.5``.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 

@@ -21,8 +21,6 @@ parameter (the shoreline abscissa, or the blob's polar angle), the
 derivative of :func:`contour_at` in time.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 

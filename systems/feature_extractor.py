@@ -58,8 +58,6 @@ vertices, state and motion; before any, a regular N-gon of radius 0.1
 centred in the image stands in. Nothing non-finite is ever returned.
 """
 
-from __future__ import annotations
-
 import dataclasses
 import math
 

@@ -41,8 +41,6 @@ and resets its warm start; :class:`MpcStats` says which. A lost target
 gives the hover twist too (:meth:`VisualServoMpc.lost_target`).
 """
 
-from __future__ import annotations
-
 import copy
 import dataclasses
 import enum
@@ -156,15 +154,23 @@ class MpcConfig:
     # Prediction step Delta t [s]; the controller is meant to run every dt.
     dt: float = 0.05
     # Diagonal of Q, stage weight on e = x~ - x~_des [1/unit^2 of x~].
-    Q: tuple[float, ...] = (650.0, 650.0, 1.0, 180.0)
+    Q: list[float] = dataclasses.field(
+        default_factory=lambda: [650.0, 650.0, 1.0, 180.0]
+    )
     # Diagonal of R, one entry per free twist component (dof of them)
     # [s^2/m^2 for velocities, s^2/rad^2 for rates].
-    R: tuple[float, ...] = (5.0, 10.0, 300.0, 5.0)
+    R: list[float] = dataclasses.field(
+        default_factory=lambda: [5.0, 10.0, 300.0, 5.0]
+    )
     # Diagonal of P, terminal weight on e_n [1/unit^2 of x~].
-    P: tuple[float, ...] = (650.0, 650.0, 1.0, 180.0)
+    P: list[float] = dataclasses.field(
+        default_factory=lambda: [650.0, 650.0, 1.0, 180.0]
+    )
     # Twist limits |nu_p| < nu_max_p for [vx, vy, vz, wx, wy, wz]
     # [m/s, m/s, m/s, rad/s, rad/s, rad/s].
-    nu_max: tuple[float, ...] = (1.0, 1.0, 1.0, 0.5, 0.5, 0.5)
+    nu_max: list[float] = dataclasses.field(
+        default_factory=lambda: [1.0, 1.0, 1.0, 0.5, 0.5, 0.5]
+    )
     # Visibility (L1) and area (L2) barrier parameters.
     barrier: StateBarrierParams = dataclasses.field(default_factory=StateBarrierParams)
     # Free twist components: 4 (vx, vy, vz, wz; wx = wy = 0) or 6 [-].
