@@ -659,8 +659,9 @@ def _summary(findings) -> str:
         lines.append(
             f"- Assumption 2, IBVS lambda = {_g(a2.gain)}: holds on "
             f"{100 * a2.fraction_holding:.0f} % of samples (P = Q cannot work); "
-            f"SOS on the surrogate passes iff P >= {_g(sos['P_scale_needed'])} "
-            f"x the configured P."
+            f"SOS on the surrogate passes iff P is scaled by >= "
+            f"{_g(sos['P_scale_needed'])} "
+            f"(exact k of the LMI)."
         )
     return "\n".join(lines)
 
