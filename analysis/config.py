@@ -8,8 +8,6 @@ check the configuration the controller actually runs, plus the scene: the
 depth and the desired polygon.
 """
 
-from __future__ import annotations
-
 import dataclasses
 
 import numpy as np
