@@ -499,6 +499,8 @@ def _section_stability(config, options, records, findings):
         records, findings["L_f_paper"], L_F, L_E, config.horizon, c_lower
     )
     findings["iss"] = iss_paper
+    p_below_q = bool(np.all(config.P <= config.Q))
+    findings["P_below_Q"] = p_below_q
     a2_rows, sos_rows = [], []
     for gain in options.ibvs_gains:
         radius = _terminal_radius(config, gain)
@@ -597,13 +599,15 @@ def _section_stability(config, options, records, findings):
             sos_rows,
         ),  # fmt: skip
         "",
-        "With the configured P = Q, Assumption 2 cannot hold for any local "
-        "controller: E(f) >= 0 gives E(f) - E >= -e'Pe = -e'Qe, while "
-        "F >= e'Qe + nu'R nu, so E(f) - E + F >= nu'R nu >= 0, with equality "
-        "only for nu = 0, which leaves e unchanged. For the IBVS h the "
-        "samples need P scaled by the 'P scale needed' above, the surrogate "
-        "by k: its worst direction is the log-area error, weighted "
-        "q_3 = p_3 = 1 while the vz that corrects it costs r_vz = 300.",
+        f"Whenever P <= Q (here: {'yes' if p_below_q else 'no'}), Assumption "
+        "2 cannot hold for any local controller: E(f) >= 0 gives E(f) - E >= "
+        "-e'Pe >= -e'Qe, while F >= e'Qe + nu'R nu, so E(f) - E + F >= "
+        "nu'R nu >= 0, with equality only for nu = 0, which leaves e "
+        "unchanged. For the IBVS h the samples need P scaled by the 'P scale "
+        "needed' above, the surrogate by k (its worst direction is the "
+        "component whose error is cheap in Q and P but whose correcting "
+        "input is expensive in R: with the defaults, the log-area, "
+        "q_3 = p_3 = 1 against r_vz = 300).",
     ]
     return "\n".join(text)
 
@@ -658,7 +662,8 @@ def _summary(findings) -> str:
     for a2, sos in findings["assumption2"]:
         lines.append(
             f"- Assumption 2, IBVS lambda = {_g(a2.gain)}: holds on "
-            f"{100 * a2.fraction_holding:.0f} % of samples (P = Q cannot work); "
+            f"{100 * a2.fraction_holding:.0f} % of samples"
+            f"{' (P <= Q: no h can work)' if findings['P_below_Q'] else ''}; "
             f"SOS on the surrogate passes iff P is scaled by >= "
             f"{_g(sos['P_scale_needed'])} "
             f"(exact k of the LMI)."
