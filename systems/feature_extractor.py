@@ -405,9 +405,10 @@ def _centroid_flow(s, Z, nu):
     of g, ``[-vx/Z + xbar vz/Z + mean(xy) wx - (1 + mean(x^2)) wy + ybar wz,
     -vy/Z + ybar vz/Z + (1 + mean(y^2)) wx - mean(xy) wy - xbar wz]``."""
     x, y = s[:, 0], s[:, 1]
-    xbar, ybar = x.mean(), y.mean()
-    xy, xx, yy = np.mean(x * y), np.mean(x * x), np.mean(y * y)
-    vx, vy, vz, wx, wy, wz = nu
+    n = float(s.shape[0])
+    xbar, ybar = float(np.sum(x)) / n, float(np.sum(y)) / n
+    xy, xx, yy = float(x @ y) / n, float(x @ x) / n, float(y @ y) / n
+    vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
     return np.array(
         [
             -vx / Z + xbar * vz / Z + xy * wx - (1.0 + xx) * wy + ybar * wz,
@@ -538,11 +539,9 @@ class ContourFeatureTracker:
             predicted = point + center - previous_center
             dt = time - self.last.time
             if camera_twist is not None and dt > 0:
-                nu = np.asarray(camera_twist, dtype=float)
-                predicted += dt * (
-                    _centroid_flow(point[None], depth, nu)
-                    - _centroid_flow(previous_center[None], depth, nu)
-                )
+                pair = np.stack([point, previous_center])
+                flow = _centroid_flow(pair[:1], depth, camera_twist)
+                predicted += dt * (flow - _centroid_flow(pair[1:], depth, camera_twist))
             anchor_arc = nearest_outline_point(outline, predicted)
         reanchored = False
         vertices, anchor_point = polygon_from_outline(outline, N, anchor_arc)
@@ -566,14 +565,15 @@ class ContourFeatureTracker:
         """Eq. (velocity_errors_ekf): centroid rate minus ``L_hat nu_hat``."""
         previous = self.last
         dt = time - previous.time
-        rate = (vertices.mean(axis=0) - previous.vertices.mean(axis=0)) / dt
+        N = self.config.num_vertices
+        rate = (np.sum(vertices, axis=0) - np.sum(previous.vertices, axis=0)) / (N * dt)
         if camera_twist is not None:
             rate = rate - _centroid_flow(
                 0.5 * (vertices + previous.vertices),
                 0.5 * (depth + previous.depth),
-                np.asarray(camera_twist, dtype=float),
+                camera_twist,
             )
-        return np.tile(rate, self.config.num_vertices)
+        return np.tile(rate, N)
 
 
 class _ExtractorMemory:

@@ -1,0 +1,177 @@
+"""Benchmark: the feature extractor's per-frame time on 720 x 480 frames.
+
+Renders ``--frames`` frames of each scene up front with ``GroundRenderer``
+(a coastline seen from a drifting, slightly tilted drone, and a deformable
+target under a yawing camera; noise 3 levels, blur 0.7 px), then times
+``ContourFeatureTracker.process`` alone (``time.perf_counter_ns`` around
+the call), cycling through the frames ``--repeats`` times so each call sees
+a new, cache-cold image, as in a simulation. Prints the median and p99 per
+scene, for the default configuration and for variants side by side:
+
+- the default on 4 frames only (cache-warm: the image was just rendered,
+  as when the extractor follows the camera in a diagram);
+- ``downsample`` 1, 2 (default) and 4 (segmentation resolution);
+- ``outline_tolerance`` 0 (no ``approxPolyDP``);
+- the stages of the default pipeline: segmentation (``segment_region``),
+  outline (``region_outline``) and the rest (normalize, level, resample,
+  state, motion);
+- a peer: the image moments a plain OpenCV pipeline gives (full-resolution
+  ``inRange``-style threshold and ``cv2.moments``), what the paper's
+  moment-based baseline computes.
+
+Goal (issue 4): p99 under 0.5 ms. Run: ``python bench/extractor_bench.py``.
+"""
+
+import argparse
+import dataclasses
+import math
+import platform
+import time
+
+import cv2
+import numpy as np
+from pydrake.math import RigidTransform, RollPitchYaw
+
+from systems.camera import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from systems.contour_source import CoastlineConfig, contour_at, deformable_target_preset
+from systems.feature_extractor import (
+    ContourFeatureTracker,
+    ExtractorConfig,
+    SegmentationConfig,
+    region_outline,
+    segment_region,
+)
+
+__all__ = ["main"]
+
+
+def render_scene(scene: str, frames: int):
+    """``[(image, roll, pitch, altitude, time, twist_V)]`` of one scene."""
+    samples = []
+    if scene == "coastline":
+        config = CoastlineConfig(seed=1)
+        renderer = GroundRenderer(DownwardCameraConfig(noise_std=3.0, blur_sigma=0.7))
+        for k in range(frames):
+            t = k / 30.0
+            roll, pitch = 0.05 * math.sin(t), 0.04 * math.cos(0.7 * t)
+            X_WB = RigidTransform(RollPitchYaw(roll, pitch, 0.3), [t, 0.0, 15.0])
+            image = renderer.render(X_WB, contour_at(config, t)[0], t)
+            samples.append((image, roll, pitch, 15.0, t, np.zeros(6)))
+    else:
+        config = deformable_target_preset("wobbling_amoeba")
+        renderer = GroundRenderer(
+            DownwardCameraConfig(
+                region_rgb=TARGET_RGB,
+                background_rgb=GRASS_RGB,
+                noise_std=3.0,
+                blur_sigma=0.7,
+            )
+        )
+        twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.2])
+        for k in range(frames):
+            t = k / 30.0
+            X_WB = RigidTransform(RollPitchYaw(0.0, 0.0, 0.2 * t), [0.5, 0.2, 14.0])
+            image = renderer.render(X_WB, contour_at(config, t)[0], t)
+            samples.append((image, 0.0, 0.0, 14.0, t, twist))
+    return samples
+
+
+def time_calls(call, samples, repeats: int):
+    """Per-call times [ms] of ``call(sample, repeat)`` over all samples."""
+    for sample in samples[:5]:
+        call(sample, -1)
+    times = []
+    for repeat in range(repeats):
+        for sample in samples:
+            start = time.perf_counter_ns()
+            call(sample, repeat)
+            times.append(time.perf_counter_ns() - start)
+    return np.array(times) * 1e-6
+
+
+def tracker_call(config: ExtractorConfig):
+    tracker = ContourFeatureTracker(config)
+
+    def call(sample, repeat):
+        image, roll, pitch, altitude, t, twist = sample
+        tracker.process(
+            image,
+            roll=roll,
+            pitch=pitch,
+            altitude=altitude,
+            time=t + 100.0 * (repeat + 1),
+            camera_twist=twist,
+        )
+
+    return call
+
+
+def moments_peer(sample, repeat):
+    """Plain OpenCV image moments at full resolution (centroid, area)."""
+    image = sample[0]
+    score = cv2.subtract(cv2.extractChannel(image, 2), cv2.extractChannel(image, 0))
+    _, mask = cv2.threshold(score, 40, 255, cv2.THRESH_BINARY)
+    moments = cv2.moments(mask, binaryImage=True)
+    return moments["m10"] / max(moments["m00"], 1.0), moments["m00"]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int, default=120, help="frames a scene")
+    parser.add_argument("--repeats", type=int, default=10, help="passes over them")
+    args = parser.parse_args(argv)
+
+    default = ExtractorConfig()
+    segmentation = default.segmentation
+    variants = {
+        "default (downsample 2, approxPolyDP 1 px)": tracker_call(default),
+        "downsample 1": tracker_call(
+            dataclasses.replace(
+                default,
+                segmentation=dataclasses.replace(segmentation, downsample=1),
+            )
+        ),
+        "downsample 4": tracker_call(
+            dataclasses.replace(
+                default,
+                segmentation=SegmentationConfig(downsample=4, opening_size=1),
+            )
+        ),
+        "no approxPolyDP": tracker_call(
+            dataclasses.replace(
+                default,
+                segmentation=dataclasses.replace(segmentation, outline_tolerance=0.0),
+            )
+        ),
+        "stage: segmentation": lambda s, r: segment_region(s[0], segmentation),
+        "stage: segmentation + outline": lambda s, r: region_outline(
+            segment_region(s[0], segmentation),
+            segmentation.downsample,
+            segmentation.outline_tolerance,
+        ),
+        "peer: full-res threshold + cv2.moments": moments_peer,
+    }
+    print(
+        f"extractor bench: {args.frames} frames x {args.repeats} passes, 720 x 480, "
+        f"{platform.processor() or platform.machine()}, Python "
+        f"{platform.python_version()}, OpenCV {cv2.__version__}"
+    )
+    print("| scene | variant | median ms | p99 ms | max ms |")
+    print("|---|---|---|---|---|")
+    for scene in ("coastline", "target"):
+        samples = render_scene(scene, args.frames)
+        runs = [(name, call, samples) for name, call in variants.items()]
+        runs.insert(
+            1, ("default, cache-warm (4 frames)", tracker_call(default), samples[:4])
+        )
+        for name, call, frames in runs:
+            repeats = args.repeats * max(1, len(samples) // len(frames))
+            times = time_calls(call, frames, repeats)
+            print(
+                f"| {scene} | {name} | {np.median(times):.3f} | "
+                f"{np.percentile(times, 99):.3f} | {times.max():.3f} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
