@@ -430,3 +430,29 @@ def test_extractor_system_in_a_diagram():
     assert F * np.abs(vertices - expected.vertices).max() < 0.05
     motion = extractor.get_target_motion_output_port().Eval(context)
     np.testing.assert_allclose(motion, expected.target_motion, atol=1e-3)
+
+
+def test_extractor_system_without_image_delay_and_bad_arguments():
+    """image_delay=0 pairs each image with the pose sampled with it."""
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    X_WB = _pose((0.1, -0.05, 0.2), [0.2, 0.1, 12.0])
+    image = ImageRgba8U(720, 480)
+    image.mutable_data[:] = GroundRenderer(TARGET_CAMERA).render(X_WB, p_WP)
+    extractor = ContourFeatureExtractor(image_delay=0)
+    context = extractor.CreateDefaultContext()
+    assert extractor.get_status_output_port().Eval(context)[0] == FeatureStatus.LOST
+    assert np.all(np.isfinite(extractor.get_state_output_port().Eval(context)))
+    extractor.get_color_image_input_port().FixValue(context, image)
+    extractor.get_pose_input_port().FixValue(context, X_WB)
+    simulator = Simulator(extractor, context)
+    simulator.AdvanceTo(0.01)  # the update at t = 0, camera_twist unconnected
+    expected = _extract(GroundRenderer(TARGET_CAMERA), p_WP, X_WB)
+    assert extractor.get_status_output_port().Eval(context)[0] == FeatureStatus.VALID
+    np.testing.assert_allclose(
+        extractor.get_vertices_output_port().Eval(context),
+        expected.vertices.reshape(-1),
+        atol=1e-12,
+    )
+    assert extractor.get_depth_output_port().Eval(context)[0] == pytest.approx(12.0)
+    with pytest.raises(ValueError, match="image_delay"):
+        ContourFeatureExtractor(image_delay=2)
