@@ -35,6 +35,7 @@ __all__ = [
     "heading_command_to_level_twist",
     "camera_to_level_points",
     "level_to_camera_points",
+    "level_camera_twist_from_state",
 ]
 
 # Columns are the camera axes expressed in B: x_C = -y_B (right),
@@ -165,3 +166,24 @@ def level_to_camera_points(s_V, roll, pitch):
     """The inverse of :func:`camera_to_level_points`."""
     R_HB = rotation_y(pitch) @ rotation_x(roll)
     return _rotate_rays(R_BC.T @ R_HB.T @ R_BC, s_V)
+
+
+def level_camera_twist_from_state(yaw, velocity_W, yaw_rate):
+    """The twist of the level camera V of a vehicle, expressed in V.
+
+    V moves with the body origin and turns with its yaw only, so its
+    twist is the body's velocity and yaw rate, rotated into V:
+    ``v_V = R_BC^T R_WH^T v_W`` and ``w_V = R_BC^T [0, 0, yaw_rate]``.
+
+    Args:
+        yaw: the body's yaw [rad].
+        velocity_W: ``(3,)`` velocity of the body origin in W [m/s].
+        yaw_rate: the yaw angle's rate [rad/s].
+
+    Returns:
+        ``(6,)`` ``[vx, vy, vz, wx, wy, wz]`` of V in V [m/s, rad/s].
+    """
+    v_H = rotation_z(yaw).T @ np.asarray(velocity_W)
+    return heading_command_to_level_twist(
+        np.array([v_H[0], v_H[1], v_H[2], yaw_rate], dtype=v_H.dtype)
+    )

@@ -1,0 +1,228 @@
+"""The paper's coastline study as a Drake diagram.
+
+::
+
+    EvolvingContourSource --contour_W--> DownwardCamera --color_image-->
+    ContourFeatureExtractor --vertices, x~, depth, status, ds/dt-->
+    VisualServoMpcSystem --heading_command (+ forward feed-forward)-->
+    CascadedPidController --propeller_force--> QuadrotorPlant --X_WB--> ...
+
+The NMPC works in the level camera frame (the extractor maps the points);
+its twist is mapped to the heading frame for the autopilot (the paper's
+"Multirotor Low-Level Control"), and the forward speed along the coast is
+added there as a feed-forward. The extractor is told the twist the level
+camera actually made (from the plant's state) for its target-motion
+estimate.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.geometry import Meshcat, SceneGraph
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
+
+from diagrams.ground import AddCoastlineGround
+from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
+from diagrams.scenarios import CoastlineTrackingScenario
+from systems.camera import GroundRenderer
+from systems.cascaded_pid import CascadedPidController
+from systems.contour_source import (
+    EvolvingContourSource,
+    contour_at,
+    num_contour_points,
+)
+from systems.feature_extractor import ContourFeatureTracker
+from systems.level_camera_twist import LevelCameraTwist
+from systems.quadrotor_geometry import QuadrotorGeometry
+from systems.quadrotor_plant import QuadrotorPlant
+
+__all__ = [
+    "CoastlineTrackingDiagram",
+    "DesiredCoastlineFeatures",
+    "InitialCoastlineState",
+    "MakeCoastlineTrackingDiagram",
+]
+
+
+@dataclasses.dataclass
+class CoastlineTrackingDiagram:
+    """What :func:`MakeCoastlineTrackingDiagram` returns."""
+
+    diagram: object
+    plant: QuadrotorPlant
+    source: EvolvingContourSource
+    loggers: dict  # VectorLogSinks keyed as RunSimulation expects
+    x_desired: np.ndarray  # the desired polygon state
+    initial_state: np.ndarray  # the plant's initial state
+    recorder: object  # CameraViewRecorder, or None
+    visualizer: object  # MeshcatVisualizer, or None
+
+    def CreateInitialContext(self):
+        """A diagram context with the plant at :attr:`initial_state`."""
+        context = self.diagram.CreateDefaultContext()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        plant_context.SetContinuousState(self.initial_state)
+        return context
+
+
+def _seeded_coastline(scenario):
+    return dataclasses.replace(scenario.coastline, seed=scenario.seed)
+
+
+def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
+    """The polygon state the extractor reports at the desired view.
+
+    The desired view: a straight, calm coast straight up the image (the
+    drone's heading along the shore), the waterline ``waterline_offset``
+    from the image centre, the sea on the image's left, seen level from
+    ``altitude``. Rendering that view and extracting it gives x~_des in
+    the extractor's own conventions (vertex mean, reference vertices).
+    """
+    straight = dataclasses.replace(
+        scenario.coastline,
+        direction=0.0,
+        center_W=[0.0, 0.0],
+        waves=[],
+        shape_amplitude=0.0,
+        tide_amplitude=0.0,
+    )
+    points, _ = contour_at(straight, 0.0)
+    h = scenario.altitude
+    # Camera x is -y_B: the waterline y_W = 0 is at image x = y_drone / h.
+    X_WB = RigidTransform([0.0, scenario.waterline_offset * h, h])
+    camera = dataclasses.replace(scenario.camera, noise_std=0.0, blur_sigma=0.0)
+    image = GroundRenderer(camera).render(X_WB, points, 0.0)
+    tracker = ContourFeatureTracker(scenario.extractor, scenario.extractor_intrinsics)
+    frame = tracker.process(image, 0.0, 0.0, h)
+    if not frame.status.has_features:
+        raise ValueError(
+            f"the desired coastline view gives no features ({frame.status.name}); "
+            f"check altitude={h!r} and waterline_offset={scenario.waterline_offset!r}"
+        )
+    return frame.state
+
+
+def InitialCoastlineState(scenario: CoastlineTrackingScenario) -> np.ndarray:
+    """The plant's initial state: over the shore at ``initial_along_shore``,
+    ``initial_lateral_error`` landward of the desired view, yawed by
+    ``initial_yaw_error`` from the shore's mean direction, at rest."""
+    coastline = _seeded_coastline(scenario)
+    points, _ = contour_at(coastline, 0.0)
+    waterline = points[: coastline.num_waterline_points, :2]
+    tangent = np.array([math.cos(coastline.direction), math.sin(coastline.direction)])
+    normal = np.array([-tangent[1], tangent[0]])
+    center = np.asarray(coastline.center_W, dtype=float)
+    along = (waterline - center) @ tangent
+    i = int(np.argmin(np.abs(along - scenario.initial_along_shore)))
+    offset = float((waterline[i] - center) @ normal)
+    lateral = (
+        offset
+        + scenario.waterline_offset * scenario.altitude
+        - scenario.initial_lateral_error
+    )
+    p = center + along[i] * tangent + lateral * normal
+    state = np.zeros(12)
+    state[:3] = [p[0], p[1], scenario.altitude]
+    state[5] = coastline.direction + scenario.initial_yaw_error
+    return state
+
+
+def MakeCoastlineTrackingDiagram(
+    scenario: CoastlineTrackingScenario,
+    meshcat: Meshcat | None = None,
+    *,
+    record_video: bool = True,
+) -> CoastlineTrackingDiagram:
+    """Builds the coastline-tracking loop of the paper.
+
+    Args:
+        scenario: the typed scenario.
+        meshcat: draw the drone, the ground, the waterline, the camera's
+            footprint and the trail there; headless if None.
+        record_video: keep the camera's frames for a video.
+    """
+    builder = DiagramBuilder()
+    coastline = _seeded_coastline(scenario)
+    M = num_contour_points(coastline)
+    source = builder.AddNamedSystem("coastline", EvolvingContourSource(coastline))
+    plant = builder.AddNamedSystem("quadrotor", QuadrotorPlant(scenario.quadrotor))
+    pid = builder.AddNamedSystem(
+        "cascaded_pid", CascadedPidController(scenario.quadrotor, scenario.pid)
+    )
+    builder.Connect(pid.get_output_port(), plant.get_propeller_force_input_port())
+    builder.Connect(plant.get_state_output_port(), pid.GetInputPort("state"))
+    wind = builder.AddNamedSystem("wind_W", ConstantVectorSource(scenario.wind_W))
+    builder.Connect(wind.get_output_port(), plant.get_disturbance_force_input_port())
+
+    x_desired = DesiredCoastlineFeatures(scenario)
+    X_WB = plant.get_pose_output_port()
+    loop = AddSensingAndControl(
+        builder,
+        scenario,
+        source.get_contour_output_port(),
+        M,
+        X_WB,
+        x_desired,
+        record_video=record_video,
+    )
+    # Feed-forward along the coast, in the heading frame and in V.
+    feed_forward_H = np.array([scenario.forward_speed, 0.0, 0.0, 0.0])
+    command = builder.AddNamedSystem("velocity_command", Adder(2, 4))
+    feed_forward = builder.AddNamedSystem(
+        "feed_forward_H", ConstantVectorSource(feed_forward_H)
+    )
+    builder.Connect(
+        loop.mpc.GetOutputPort("heading_command"), command.get_input_port(0)
+    )
+    builder.Connect(feed_forward.get_output_port(), command.get_input_port(1))
+    builder.Connect(command.get_output_port(), pid.GetInputPort("velocity_command"))
+    # The extractor's target-motion estimate subtracts the motion the camera
+    # actually made (the paper's nu_hat), measured from the plant's state.
+    measured = builder.AddNamedSystem("level_camera_twist", LevelCameraTwist())
+    builder.Connect(plant.get_state_output_port(), measured.get_input_port())
+    builder.Connect(
+        measured.get_output_port(), loop.extractor.get_camera_twist_input_port()
+    )
+
+    loggers = dict(loop.loggers)
+    loggers["vehicle_state"] = LogVectorOutput(
+        plant.get_state_output_port(), builder, publish_period=0.05
+    )
+    loggers["vehicle_state"].set_name("log_vehicle_state")
+
+    visualizer = None
+    initial_state = InitialCoastlineState(scenario)
+    if meshcat is not None:
+        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
+        QuadrotorGeometry.AddToBuilder(
+            builder, X_WB, scene_graph, arm_length=scenario.quadrotor.arm_length
+        )
+        AddCoastlineGround(scene_graph, coastline)
+        visualizer = AddMeshcat(
+            builder,
+            scene_graph,
+            meshcat,
+            scenario,
+            X_WB,
+            source.get_contour_output_port(),
+            M,
+            closed_contour=False,
+        )
+        start = initial_state[:3]
+        heading = np.array([math.cos(initial_state[5]), math.sin(initial_state[5]), 0])
+        ConfigureMeshcatView(meshcat, start - 40 * heading + [0, 0, 35], start)
+    diagram = builder.Build()
+    diagram.set_name("coastline_tracking")
+    return CoastlineTrackingDiagram(
+        diagram=diagram,
+        plant=plant,
+        source=source,
+        loggers=loggers,
+        x_desired=x_desired,
+        initial_state=initial_state,
+        recorder=loop.recorder,
+        visualizer=visualizer,
+    )
