@@ -213,7 +213,7 @@ def MakeCoastlineTrackingDiagram(
         )
         start = initial_state[:3]
         heading = np.array([math.cos(initial_state[5]), math.sin(initial_state[5]), 0])
-        ConfigureMeshcatView(meshcat, start - 40 * heading + [0, 0, 35], start)
+        ConfigureMeshcatView(meshcat, start - 22 * heading + [0, 0, 22], start)
     diagram = builder.Build()
     diagram.set_name("coastline_tracking")
     return CoastlineTrackingDiagram(

@@ -81,13 +81,37 @@ class VisualizationConfig:
         )
 
 
+# The closed loops solve with the real-time Gauss-Newton iterations: IPOPT
+# through Drake (limited-memory Hessian) has a p99 above the 50 ms control
+# period (bench/README.md); it stays the reference the RTI is checked
+# against, and ``--set mpc.solver=ipopt`` selects it.
+CLOSED_LOOP_SOLVER = "rti"
+
+# Inset of the extractor's level-frame window for the coastline
+# [normalized]: a tilt of 14 degrees moves the view by about 0.25.
+COASTLINE_WINDOW_INSET = 0.25
+
+
+def _coastline_extractor():
+    return ExtractorConfig(level_window_inset=COASTLINE_WINDOW_INSET)
+
+
 def _coastline_mpc():
     # The sea region in view is large: the area bounds bracket half the
-    # image (2.7 normalized^2 at the authors' camera) with room on both
-    # sides; the NMPC runs on the level camera with the drone's 4 DoF.
+    # level window (1.7 normalized^2 at the authors' camera) with room on
+    # both sides; the field of view of the barrier is the window. The NMPC
+    # runs on the level camera with the drone's 4 DoF.
+    x_min, x_max, y_min, y_max = CameraIntrinsics().normalized_bounds()
+    inset = COASTLINE_WINDOW_INSET
     return MpcConfig(
-        barrier=StateBarrierParams(area_bounds=[0.4, 5.0], delta=0.4),
+        barrier=StateBarrierParams(
+            fov_bounds=[x_min + inset, x_max - inset, y_min + inset, y_max - inset],
+            gamma=[0.3, 0.2],
+            area_bounds=[0.2, 3.2],
+            delta=0.3,
+        ),
         nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5],
+        solver=CLOSED_LOOP_SOLVER,
     )
 
 
@@ -100,6 +124,7 @@ def _deformable_target_mpc():
         Q=[650.0, 650.0, 100.0, 180.0],
         P=[650.0, 650.0, 100.0, 180.0],
         R=[5.0, 10.0, 30.0, 5.0],
+        solver=CLOSED_LOOP_SOLVER,
     )
 
 
@@ -125,7 +150,7 @@ class CoastlineTrackingScenario:
     camera: DownwardCameraConfig = dataclasses.field(
         default_factory=DownwardCameraConfig
     )
-    extractor: ExtractorConfig = dataclasses.field(default_factory=ExtractorConfig)
+    extractor: ExtractorConfig = dataclasses.field(default_factory=_coastline_extractor)
     # What the extractor believes; the camera's true intrinsics by default.
     extractor_intrinsics: CameraIntrinsics = dataclasses.field(
         default_factory=CameraIntrinsics

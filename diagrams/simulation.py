@@ -102,18 +102,26 @@ class SimulationResult:
 
 
 def _summary(result_times, errors: FeatureErrors, status, fraction=1 / 3):
-    """Mean absolute errors over the last ``fraction`` of the run, and the
-    final values."""
+    """Mean absolute errors over the last ``fraction`` of the run, the
+    final values (of the last frame with features) and the smallest
+    constraint values. NaN where no frame had features."""
     summary = {}
     if result_times.size == 0:
         return summary
     tail = result_times >= result_times[-1] * (1 - fraction)
+    with_features = np.flatnonzero(np.isfinite(errors.centroid_u))
     for name in ("centroid_u", "centroid_v", "area", "angle"):
         series = getattr(errors, name)
-        summary[f"final_{name}"] = float(series[-1])
-        summary[f"tail_mean_abs_{name}"] = float(np.mean(np.abs(series[tail])))
-    summary["min_L1"] = float(np.min(errors.L1))
-    summary["min_L2"] = float(np.min(errors.L2))
+        last = series[with_features[-1]] if with_features.size else np.nan
+        summary[f"final_{name}"] = float(last)
+        tail_values = np.abs(series[tail & np.isfinite(series)])
+        summary[f"tail_mean_abs_{name}"] = (
+            float(np.mean(tail_values)) if tail_values.size else float("nan")
+        )
+    for name in ("L1", "L2"):
+        series = getattr(errors, name)
+        finite = series[np.isfinite(series)]
+        summary[f"min_{name}"] = float(np.min(finite)) if finite.size else float("nan")
     lost = np.isin(status, [FeatureStatus.LOST, FeatureStatus.DEGENERATE])
     summary["lost_fraction"] = float(np.mean(lost))
     return summary
@@ -223,6 +231,9 @@ def RunSimulation(
     status_codes = status_codes[:count, 0].astype(int)
     valid = np.isin(status_codes, [FeatureStatus.VALID, FeatureStatus.PARTIAL])
     errors = feature_errors(features, np.asarray(desired), intrinsics, barrier)
+    # Frames without features hold stale values: they are gaps (NaN).
+    for field in dataclasses.fields(FeatureErrors):
+        getattr(errors, field.name)[~valid] = np.nan
     result = SimulationResult(
         times=times,
         features=features,

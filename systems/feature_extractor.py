@@ -20,7 +20,11 @@ Pipeline (:class:`ContourFeatureTracker`, the pure core, one frame):
    to the level frame V with the attitude (``camera_to_level_points``, the
    paper's level-frame mapping): the outline is what a camera with zero
    roll and pitch at the same place would see. Rays that are not in front
-   of V make the frame ``DEGENERATE``.
+   of V make the frame ``DEGENERATE``. With ``level_window_inset > 0`` the
+   outline is then clipped to a fixed window of V inset from the image
+   borders: a region the image border cuts (a coastline's sea) keeps its
+   shape when the drone rolls and pitches, which the image border alone,
+   tilted with the camera, would not give.
 4. **Resample** the closed outline in V to exactly ``N`` vertices, equally
    spaced in arc length, turning with positive signed area (from the
    image's +x towards +y), placed symmetrically about an *anchor* point of
@@ -72,6 +76,7 @@ from model.camera import CameraIntrinsics
 from model.frames import R_BC, rotation_x, rotation_y
 from model.polygon import polygon_state
 from model.status import FeatureStatus
+from systems.camera import clip_polygon_to_box
 
 __all__ = [
     "SegmentationConfig",
@@ -151,6 +156,12 @@ class ExtractorConfig:
     max_reference_angle: float = math.pi / 3  # re-anchor beyond |a| [rad]
     min_depth: float = 0.1  # floor of the depth output [m]
     frame_rate: float = 30.0  # sampling rate, the camera's [Hz]
+    # Inset of the level-frame window from the image borders [normalized];
+    # 0 for none. The region is clipped to this fixed window of the level
+    # camera V, so a region the image border cuts (a coastline's sea) does
+    # not change shape with roll and pitch; the inset must exceed the image
+    # shift the tilt causes (about tan(tilt)).
+    level_window_inset: float = 0.0
 
     def __post_init__(self):
         owner = "ExtractorConfig"
@@ -171,6 +182,7 @@ class ExtractorConfig:
             "max_reference_angle": 0 < self.max_reference_angle < math.pi / 2,
             "min_depth": self.min_depth > 0,
             "frame_rate": self.frame_rate > 0,
+            "level_window_inset": 0 <= self.level_window_inset < 0.9,
         }
         for name, ok in checks.items():
             value = getattr(self, name)
@@ -433,6 +445,14 @@ class ContourFeatureTracker:
     ):
         self.config = dataclasses.replace(config or ExtractorConfig())
         self.intrinsics = dataclasses.replace(intrinsics or CameraIntrinsics())
+        self._window = None
+        inset = self.config.level_window_inset
+        if inset > 0:
+            x_min, x_max, y_min, y_max = self.intrinsics.normalized_bounds()
+            self._window = (
+                np.array([x_min + inset, y_min + inset]),
+                np.array([x_max - inset, y_max - inset]),
+            )
         self.reset()
 
     def reset(self):
@@ -522,6 +542,15 @@ class ContourFeatureTracker:
             s_C = _camera_to_level(s_C, roll, pitch)
             if s_C is None:
                 return FeatureStatus.DEGENERATE, None
+        if self._window is not None:
+            lower, upper = self._window
+            clipped = clip_polygon_to_box(s_C, lower, upper)
+            if clipped.shape[0] < 3:
+                return FeatureStatus.LOST, None
+            touches = touches or clipped.shape[0] != s_C.shape[0] or not np.allclose(
+                clipped, s_C
+            )
+            s_C = clipped
         outline = Outline(s_C)
         if not outline.area > 0:
             return FeatureStatus.DEGENERATE, None

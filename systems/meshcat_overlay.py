@@ -22,36 +22,61 @@ __all__ = ["AnimatedPolyline", "SceneOverlay", "camera_footprint_W"]
 
 
 class AnimatedPolyline:
-    """A pool of ``capacity`` segments under ``path``, redrawn on demand."""
+    """A pool of ``capacity`` segments under ``path``, redrawn on demand.
+
+    A slot whose segment has not changed sends nothing, so a recording
+    holds only what moved.
+    """
 
     def __init__(
         self, meshcat: Meshcat, path: str, capacity: int, rgba: Rgba, width: float = 0.1
     ):
         self._meshcat = meshcat
         self._path = path
-        self._capacity = capacity
+        self.capacity = capacity
         self._shown = np.zeros(capacity, dtype=bool)
+        self._drawn = np.full((capacity, 6), np.nan)
+        self._next = 0
+        self._last_point = None
         for i in range(capacity):
             meshcat.SetObject(f"{path}/{i}", Box(1.0, width, width), rgba)
             meshcat.SetProperty(f"{path}/{i}", "visible", False)
 
     def Draw(self, points: np.ndarray, time: float | None = None):
-        """Draws the polyline through ``points`` ``(K, 3)``, truncated."""
+        """Draws the polyline through ``points`` ``(K, 3)``, truncated to
+        the capacity; the other slots are hidden."""
         points = np.asarray(points, dtype=float)
         count = 0
         if points.shape[0] >= 2:
             a, b = points[:-1], points[1:]
             lengths = np.linalg.norm(b - a, axis=1)
-            keep = np.flatnonzero(lengths > 1e-9)[: self._capacity]
+            keep = np.flatnonzero(lengths > 1e-9)[: self.capacity]
             for count, k in enumerate(keep, start=1):
-                self._draw_segment(count - 1, a[k], b[k], lengths[k], time)
-        for i in range(count, self._capacity):
+                self._draw_segment(count - 1, a[k], b[k], time)
+        for i in range(count, self.capacity):
             if self._shown[i]:
                 self._meshcat.SetProperty(f"{self._path}/{i}", "visible", False, time)
                 self._shown[i] = False
+                self._drawn[i] = np.nan
 
-    def _draw_segment(self, i, a, b, length, time):
+    def Append(self, point: np.ndarray, time: float | None = None):
+        """Extends a trail to ``point``, reusing the oldest slot when full."""
+        point = np.asarray(point, dtype=float)
+        if (
+            self._last_point is not None
+            and np.linalg.norm(point - self._last_point) > 1e-9
+        ):
+            self._draw_segment(self._next, self._last_point, point, time)
+            self._next = (self._next + 1) % self.capacity
+        self._last_point = point
+
+    def _draw_segment(self, i, a, b, time):
+        segment = np.concatenate([a, b])
+        if np.array_equal(segment, self._drawn[i]):
+            return
+        self._drawn[i] = segment
         path = f"{self._path}/{i}"
+        length = float(np.linalg.norm(b - a))
         x_axis = (b - a) / length
         # Any frame with x along the segment.
         helper = (
@@ -154,7 +179,6 @@ class SceneOverlay(LeafSystem):
             Rgba(1.0, 0.3, 0.8, 1.0),
             width=0.2,
         )
-        self._trail_points: list[np.ndarray] = []
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Draw)
         self.DeclareForcedPublishEvent(self._Draw)
 
@@ -171,8 +195,7 @@ class SceneOverlay(LeafSystem):
         self._footprint.Draw(
             camera_footprint_W(X_WB, self._intrinsics) + [0, 0, 0.05], t
         )
-        self._trail_points.append(p_WB.copy())
-        self._trail.Draw(np.array(self._trail_points[-self._trail._capacity - 1 :]), t)
+        self._trail.Append(p_WB, t)
 
 
 def _longest_run(points, mask):
