@@ -21,82 +21,19 @@ Examples:
 """
 
 import argparse
-import pathlib
 import sys
 
 from pydrake.geometry import StartMeshcat
 
+from diagrams.cli import add_common_arguments, print_summary, scenario_overrides
 from diagrams.coastline import MakeCoastlineTrackingDiagram
 from diagrams.outputs import WriteRunOutputs
 from diagrams.scenarios import (
     CoastlineTrackingScenario,
     LoadScenario,
-    overrides_to_yaml,
 )
 from diagrams.simulation import RunSimulation
 from systems.contour_source import contour_at
-
-
-def add_common_arguments(parser: argparse.ArgumentParser, default_output: str):
-    """The flags both closed-loop examples share."""
-    parser.add_argument("--scenario", type=pathlib.Path, help="a scenario YAML file")
-    parser.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario field (dotted keys, e.g. mpc.horizon=12), "
-        "or give a YAML string; repeatable",
-    )
-    parser.add_argument("--duration", type=float, help="simulated time [s]")
-    parser.add_argument("--seed", type=int, help="the scenario's seed")
-    parser.add_argument(
-        "--output-dir",
-        type=pathlib.Path,
-        default=pathlib.Path(default_output),
-        help=f"where results are written (default {default_output})",
-    )
-    parser.add_argument(
-        "--no-meshcat", action="store_true", help="no Meshcat server, no replay"
-    )
-    parser.add_argument(
-        "--no-video", action="store_true", help="do not record the camera's view"
-    )
-
-
-def scenario_overrides(args) -> list[str]:
-    """The ``--set`` overrides, then ``--duration`` and ``--seed``."""
-    assignments = list(args.set)
-    if args.duration is not None:
-        assignments.append(f"duration={args.duration!r}")
-    if args.seed is not None:
-        assignments.append(f"seed={args.seed}")
-    return overrides_to_yaml(assignments)
-
-
-def print_summary(result, written):
-    summary = result.summary
-    print(f"termination: {result.termination}")
-    print(
-        f"simulated {summary['simulated_time']:.1f} s in {result.wall_time:.1f} s "
-        f"of wall time"
-    )
-    print(
-        "tail-mean |error| (last third): "
-        f"u {summary['tail_mean_abs_centroid_u']:.1f} px, "
-        f"v {summary['tail_mean_abs_centroid_v']:.1f} px, "
-        f"area {summary['tail_mean_abs_area']:.3f}, "
-        f"angle {summary['tail_mean_abs_angle']:.2f} deg"
-    )
-    print(
-        "final error: "
-        f"u {summary['final_centroid_u']:.1f} px, "
-        f"v {summary['final_centroid_v']:.1f} px, "
-        f"area {summary['final_area']:.3f}, "
-        f"angle {summary['final_angle']:.2f} deg"
-    )
-    for kind, path in written.items():
-        print(f"wrote {kind}: {path}")
 
 
 def main(argv=None):
