@@ -3,15 +3,17 @@
 A scenario nests the configurations of every system in the loop and
 Drake's ``SimulatorConfig``. :func:`LoadScenario` layers a YAML file and a
 YAML override string on the defaults (as manipulation's ``LoadScenario``),
-then validates the whole tree: a bad value raises ``ValueError`` naming
-the field, an unknown key the YAML loader's error naming it.
+then validates the whole tree: an unknown key, a value of the wrong type
+or out of range raises ``ValueError`` naming the field.
 """
 
 import dataclasses
 import math
 import pathlib
+import typing
 
 import numpy as np
+import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
@@ -367,6 +369,61 @@ def _revalidate(obj):
     return type(obj)(**changes)
 
 
+def _field_types(schema) -> dict:
+    """Field name -> type of a dataclass or of a Drake config struct."""
+    if dataclasses.is_dataclass(schema):
+        return typing.get_type_hints(schema)
+    return {field.name: field.type for field in getattr(schema, "__fields__", ())}
+
+
+def _check_document(node, schema, path: str):
+    """Names the first unknown key or wrongly typed value of a YAML tree.
+
+    pydrake's loader says that a string is no float, but not where; this
+    walk over the parsed document and the scenario's schema says where.
+    """
+    if schema is float or schema is int:
+        if isinstance(node, bool) or not isinstance(node, int | float):
+            raise ValueError(f"{path} must be a number, got {node!r}")
+        if schema is int and isinstance(node, float) and not node.is_integer():
+            raise ValueError(f"{path} must be an integer, got {node!r}")
+        return
+    if schema is bool:
+        if not isinstance(node, bool):
+            raise ValueError(f"{path} must be true or false, got {node!r}")
+        return
+    if schema is str:
+        if not isinstance(node, str):
+            raise ValueError(f"{path} must be a string, got {node!r}")
+        return
+    if typing.get_origin(schema) is list:
+        if not isinstance(node, list):
+            raise ValueError(f"{path} must be a list, got {node!r}")
+        (item,) = typing.get_args(schema)
+        for i, value in enumerate(node):
+            _check_document(value, item, f"{path}[{i}]")
+        return
+    fields = _field_types(schema)
+    if fields:
+        if not isinstance(node, dict):
+            raise ValueError(f"{path} must be a mapping of fields, got {node!r}")
+        for key, value in node.items():
+            if key not in fields:
+                raise ValueError(
+                    f"{path}.{key} is not a field of {schema.__name__}; "
+                    f"its fields are {sorted(fields)}"
+                )
+            _check_document(value, fields[key], f"{path}.{key}")
+
+
+def _load_document(scenario, text: str, origin: str):
+    tree = yaml.safe_load(text)
+    if tree is None:
+        return scenario
+    _check_document(tree, type(scenario), f"{type(scenario).__name__} ({origin})")
+    return yaml_load_typed(data=text, defaults=scenario)
+
+
 def LoadScenario(
     *,
     filename: str | pathlib.Path | None = None,
@@ -383,19 +440,17 @@ def LoadScenario(
             :class:`DeformableTargetScenario`.
 
     Raises:
-        ValueError: naming the field, for a bad value or a missing file.
-        RuntimeError: (from the YAML loader) for an unknown key or a value
-            of the wrong type, naming it.
+        ValueError: naming the field, for an unknown key, a value of the
+            wrong type or out of range, or a missing file.
     """
     scenario = scenario_type()
     if filename is not None:
         path = pathlib.Path(filename)
         if not path.is_file():
             raise ValueError(f"scenario file {str(path)!r} does not exist")
-        scenario = yaml_load_typed(filename=str(path), defaults=scenario)
+        scenario = _load_document(scenario, path.read_text(), str(path))
     for document in [data] if isinstance(data, str) else data or []:
-        if document.strip():
-            scenario = yaml_load_typed(data=document, defaults=scenario)
+        scenario = _load_document(scenario, document, "overrides")
     return _revalidate(scenario)
 
 
