@@ -1,0 +1,236 @@
+"""The closed-loop diagrams: scenarios, factories and short runs."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_dump_typed
+from pydrake.systems.analysis import SimulatorConfig
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, Integrator, LogVectorOutput
+
+from diagrams.coastline import (
+    DesiredCoastlineFeatures,
+    InitialCoastlineState,
+    MakeCoastlineTrackingDiagram,
+)
+from diagrams.deformable import MakeDeformableTargetDiagram
+from diagrams.scenarios import (
+    CoastlineTrackingScenario,
+    DeformableTargetScenario,
+    LoadScenario,
+    SaveScenario,
+    overrides_to_yaml,
+)
+from diagrams.simulation import RunSimulation
+from model.barriers import StateBarrierParams
+from model.camera import CameraIntrinsics
+from model.status import FeatureStatus
+
+
+def _run(built, scenario):
+    return RunSimulation(
+        built.diagram,
+        built.loggers,
+        scenario.duration,
+        built.x_desired,
+        scenario.camera.intrinsics,
+        scenario.mpc.barrier,
+        scenario.simulator,
+        context=built.CreateInitialContext(),
+        progress=False,
+    )
+
+
+def _mean_abs(series, mask):
+    return float(np.nanmean(np.abs(series[mask])))
+
+
+@pytest.fixture(scope="module")
+def coastline_run():
+    scenario = LoadScenario(data="duration: 12.0")
+    built = MakeCoastlineTrackingDiagram(scenario, record_video=False)
+    return scenario, built, _run(built, scenario)
+
+
+def test_coastline_diagram_is_wired_and_named(coastline_run):
+    _, built, _ = coastline_run
+    diagram = built.diagram
+    assert diagram.get_name() == "coastline_tracking"
+    for name in (
+        "coastline",
+        "quadrotor",
+        "cascaded_pid",
+        "camera",
+        "feature_extractor",
+        "vs_nmpc",
+        "level_camera_twist",
+    ):
+        assert diagram.HasSubsystemNamed(name), name
+    assert set(built.loggers) == {
+        "features",
+        "status",
+        "camera_twist",
+        "mpc_stats",
+        "vehicle_state",
+    }
+
+
+def test_coastline_run_keeps_the_sea_in_view_and_converges(coastline_run):
+    """12 s along the coast at 1.5 m/s, from 5 m landward and 17 degrees of
+    yaw: the errors fall, and end within the bounds below."""
+    scenario, _, result = coastline_run
+    assert result.termination == "completed"
+    assert result.summary["simulated_time"] == pytest.approx(12.0)
+    # The sea stays in view: features in (almost) every frame, the normal
+    # status of a coastline is PARTIAL, and the barriers are never reached.
+    after_start = result.times > 0.2
+    assert np.all(np.isin(result.status[after_start], [FeatureStatus.PARTIAL]))
+    assert result.summary["min_L1"] > 0.5
+    assert result.summary["min_L2"] > 0.5
+    # The NMPC solved nearly every step.
+    assert np.mean(result.mpc_stats[:, 0]) > 0.95
+    e = result.errors
+    early = (result.times > 0.1) & (result.times < 2.0)
+    late = result.times > 8.0
+    assert _mean_abs(e.centroid_u, late) < 0.5 * _mean_abs(e.centroid_u, early)
+    assert _mean_abs(e.angle, late) < 0.5 * _mean_abs(e.angle, early)
+    # Bounds on the last third (measured: 10.8 px, 0.16, 0.94 deg).
+    assert result.summary["tail_mean_abs_centroid_u"] < 25.0
+    assert result.summary["tail_mean_abs_area"] < 0.3
+    assert result.summary["tail_mean_abs_angle"] < 4.0
+    # It flew along the coast, at its altitude.
+    path = result.vehicle_state
+    assert path[-1, 0] - path[0, 0] > 12.0
+    assert np.all(np.abs(path[:, 2] - scenario.altitude) < 1.0)
+    assert np.all(np.isfinite(path))
+
+
+def test_desired_and_initial_coastline_state(coastline_run):
+    scenario, built, _ = coastline_run
+    desired = DesiredCoastlineFeatures(scenario)
+    np.testing.assert_allclose(built.x_desired, desired)
+    # The sea is on the image's left; the straight waterline is aligned.
+    assert desired[0] < -0.3 and abs(desired[1]) < 1e-6 and abs(desired[3]) < 1e-6
+    state = InitialCoastlineState(scenario)
+    assert state[2] == scenario.altitude
+    assert state[5] == pytest.approx(scenario.initial_yaw_error)
+    # Moving the waterline right in the image grows the sea region.
+    shifted = dataclasses.replace(scenario, waterline_offset=0.2)
+    assert DesiredCoastlineFeatures(shifted)[2] > desired[2]
+
+
+def test_deformable_target_run_converges():
+    scenario = LoadScenario(
+        data="duration: 8.0", scenario_type=DeformableTargetScenario
+    )
+    built = MakeDeformableTargetDiagram(scenario, record_video=False)
+    assert built.diagram.get_name() == "deformable_target_tracking"
+    result = _run(built, scenario)
+    assert result.termination == "completed"
+    after_start = result.times > 0.2
+    assert np.all(result.status[after_start] == FeatureStatus.VALID)
+    e = result.errors
+    early = (result.times > 0.1) & (result.times < 1.0)
+    late = result.times > 6.0
+    for name in ("centroid_u", "centroid_v"):
+        series = getattr(e, name)
+        assert _mean_abs(series, late) < 0.2 * _mean_abs(series, early), name
+    # Measured: about 1 px at the end from 48 px; the breathing blob keeps
+    # the area error near its breathing amplitude.
+    assert result.summary["tail_mean_abs_centroid_u"] < 5.0
+    assert result.summary["tail_mean_abs_centroid_v"] < 5.0
+    # Roll and pitch held at zero all along.
+    np.testing.assert_array_equal(result.vehicle_state[:, 3:5], 0.0)
+
+
+def test_scenarios_round_trip_through_yaml(tmp_path):
+    for scenario_type in (CoastlineTrackingScenario, DeformableTargetScenario):
+        scenario = scenario_type()
+        scenario.seed = 5
+        scenario.mpc.horizon = 12
+        path = tmp_path / f"{scenario_type.__name__}.yaml"
+        SaveScenario(scenario, path)
+        loaded = LoadScenario(filename=path, scenario_type=scenario_type)
+        # (SimulatorConfig has no __eq__: compare the YAML.)
+        assert yaml_dump_typed(loaded) == yaml_dump_typed(scenario)
+        assert loaded.seed == 5 and loaded.mpc.horizon == 12
+
+
+def test_overrides_layer_on_file(tmp_path):
+    path = tmp_path / "scenario.yaml"
+    path.write_text("seed: 3\nmpc:\n  horizon: 14\n")
+    scenario = LoadScenario(
+        filename=path,
+        data=overrides_to_yaml(["mpc.horizon=8", "wind_W=[1.0, 0.0, 0.0]"]),
+    )
+    assert scenario.seed == 3
+    assert scenario.mpc.horizon == 8
+    assert scenario.wind_W == [1.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "document, field",
+    [
+        ("mpc:\n  horzion: 3\n", "mpc.horzion"),
+        ("mpc:\n  horizon: 0\n", "MpcConfig.horizon"),
+        ("camera:\n  frame_rate: fast\n", "camera.frame_rate"),
+        ("altitude: -3\n", "altitude"),
+        ("wind_W: [1.0, a, 0.0]\n", "wind_W[1]"),
+        ("coastline:\n  waves:\n  - {amplitude: -1.0}\n", "waves[0].amplitude"),
+        ("extractor_intrinsics:\n  width: 640\n", "extractor_intrinsics.width"),
+    ],
+)
+def test_bad_scenario_file_names_the_field(tmp_path, document, field):
+    path = tmp_path / "bad.yaml"
+    path.write_text(document)
+    with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        LoadScenario(filename=path)
+
+
+def test_missing_scenario_file_is_named(tmp_path):
+    with pytest.raises(ValueError, match="nowhere.yaml"):
+        LoadScenario(filename=tmp_path / "nowhere.yaml")
+
+
+def test_run_stops_with_a_reason_on_non_finite_state():
+    # An integrator fed +inf: its state is non-finite after the first step
+    # (a fixed-step integrator; error control would shrink the step first).
+    builder = DiagramBuilder()
+    blow_up = builder.AddSystem(ConstantVectorSource(np.full(4, np.inf)))
+    integrator = builder.AddSystem(Integrator(4))
+    builder.Connect(blow_up.get_output_port(), integrator.get_input_port())
+    loggers = {
+        key: LogVectorOutput(integrator.get_output_port(), builder)
+        for key in ("features", "vehicle_state")
+    }
+    for key, size in (("status", 1), ("camera_twist", 6), ("mpc_stats", 8)):
+        source = builder.AddSystem(ConstantVectorSource(np.zeros(size)))
+        loggers[key] = LogVectorOutput(source.get_output_port(), builder)
+    diagram = builder.Build()
+    fixed_step = SimulatorConfig(
+        integration_scheme="explicit_euler",
+        max_step_size=0.01,
+        use_error_control=False,
+    )
+    result = RunSimulation(
+        diagram,
+        loggers,
+        5.0,
+        np.zeros(4),
+        CameraIntrinsics(),
+        StateBarrierParams(),
+        fixed_step,
+        progress=False,
+    )
+    assert result.termination.startswith("non-finite state")
+    assert result.summary["simulated_time"] < 0.1
+    with pytest.raises(ValueError, match="duration"):
+        RunSimulation(
+            diagram,
+            loggers,
+            -1.0,
+            np.zeros(4),
+            CameraIntrinsics(),
+            StateBarrierParams(),
+        )
