@@ -45,8 +45,10 @@ DT = 0.05  # control period and prediction step [s]
 DEADLINE = 0.05  # [s]
 Q = (650.0, 650.0, 1.0, 180.0)  # the authors' weights
 R = {4: (5.0, 10.0, 300.0, 5.0), 6: (5.0, 10.0, 300.0, 50.0, 50.0, 5.0)}
-# "rti1": one Gauss-Newton iteration a step (the default "rti" does two).
-MODES = ("rti", "rti1", "ipopt", "casadi")
+# "rti": two Gauss-Newton iterations a step, each an unconstrained Newton
+# step of the barrier-augmented cost (qp_solver "newton"); "rti1": one;
+# "rti_clarabel": two, each a box-constrained QP solved by Clarabel.
+MODES = ("rti", "rti1", "rti_clarabel", "ipopt", "casadi")
 
 
 def polygon(N, radius, center, angle):
@@ -71,8 +73,11 @@ def mpc_config(mode, n, dof):
         P=Q,
         R=R[dof],
         dof=dof,
-        solver={"casadi": "ipopt", "rti1": "rti"}.get(mode, mode),
+        solver={"casadi": "ipopt", "rti1": "rti", "rti_clarabel": "rti"}.get(
+            mode, mode
+        ),
         rti_iterations=1 if mode == "rti1" else 2,
+        qp_solver="clarabel" if mode == "rti_clarabel" else "newton",
         max_solve_time=10.0,
         max_iterations=1000,
     )

@@ -50,8 +50,10 @@ import time
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.solvers import (
+    ChooseBestSolver,
     ClarabelSolver,
     IpoptSolver,
+    MakeSolver,
     MathematicalProgram,
     OsqpSolver,
     SnoptSolver,
@@ -104,7 +106,7 @@ STATS_FIELDS = (
 )
 
 _SOLVERS = ("ipopt", "snopt", "rti")
-_QP_SOLVERS = ("osqp", "clarabel")
+_QP_SOLVERS = ("osqp", "clarabel", "newton")
 _G_FORMS = ("exact", "paper")
 # Fraction of the distance to an input bound an RTI step may cover (as
 # IPOPT's fraction-to-the-boundary rule), so iterates stay strictly inside.
@@ -159,9 +161,7 @@ class MpcConfig:
     )
     # Diagonal of R, one entry per free twist component (dof of them)
     # [s^2/m^2 for velocities, s^2/rad^2 for rates].
-    R: list[float] = dataclasses.field(
-        default_factory=lambda: [5.0, 10.0, 300.0, 5.0]
-    )
+    R: list[float] = dataclasses.field(default_factory=lambda: [5.0, 10.0, 300.0, 5.0])
     # Diagonal of P, terminal weight on e_n [1/unit^2 of x~].
     P: list[float] = dataclasses.field(
         default_factory=lambda: [650.0, 650.0, 1.0, 180.0]
@@ -185,8 +185,10 @@ class MpcConfig:
     tolerance: float = 1e-6
     # Gauss-Newton QP iterations a solve in "rti" mode [iterations].
     rti_iterations: int = 2
-    # QP solver of "rti": "osqp" or "clarabel".
-    qp_solver: str = "clarabel"
+    # QP solver of "rti": "osqp", "clarabel" (box-constrained QP) or
+    # "newton" (the unconstrained Newton step of the barrier-augmented cost,
+    # cut to stay inside the limits).
+    qp_solver: str = "newton"
     # g(x~; s): "exact" or "paper" (row 3 as printed; see DESIGN.md).
     g_form: str = "exact"
     # Shifted-plan fallbacks before the hover twist [solves].
@@ -325,12 +327,23 @@ class VisualServoMpc:
             self._qp_cost = self._program.AddQuadraticCost(
                 np.eye(n * m), np.zeros(n * m), self._u, is_convex=True
             )
-            self._box = self._program.AddBoundingBoxConstraint(
-                -np.ones(n * m), np.ones(n * m), self._u
-            )
-            self._solver = (
-                OsqpSolver() if config.qp_solver == "osqp" else ClarabelSolver()
-            )
+            # "newton": no bounds in the QP. The input barrier B_nu is
+            # infinite at the limits, so the box is never active at the
+            # optimum; the Newton step of the barrier-augmented cost is
+            # solved by Drake's EqualityConstrainedQPSolver (a Cholesky
+            # factorisation) and cut by the fraction-to-the-boundary rule.
+            self._box = None
+            if config.qp_solver != "newton":
+                self._box = self._program.AddBoundingBoxConstraint(
+                    -np.ones(n * m), np.ones(n * m), self._u
+                )
+            self._solver = {
+                "osqp": OsqpSolver,
+                "clarabel": ClarabelSolver,
+                # Drake's choice for an unconstrained QP: its
+                # EqualityConstrainedQPSolver, which has no Python class.
+                "newton": lambda: MakeSolver(ChooseBestSolver(self._program)),
+            }[config.qp_solver]()
             self._options = SolverOptions()
             if config.qp_solver == "osqp":
                 for key, value in (
@@ -618,14 +631,20 @@ class VisualServoMpc:
             H[np.diag_indices(n_m)] += _HESSIAN_REGULARISATION * np.max(np.diag(H))
             u = U.reshape(-1)
             self._qp_cost.evaluator().UpdateCoefficients(H, gradient, 0.0, True)
-            self._box.evaluator().set_bounds(
-                -_FRACTION_TO_BOUNDARY * (limit + u),
-                _FRACTION_TO_BOUNDARY * (limit - u),
-            )
+            lower = -_FRACTION_TO_BOUNDARY * (limit + u)
+            upper = _FRACTION_TO_BOUNDARY * (limit - u)
+            if self._box is not None:
+                self._box.evaluator().set_bounds(lower, upper)
             result = self._solver.Solve(self._program, np.zeros(n_m), self._options)
             step = result.GetSolution(self._u)
             if not (result.is_success() and np.all(np.isfinite(step))):
                 return U, False, iterations, f"rti: QP {result.get_solution_result()}"
+            if self._box is None:
+                # Fraction to the boundary: the largest scaling of the step
+                # that keeps every component inside its (shrunk) bounds.
+                with np.errstate(divide="ignore"):
+                    room = np.where(step > 0, upper / step, lower / step)
+                step = step * min(1.0, float(np.min(room[step != 0], initial=1.0)))
             slope = gradient @ step
             if np.max(np.abs(step)) < _RTI_STEP_TOLERANCE or slope >= 0.0:
                 message = "rti: converged"

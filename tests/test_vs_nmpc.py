@@ -321,6 +321,30 @@ def test_closed_loop_ipopt_agrees_with_rti():
     assert error["rti"] == pytest.approx(error["ipopt"], rel=0.02)
 
 
+def test_newton_steps_agree_with_box_constrained_qps():
+    """The RTI's unconstrained Newton step (the default "newton") and the
+    box-constrained QP (Clarabel) give the same closed loop; with tight
+    limits the Newton step, cut at the boundary, stays inside them."""
+    center, half, angle, Z = INITIAL_POLYGONS[1]
+    trajectories = {}
+    for qp_solver in ("newton", "clarabel"):
+        config = MpcConfig(
+            solver="rti", qp_solver=qp_solver, Q=TEST_Q, P=TEST_Q, R=TEST_R4,
+            nu_max=[0.15, 0.15, 0.1, 0.5, 0.5, 0.05],
+        )  # fmt: skip
+        mpc = VisualServoMpc(config)
+        s, _, log = simulate(mpc, square(center, half, angle), Z, 3.0)
+        check_run(mpc, log, config)
+        trajectories[qp_solver] = np.array([polygon_state(e[2]) for e in log])
+    error = {k: np.abs(v - X_DESIRED).sum() for k, v in trajectories.items()}
+    assert error["newton"] == pytest.approx(error["clarabel"], rel=0.01)
+    # The tight limits shape the plan: with the default ones the first
+    # twist is beyond them.
+    wide = VisualServoMpc(MpcConfig(solver="rti", Q=TEST_Q, P=TEST_Q, R=TEST_R4))
+    nu, _ = wide.solve(square(center, half, angle), Z, X_DESIRED)
+    assert abs(nu[0]) > 0.15
+
+
 def test_closed_loop_six_dof_with_target_motion():
     config = MpcConfig(solver="rti", dof=6, Q=TEST_Q, P=TEST_Q, R=TEST_R6)
     mpc = VisualServoMpc(config)
