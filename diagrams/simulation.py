@@ -30,6 +30,7 @@ __all__ = [
     "FeatureErrors",
     "SimulationResult",
     "RunSimulation",
+    "RunScenario",
     "feature_errors",
 ]
 
@@ -252,3 +253,25 @@ def RunSimulation(
     result.summary["simulated_time"] = float(t)
     result.summary["wall_time"] = wall_time
     return result
+
+
+def RunScenario(built, scenario, *, progress: bool = True) -> SimulationResult:
+    """Runs a diagram built by ``MakeCoastlineTrackingDiagram`` or
+    ``MakeDeformableTargetDiagram`` for its scenario's duration.
+
+    Starts the Meshcat recording first when the diagram draws to Meshcat
+    (:func:`diagrams.outputs.WriteRunOutputs` stops and saves it).
+    """
+    if built.visualizer is not None:
+        built.visualizer.StartRecording(set_transforms_while_recording=True)
+    return RunSimulation(
+        built.diagram,
+        built.loggers,
+        scenario.duration,
+        built.x_desired,
+        scenario.camera.intrinsics,
+        scenario.mpc.barrier,
+        scenario.simulator,
+        context=built.CreateInitialContext(),
+        progress=progress,
+    )

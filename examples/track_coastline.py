@@ -32,7 +32,7 @@ from diagrams.scenarios import (
     CoastlineTrackingScenario,
     LoadScenario,
 )
-from diagrams.simulation import RunSimulation
+from diagrams.simulation import RunScenario
 from systems.contour_source import contour_at
 
 
@@ -54,18 +54,7 @@ def main(argv=None):
     built = MakeCoastlineTrackingDiagram(
         scenario, meshcat, record_video=not args.no_video
     )
-    if built.visualizer is not None:
-        built.visualizer.StartRecording(set_transforms_while_recording=True)
-    result = RunSimulation(
-        built.diagram,
-        built.loggers,
-        scenario.duration,
-        built.x_desired,
-        scenario.camera.intrinsics,
-        scenario.mpc.barrier,
-        scenario.simulator,
-        context=built.CreateInitialContext(),
-    )
+    result = RunScenario(built, scenario)
     contour_end, _ = contour_at(built.source.config, result.summary["simulated_time"])
     written = WriteRunOutputs(
         args.output_dir,

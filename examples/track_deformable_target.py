@@ -24,7 +24,7 @@ from diagrams.cli import add_common_arguments, print_summary, scenario_overrides
 from diagrams.deformable import MakeDeformableTargetDiagram
 from diagrams.outputs import WriteRunOutputs
 from diagrams.scenarios import DeformableTargetScenario, LoadScenario
-from diagrams.simulation import RunSimulation
+from diagrams.simulation import RunScenario
 from systems.contour_source import DEFORMABLE_TARGET_PRESETS, contour_at
 
 
@@ -52,18 +52,7 @@ def main(argv=None):
     built = MakeDeformableTargetDiagram(
         scenario, meshcat, record_video=not args.no_video
     )
-    if built.visualizer is not None:
-        built.visualizer.StartRecording(set_transforms_while_recording=True)
-    result = RunSimulation(
-        built.diagram,
-        built.loggers,
-        scenario.duration,
-        built.x_desired,
-        scenario.camera.intrinsics,
-        scenario.mpc.barrier,
-        scenario.simulator,
-        context=built.CreateInitialContext(),
-    )
+    result = RunScenario(built, scenario)
     contour_end, _ = contour_at(built.source.config, result.summary["simulated_time"])
     written = WriteRunOutputs(
         args.output_dir,

@@ -214,6 +214,16 @@ def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
     Returns:
         ``(L, dL)`` of shapes ``(n,)`` and ``(n, 2)``.
     """
+    rho, grad_rho = _active_fov_ratio(centroids, params)
+    L, dL_drho = bump_and_derivative(rho)
+    return L, dL_drho[:, None] * grad_rho
+
+
+def _active_fov_ratio(centroids, params: StateBarrierParams):
+    """``rho_1`` (the distance to the nearest field-of-view edge over its
+    margin) and its gradient w.r.t. the centroid, for ``(n, 2)``
+    centroids: ``(n,)`` and ``(n, 2)``. ``rho_1`` is linear in the
+    centroid away from the corners' diagonals."""
     c = np.atleast_2d(np.asarray(centroids, dtype=float))
     x_min, x_max, y_min, y_max = params.fov_bounds
     gamma_x, gamma_y = params.gamma
@@ -235,9 +245,7 @@ def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
         ]
     )
     active = np.argmin(ratios, axis=1)
-    rho = ratios[np.arange(c.shape[0]), active]
-    L, dL_drho = bump_and_derivative(rho)
-    return L, dL_drho[:, None] * d_ratio[active]
+    return ratios[np.arange(c.shape[0]), active], d_ratio[active]
 
 
 def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
@@ -355,28 +363,8 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
     H = np.zeros((n, 4, 4))
     # L1: the active ratio is linear in the centroid.
     L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
-    x_min, x_max, y_min, y_max = params.fov_bounds
-    gamma_x, gamma_y = params.gamma
-    ratios = np.stack(
-        [
-            (x[:, 0] - x_min) / gamma_x,
-            (x_max - x[:, 0]) / gamma_x,
-            (x[:, 1] - y_min) / gamma_y,
-            (y_max - x[:, 1]) / gamma_y,
-        ],
-        axis=1,
-    )
-    d_ratio = np.array(
-        [
-            [1 / gamma_x, 0.0],
-            [-1 / gamma_x, 0.0],
-            [0.0, 1 / gamma_y],
-            [0.0, -1 / gamma_y],
-        ]
-    )
-    active = np.argmin(ratios, axis=1)
-    _, ddb1 = _barrier_second_derivative(ratios[np.arange(n), active])
-    grad_rho1 = d_ratio[active]
+    rho1, grad_rho1 = _active_fov_ratio(x[:, :2], params)
+    _, ddb1 = _barrier_second_derivative(rho1)
     H[:, :2, :2] = np.maximum(ddb1, 0.0)[:, None, None] * (
         grad_rho1[:, :, None] * grad_rho1[:, None, :]
     )

@@ -22,24 +22,14 @@ from diagrams.scenarios import (
     SaveScenario,
     overrides_to_yaml,
 )
-from diagrams.simulation import RunSimulation
+from diagrams.simulation import RunScenario, RunSimulation
 from model.barriers import StateBarrierParams
 from model.camera import CameraIntrinsics
 from model.status import FeatureStatus
 
 
 def _run(built, scenario):
-    return RunSimulation(
-        built.diagram,
-        built.loggers,
-        scenario.duration,
-        built.x_desired,
-        scenario.camera.intrinsics,
-        scenario.mpc.barrier,
-        scenario.simulator,
-        context=built.CreateInitialContext(),
-        progress=False,
-    )
+    return RunScenario(built, scenario, progress=False)
 
 
 def _mean_abs(series, mask):
