@@ -128,8 +128,7 @@ class CascadedPidGains:
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise ValueError(
-                    f"CascadedPidGains.{field.name} must be finite, "
-                    f"got {value!r}"
+                    f"CascadedPidGains.{field.name} must be finite, got {value!r}"
                 )
             strictly = (
                 "time_constant" in field.name
@@ -146,8 +145,7 @@ class CascadedPidGains:
                 )
         if self.max_tilt >= math.pi / 2:
             raise ValueError(
-                "CascadedPidGains.max_tilt must be below pi/2, "
-                f"got {self.max_tilt!r}"
+                f"CascadedPidGains.max_tilt must be below pi/2, got {self.max_tilt!r}"
             )
 
 
@@ -195,9 +193,7 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     ki_vel = np.array([g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z])
     drag_per_mass = np.array([params.drag_x, params.drag_y, params.drag_z])
     drag_per_mass = drag_per_mass / params.mass
-    a_des_H = (
-        a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
-    )
+    a_des_H = a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
     i_vel_H_dot = ki_vel * velocity_error_H + _anti_windup(
         i_vel_H, g.velocity_integral_limit
     )
@@ -207,9 +203,7 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     f_H = a_des_H + np.array([0.0, 0.0, params.gravity])
     pitch_des = np.arctan2(f_H[0], f_H[2])
     roll_des = np.arctan2(-f_H[1], np.sqrt(f_H[0] ** 2 + f_H[2] ** 2))
-    roll_des, pitch_des = saturate(
-        [roll_des, pitch_des], -g.max_tilt, g.max_tilt
-    )
+    roll_des, pitch_des = saturate([roll_des, pitch_des], -g.max_tilt, g.max_tilt)
     # Collective thrust, boosted by the actual tilt (ArduPilot's angle
     # boost), floored at the boost of the tilt limit in both axes.
     cos_tilt = saturate(
@@ -225,14 +219,10 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
             saturate([command[3]], -g.max_yaw_rate, g.max_yaw_rate)[0],
         ]
     )
-    w_des_B = angular_velocity_in_body_from_rpy_rates(
-        plant_state[3:6], rpyDt_des
-    )
+    w_des_B = angular_velocity_in_body_from_rpy_rates(plant_state[3:6], rpyDt_des)
     w_des_B = np.concatenate(
         [
-            saturate(
-                w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate
-            ),
+            saturate(w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
             saturate(w_des_B[2:3], -g.max_yaw_rate, g.max_yaw_rate),
         ]
     )
@@ -244,18 +234,10 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     rate_error_B = w_des_B - w_WB_B
     tau_d = g.rate_derivative_filter_time_constant
     filtered_rate_error_dot = (rate_error_B - filtered_rate_error_B) / tau_d
-    kp_rate = np.array(
-        [g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw]
-    )
-    ki_rate = np.array(
-        [g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw]
-    )
-    kd_rate = np.array(
-        [g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw]
-    )
-    alpha_des_B = (
-        kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
-    )
+    kp_rate = np.array([g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw])
+    ki_rate = np.array([g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw])
+    kd_rate = np.array([g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw])
+    alpha_des_B = kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
     i_rate_B_dot = ki_rate * rate_error_B + _anti_windup(
         i_rate_B, g.rate_integral_limit
     )
@@ -317,25 +299,19 @@ def CascadedPidController_(T):
                 else dataclasses.replace(params)
             )
             self.gains = (
-                CascadedPidGains()
-                if gains is None
-                else dataclasses.replace(gains)
+                CascadedPidGains() if gains is None else dataclasses.replace(gains)
             )
             self.params.validate()
             self.gains.validate()
             self.DeclareContinuousState(12)
-            self._velocity_command = self.DeclareVectorInputPort(
-                "velocity_command", 4
-            )
+            self._velocity_command = self.DeclareVectorInputPort("velocity_command", 4)
             self._state = self.DeclareVectorInputPort("state", 12)
             self._propeller_force = self.DeclareVectorOutputPort(
                 "propeller_force", 4, self._CalcPropellerForce
             )
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(
-                self, other.params, other.gains, converter=converter
-            )
+            Impl._construct(self, other.params, other.gains, converter=converter)
 
         def get_velocity_command_input_port(self):
             return self._velocity_command
@@ -359,9 +335,7 @@ def CascadedPidController_(T):
             output.SetFromVector(self._Evaluate(context)[0])
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            derivatives.get_mutable_vector().SetFromVector(
-                self._Evaluate(context)[1]
-            )
+            derivatives.get_mutable_vector().SetFromVector(self._Evaluate(context)[1])
 
     return Impl
 

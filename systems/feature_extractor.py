@@ -547,8 +547,10 @@ class ContourFeatureTracker:
             clipped = clip_polygon_to_box(s_C, lower, upper)
             if clipped.shape[0] < 3:
                 return FeatureStatus.LOST, None
-            touches = touches or clipped.shape[0] != s_C.shape[0] or not np.allclose(
-                clipped, s_C
+            touches = (
+                touches
+                or clipped.shape[0] != s_C.shape[0]
+                or not np.allclose(clipped, s_C)
             )
             s_C = clipped
         outline = Outline(s_C)

@@ -84,9 +84,7 @@ class QuadrotorParams:
     inertia_yz: float = 0.0  # [kg m^2]
     arm_length: float = 0.15  # centre of mass to each rotor [m]
     force_constant: float = 1.0  # rotor thrust per unit input, kF [N/input]
-    moment_constant: float = (
-        0.0245  # rotor torque per unit input, kM [N m/input]
-    )
+    moment_constant: float = 0.0245  # rotor torque per unit input, kM [N m/input]
     drag_x: float = 0.0  # linear drag along x_B [N s/m]
     drag_y: float = 0.0  # linear drag along y_B [N s/m]
     drag_z: float = 0.0  # linear drag along z_B [N s/m]
@@ -103,15 +101,13 @@ class QuadrotorParams:
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or math.isnan(value):
                 raise ValueError(
-                    f"QuadrotorParams.{field.name} must be a number, "
-                    f"got {value!r}"
+                    f"QuadrotorParams.{field.name} must be a number, got {value!r}"
                 )
             if field.name.endswith("_propeller_force"):
                 continue
             if not math.isfinite(value):
                 raise ValueError(
-                    f"QuadrotorParams.{field.name} must be finite, "
-                    f"got {value!r}"
+                    f"QuadrotorParams.{field.name} must be finite, got {value!r}"
                 )
         for name in (
             "mass",
@@ -163,10 +159,7 @@ class QuadrotorParams:
     def physical_parameters(self):
         """The Context's numeric parameter vector (see the namedview)."""
         return np.array(
-            [
-                getattr(self, name)
-                for name in QuadrotorPhysicalParameters._fields
-            ]
+            [getattr(self, name) for name in QuadrotorPhysicalParameters._fields]
         )
 
     @staticmethod
@@ -346,9 +339,7 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
             - (sr * cp * s.rolldot + cr * sp * s.pitchdot) * s.yawdot,
         ]
     )
-    rpyDDt = rpy_rates_from_angular_velocity_in_body(
-        rpy, alpha_WB_B - Edot_rpyDt
-    )
+    rpyDDt = rpy_rates_from_angular_velocity_in_body(rpy, alpha_WB_B - Edot_rpyDt)
     return np.concatenate([state[6:12], xyzDDt, rpyDDt])
 
 
@@ -393,9 +384,7 @@ def QuadrotorPlant_(T):
             self._physical_index = self.DeclareNumericParameter(
                 BasicVector_[T](self.params.physical_parameters())
             )
-            self._propeller_force = self.DeclareVectorInputPort(
-                "propeller_force", 4
-            )
+            self._propeller_force = self.DeclareVectorInputPort("propeller_force", 4)
             self._disturbance_force_W = self.DeclareVectorInputPort(
                 "disturbance_force_W", 3
             )

@@ -52,9 +52,7 @@ def _closed_loop(command, disturbance_W=None, gains=None):
     controller = builder.AddNamedSystem(
         "controller", CascadedPidController(IRIS, gains)
     )
-    builder.Connect(
-        plant.GetOutputPort("state"), controller.GetInputPort("state")
-    )
+    builder.Connect(plant.GetOutputPort("state"), controller.GetInputPort("state"))
     builder.Connect(
         controller.GetOutputPort("propeller_force"),
         plant.GetInputPort("propeller_force"),
@@ -69,9 +67,7 @@ def _closed_loop(command, disturbance_W=None, gains=None):
         builder.Connect(
             wind.get_output_port(), plant.GetInputPort("disturbance_force_W")
         )
-    state_log = LogVectorOutput(
-        plant.GetOutputPort("state"), builder, SAMPLE_PERIOD
-    )
+    state_log = LogVectorOutput(plant.GetOutputPort("state"), builder, SAMPLE_PERIOD)
     force_log = LogVectorOutput(
         controller.GetOutputPort("propeller_force"), builder, SAMPLE_PERIOD
     )
@@ -138,9 +134,7 @@ def test_mixer_inverts_the_plant_allocation():
     # so the plant's rotor torques reproduce I * alpha_des exactly.
     controller = CascadedPidController()
     context = controller.CreateDefaultContext()
-    controller.GetInputPort("velocity_command").FixValue(
-        context, [0.0, 0.0, 0.0, 0.5]
-    )
+    controller.GetInputPort("velocity_command").FixValue(context, [0.0, 0.0, 0.0, 0.5])
     controller.GetInputPort("state").FixValue(context, np.zeros(12))
     u = controller.GetOutputPort("propeller_force").Eval(context)
     gains = controller.gains
@@ -188,9 +182,7 @@ def test_closed_loop_hover_is_stable():
     # Where x, y, z and yaw sit in the diagram's state.
     plant.GetMyContextFromRoot(context).SetContinuousState(np.arange(1, 13))
     diagram_state = context.get_continuous_state_vector().CopyToVector()
-    free = [
-        int(np.flatnonzero(diagram_state == i + 1)[0]) for i in (0, 1, 2, 5)
-    ]
+    free = [int(np.flatnonzero(diagram_state == i + 1)[0]) for i in (0, 1, 2, 5)]
     # Velocity mode feeds back neither position nor yaw: their columns are
     # zero, so they contribute four zero eigenvalues and nothing else.
     assert np.all(A[:, free] == 0.0)
@@ -214,9 +206,7 @@ def test_step_response(command, index, settle_by, max_overshoot):
     times, states, forces, _ = _simulate(command, duration=4.0)
     target = command[index - 8] if index == 11 else command[index - 6]
     response = states[index]
-    settling_time = _last_time_outside(
-        times, response - target, 0.05 * abs(target)
-    )
+    settling_time = _last_time_outside(times, response - target, 0.05 * abs(target))
     assert settling_time <= settle_by
     assert np.max(response) <= target * (1.0 + max_overshoot)
     # The other velocities stay small: the loops are decoupled.
@@ -243,9 +233,7 @@ def test_gust_is_rejected_with_integral_action():
     assert np.all(forces < IRIS.max_propeller_force)
 
     # Without the integral term, a steady error remains.
-    proportional_only = dataclasses.replace(
-        CascadedPidGains(), velocity_ki_xy=0.0
-    )
+    proportional_only = dataclasses.replace(CascadedPidGains(), velocity_ki_xy=0.0)
     _, states, _, _ = _simulate(
         np.zeros(4),
         duration,

@@ -74,9 +74,7 @@ def test_level_drone_gives_the_identity():
     [(0.2, 0.0, 0.0), (0.0, -0.25, 0.0), (0.15, -0.2, 0.9), (-0.3, 0.1, -2.5)],
 )
 def test_tilted_drone_sees_the_level_frame_projection(roll, pitch, yaw):
-    s_C, Z_C = _project(
-        camera_rotation_in_world(roll, pitch, yaw), GROUND_POINTS_W
-    )
+    s_C, Z_C = _project(camera_rotation_in_world(roll, pitch, yaw), GROUND_POINTS_W)
     s_V, Z_V = _project(level_camera_rotation_in_world(yaw), GROUND_POINTS_W)
     assert np.all(Z_C > 0) and np.all(Z_V > 0)
     np.testing.assert_allclose(Z_V, 10.0)  # V looks straight down
@@ -126,8 +124,7 @@ def test_heading_command_moves_points_as_the_interaction_matrix_says():
     s0, Z0 = _project(level_camera_rotation_in_world(yaw), GROUND_POINTS_W)
     p_WB = P_WB + rotation_z(yaw) @ command[:3] * dt
     s1, _ = project_points(
-        (GROUND_POINTS_W - p_WB)
-        @ level_camera_rotation_in_world(yaw + command[3] * dt)
+        (GROUND_POINTS_W - p_WB) @ level_camera_rotation_in_world(yaw + command[3] * dt)
     )
     for s_start, s_end, Z in zip(s0, s1, Z0, strict=True):
         predicted = point_interaction_matrix(s_start[0], s_start[1], Z) @ nu_V

@@ -55,9 +55,7 @@ def test_ports_and_sizes():
     assert plant.GetInputPort("disturbance_force_W").size() == 3
     assert plant.GetOutputPort("state").size() == 12
     assert plant.num_continuous_states() == 12
-    assert plant.get_propeller_force_input_port().get_name() == (
-        "propeller_force"
-    )
+    assert plant.get_propeller_force_input_port().get_name() == ("propeller_force")
     assert not plant.HasAnyDirectFeedthrough()
     assert list(QuadrotorState._fields[:6]) == [
         "x", "y", "z", "roll", "pitch", "yaw",
@@ -123,9 +121,7 @@ def test_disturbance_drag_and_saturation():
     ) / params.mass
     np.testing.assert_allclose(xdot[6:9], expected, atol=1e-12)
     # Saturated inputs give the same dynamics as the clamped inputs.
-    np.testing.assert_allclose(
-        xdot, _derivatives(plant, x, clamped, f_W), atol=1e-12
-    )
+    np.testing.assert_allclose(xdot, _derivatives(plant, x, clamped, f_W), atol=1e-12)
 
 
 def test_no_input():
@@ -240,9 +236,7 @@ def test_pose_output():
 
 def test_yaml_round_trip():
     params = QuadrotorParams.iris()
-    loaded = yaml_load_typed(
-        schema=QuadrotorParams, data=yaml_dump_typed(params)
-    )
+    loaded = yaml_load_typed(schema=QuadrotorParams, data=yaml_dump_typed(params))
     assert loaded == params
     drake = yaml_load_typed(
         schema=QuadrotorParams,
