@@ -54,30 +54,42 @@ def SaveErrorFigure(result: SimulationResult, path, title: str = "") -> pathlib.
 def SavePathFigure(
     result: SimulationResult, path, contour_W: np.ndarray | None = None, title=""
 ) -> pathlib.Path:
-    """The vehicle's 3-D path, with the contour at the end on the ground."""
+    """The vehicle's 3-D path and its ground track, with the contour (at
+    the end of the run) where the camera could have seen it."""
     p = result.vehicle_state[:, :3]
-    fig = plt.figure(figsize=(8, 6))
+    margin = max(0.8 * float(np.max(p[:, 2])), 5.0)  # about a half footprint
+    lower, upper = p[:, :2].min(axis=0) - margin, p[:, :2].max(axis=0) + margin
+    fig = plt.figure(figsize=(9, 6.5))
     ax = fig.add_subplot(projection="3d")
-    ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.5, label="vehicle")
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.8, label="vehicle")
+    ax.plot(
+        p[:, 0], p[:, 1], 0 * p[:, 2], lw=1, ls="--", color="grey", label="ground track"
+    )
     ax.scatter(*p[0], color="green", label="start")
     ax.scatter(*p[-1], color="red", label="end")
     if contour_W is not None:
         c = np.asarray(contour_W).reshape(-1, 3)
-        near = np.linalg.norm(c[:, :2] - p[-1, :2], axis=1) < 3 * max(
-            np.ptp(p[:, 0]), np.ptp(p[:, 1]), 10.0
-        )
+        near = np.all((c[:, :2] >= lower) & (c[:, :2] <= upper), axis=1)
         ax.plot(
             c[near, 0],
             c[near, 1],
             c[near, 2],
+            ".",
+            ms=2,
             color="tab:cyan",
-            lw=1,
             label="contour (end)",
         )
+    ax.set_xlim(lower[0], upper[0])
+    ax.set_ylim(lower[1], upper[1])
+    ax.set_zlim(0.0, 1.2 * float(np.max(p[:, 2])))
+    extent = np.array(
+        [upper[0] - lower[0], upper[1] - lower[1], 1.2 * float(np.max(p[:, 2]))]
+    )
+    ax.set_box_aspect(extent / extent.max())
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
-    ax.legend()
+    ax.legend(loc="upper left")
     ax.set_title(title or "3-D path")
     fig.tight_layout()
     path = pathlib.Path(path)
