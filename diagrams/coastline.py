@@ -36,12 +36,14 @@ from systems.contour_source import (
 )
 from systems.feature_extractor import ContourFeatureTracker
 from systems.level_camera_twist import LevelCameraTwist
+from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 
 __all__ = [
     "CoastlineTrackingDiagram",
     "DesiredCoastlineFeatures",
+    "DesiredCoastlineFrame",
     "InitialCoastlineState",
     "MakeCoastlineTrackingDiagram",
 ]
@@ -72,8 +74,8 @@ def _seeded_coastline(scenario):
     return dataclasses.replace(scenario.coastline, seed=scenario.seed)
 
 
-def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
-    """The polygon state the extractor reports at the desired view.
+def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario):
+    """What the extractor reports at the desired view (a ``FeatureFrame``).
 
     The desired view: a straight, calm coast straight up the image (the
     drone's heading along the shore), the waterline ``waterline_offset``
@@ -102,7 +104,12 @@ def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
             f"the desired coastline view gives no features ({frame.status.name}); "
             f"check altitude={h!r} and waterline_offset={scenario.waterline_offset!r}"
         )
-    return frame.state
+    return frame
+
+
+def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
+    """The desired polygon state x~_des (:func:`DesiredCoastlineFrame`)."""
+    return DesiredCoastlineFrame(scenario).state
 
 
 def InitialCoastlineState(scenario: CoastlineTrackingScenario) -> np.ndarray:
@@ -157,7 +164,9 @@ def MakeCoastlineTrackingDiagram(
     wind = builder.AddNamedSystem("wind_W", ConstantVectorSource(scenario.wind_W))
     builder.Connect(wind.get_output_port(), plant.get_disturbance_force_input_port())
 
-    x_desired = DesiredCoastlineFeatures(scenario)
+    desired = DesiredCoastlineFrame(scenario)
+    x_desired = desired.state
+    features, area = MomentsIbvs.DesiredFeatures(desired.vertices, scenario.altitude)
     X_WB = plant.get_pose_output_port()
     loop = AddSensingAndControl(
         builder,
@@ -167,6 +176,7 @@ def MakeCoastlineTrackingDiagram(
         X_WB,
         x_desired,
         record_video=record_video,
+        moments_ibvs=MomentsIbvs(scenario.ibvs, features, scenario.altitude, area),
     )
     # Feed-forward along the coast, in the heading frame and in V.
     feed_forward_H = np.array([scenario.forward_speed, 0.0, 0.0, 0.0])

@@ -23,6 +23,7 @@ from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import DeformableTargetScenario
 from systems.contour_source import EvolvingContourSource, num_contour_points
 from systems.free_camera import FreeFlyingCamera
+from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 
 __all__ = ["DeformableTargetDiagram", "MakeDeformableTargetDiagram"]
@@ -63,6 +64,16 @@ def MakeDeformableTargetDiagram(
     source = builder.AddNamedSystem("target", EvolvingContourSource(target))
     body = builder.AddNamedSystem("free_camera", FreeFlyingCamera(hold_roll_pitch=True))
     x_desired = scenario.desired_state()
+    # The classical law's goal: the same centroid, area and angle, with the
+    # initial height as its depth Z*.
+    depth = float(scenario.initial_pose[2])
+    x_g, y_g = scenario.desired_centroid
+    moments = MomentsIbvs(
+        scenario.ibvs,
+        [depth * x_g, depth * y_g, depth, scenario.desired_angle],
+        depth,
+        scenario.desired_area,
+    )
     X_WB = body.get_pose_output_port()
     loop = AddSensingAndControl(
         builder,
@@ -72,6 +83,7 @@ def MakeDeformableTargetDiagram(
         X_WB,
         x_desired,
         record_video=record_video,
+        moments_ibvs=moments,
     )
     builder.Connect(
         loop.mpc.GetOutputPort("camera_twist"), body.get_camera_twist_input_port()

@@ -16,6 +16,7 @@ from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
 from systems.feature_extractor import ContourFeatureExtractor
 from systems.meshcat_overlay import SceneOverlay
+from systems.moments_ibvs import MomentsIbvs, MomentsIbvsSystem
 from systems.vs_nmpc import VisualServoMpcSystem
 
 __all__ = [
@@ -32,7 +33,7 @@ class SensingAndControl:
 
     camera: DownwardCamera
     extractor: ContourFeatureExtractor
-    mpc: VisualServoMpcSystem
+    mpc: VisualServoMpcSystem | MomentsIbvsSystem  # the controller
     loggers: dict
     recorder: CameraViewRecorder | None
 
@@ -45,10 +46,14 @@ def AddSensingAndControl(
     X_WB_port,
     x_desired: np.ndarray,
     record_video: bool = True,
+    moments_ibvs: MomentsIbvs | None = None,
 ) -> SensingAndControl:
-    """Adds camera, extractor, NMPC, the desired state and the loggers.
+    """Adds camera, extractor, controller, the desired state and the loggers.
 
-    The camera and the extractor take their seeds from ``scenario.seed``.
+    The controller is ``scenario.controller``: the paper's NMPC
+    (``"vs_nmpc"``), or the classical moment IBVS (``"moments_ibvs"``, whose
+    law ``moments_ibvs`` the caller builds from the desired view). The
+    camera and the extractor take their seeds from ``scenario.seed``.
     The caller connects the extractor's ``camera_twist`` input (the twist
     actually applied) and the NMPC's outputs to the vehicle.
     """
@@ -68,13 +73,23 @@ def AddSensingAndControl(
     builder.Connect(X_WB_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     period = 1.0 / scenario.mpc_rate
-    mpc = builder.AddNamedSystem(
-        "vs_nmpc", VisualServoMpcSystem(scenario.mpc, N, update_period=period)
-    )
-    for name in ("vertices", "state", "depth", "status", "target_motion"):
-        builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))
-    desired = builder.AddNamedSystem("x_desired", ConstantVectorSource(x_desired))
-    builder.Connect(desired.get_output_port(), mpc.GetInputPort("x_desired"))
+    if scenario.controller == "moments_ibvs":
+        if moments_ibvs is None:
+            raise ValueError("controller 'moments_ibvs' needs its MomentsIbvs law")
+        mpc = builder.AddNamedSystem(
+            "moments_ibvs",
+            MomentsIbvsSystem(moments_ibvs, N, scenario.mpc.barrier, period),
+        )
+        for name in ("vertices", "status"):
+            builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))
+    else:
+        mpc = builder.AddNamedSystem(
+            "vs_nmpc", VisualServoMpcSystem(scenario.mpc, N, update_period=period)
+        )
+        for name in ("vertices", "state", "depth", "status", "target_motion"):
+            builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))
+        desired = builder.AddNamedSystem("x_desired", ConstantVectorSource(x_desired))
+        builder.Connect(desired.get_output_port(), mpc.GetInputPort("x_desired"))
 
     loggers = {}
     for key, port in (

@@ -28,6 +28,7 @@ from systems.contour_source import (
     deformable_target_preset,
 )
 from systems.feature_extractor import ExtractorConfig
+from systems.moments_ibvs import MomentsIbvsConfig
 from systems.quadrotor_plant import QuadrotorParams
 from systems.vs_nmpc import MpcConfig
 
@@ -159,6 +160,11 @@ class CoastlineTrackingScenario:
     )
     mpc: MpcConfig = dataclasses.field(default_factory=_coastline_mpc)
     mpc_rate: float = 20.0  # NMPC solve rate [Hz]
+    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
+    controller: str = "vs_nmpc"
+    ibvs: MomentsIbvsConfig = dataclasses.field(
+        default_factory=lambda: MomentsIbvsConfig(nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5])
+    )
     altitude: float = 15.0  # initial and desired height above the water [m]
     waterline_offset: float = 0.0  # desired waterline image x [normalized]
     forward_speed: float = 1.5  # feed-forward along the coast [m/s]
@@ -232,6 +238,9 @@ class DeformableTargetScenario:
     )
     mpc: MpcConfig = dataclasses.field(default_factory=_deformable_target_mpc)
     mpc_rate: float = 20.0  # NMPC solve rate [Hz]
+    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
+    controller: str = "vs_nmpc"
+    ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=MomentsIbvsConfig)
     # Desired image configuration: centroid [normalized], area
     # [normalized^2], angle a of the reference vertices [rad].
     desired_centroid: list[float] = dataclasses.field(
@@ -316,6 +325,13 @@ class DeformableTargetScenario:
 
 
 def _validate_common(scenario, owner):
+    _require(
+        scenario.controller in ("vs_nmpc", "moments_ibvs"),
+        owner,
+        "controller",
+        scenario.controller,
+        "'vs_nmpc' or 'moments_ibvs'",
+    )
     _require(
         math.isfinite(scenario.duration) and scenario.duration > 0,
         owner,

@@ -112,3 +112,17 @@ def test_print_model_prints_the_state():
     run = _run_example("print_model.py", "--vertices", "5", timeout=60)
     assert "state x~" in run.stdout
     assert "row 3 ratio" in run.stdout
+
+
+def test_controller_comparison_smoke_run(tmp_path):
+    run = _run_example(
+        "compare_controllers.py", "--seeds", "0", "--duration", "2.0",
+        "--output-dir", str(tmp_path),
+    )  # fmt: skip
+    report = json.loads((tmp_path / "comparison.json").read_text())
+    assert {r["controller"] for r in report["runs"]} == {"vs_nmpc", "moments_ibvs"}
+    assert all(r["termination"] == "completed" for r in report["runs"])
+    for controller in ("vs_nmpc", "moments_ibvs"):
+        assert np.isfinite(report["summary"][controller]["centroid_u"]["mean"])
+    assert (tmp_path / "comparison.png").stat().st_size > 0
+    assert "| moments_ibvs | angle [deg] |" in run.stdout
