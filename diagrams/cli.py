@@ -3,9 +3,19 @@
 import argparse
 import pathlib
 
-from diagrams.scenarios import overrides_to_yaml
+from pydrake.geometry import Meshcat
 
-__all__ = ["add_common_arguments", "scenario_overrides", "print_summary"]
+from diagrams.outputs import WriteRunOutputs
+from diagrams.scenarios import overrides_to_yaml
+from diagrams.simulation import RunScenario
+from systems.contour_source import contour_at
+
+__all__ = [
+    "add_common_arguments",
+    "scenario_overrides",
+    "print_summary",
+    "RunExample",
+]
 
 
 def add_common_arguments(parser: argparse.ArgumentParser, default_output: str):
@@ -69,3 +79,35 @@ def print_summary(result, written):
     )
     for kind, path in written.items():
         print(f"wrote {kind}: {path}")
+
+
+def RunExample(
+    make_diagram, scenario, args, meshcat: Meshcat | None, title: str
+) -> int:
+    """Builds, runs and writes one closed-loop example; returns its exit code.
+
+    Args:
+        make_diagram: ``MakeCoastlineTrackingDiagram`` or
+            ``MakeDeformableTargetDiagram``.
+        scenario: the loaded scenario.
+        args: the parsed :func:`add_common_arguments` flags.
+        meshcat: the example's Meshcat (started in its ``main()``), or None.
+        title: the figures' title.
+    """
+    if meshcat is not None:
+        print(f"Meshcat: {meshcat.web_url()}")
+    built = make_diagram(scenario, meshcat, record_video=not args.no_video)
+    result = RunScenario(built, scenario)
+    contour_end, _ = contour_at(built.source.config, result.summary["simulated_time"])
+    written = WriteRunOutputs(
+        args.output_dir,
+        result,
+        scenario,
+        meshcat=meshcat,
+        visualizer=built.visualizer,
+        recorder=built.recorder,
+        contour_W=contour_end,
+        title=title,
+    )
+    print_summary(result, written)
+    return 0 if result.termination == "completed" else 1

@@ -25,15 +25,12 @@ import sys
 
 from pydrake.geometry import StartMeshcat
 
-from diagrams.cli import add_common_arguments, print_summary, scenario_overrides
+from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.coastline import MakeCoastlineTrackingDiagram
-from diagrams.outputs import WriteRunOutputs
 from diagrams.scenarios import (
     CoastlineTrackingScenario,
     LoadScenario,
 )
-from diagrams.simulation import RunScenario
-from systems.contour_source import contour_at
 
 
 def main(argv=None):
@@ -47,27 +44,15 @@ def main(argv=None):
         data=scenario_overrides(args),
         scenario_type=CoastlineTrackingScenario,
     )
-    meshcat = None
-    if not args.no_meshcat:
-        meshcat = StartMeshcat()
-        print(f"Meshcat: {meshcat.web_url()}")
-    built = MakeCoastlineTrackingDiagram(
-        scenario, meshcat, record_video=not args.no_video
-    )
-    result = RunScenario(built, scenario)
-    contour_end, _ = contour_at(built.source.config, result.summary["simulated_time"])
-    written = WriteRunOutputs(
-        args.output_dir,
-        result,
+    meshcat = None if args.no_meshcat else StartMeshcat()
+    meshcat = None if args.no_meshcat else StartMeshcat()
+    return RunExample(
+        MakeCoastlineTrackingDiagram,
         scenario,
-        meshcat=meshcat,
-        visualizer=built.visualizer,
-        recorder=built.recorder,
-        contour_W=contour_end,
-        title="coastline tracking (VS-NMPC with barrier costs)",
+        args,
+        meshcat,
+        "coastline tracking (VS-NMPC with barrier costs)",
     )
-    print_summary(result, written)
-    return 0 if result.termination == "completed" else 1
 
 
 if __name__ == "__main__":

@@ -20,12 +20,10 @@ import sys
 
 from pydrake.geometry import StartMeshcat
 
-from diagrams.cli import add_common_arguments, print_summary, scenario_overrides
+from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.deformable import MakeDeformableTargetDiagram
-from diagrams.outputs import WriteRunOutputs
 from diagrams.scenarios import DeformableTargetScenario, LoadScenario
-from diagrams.simulation import RunScenario
-from systems.contour_source import DEFORMABLE_TARGET_PRESETS, contour_at
+from systems.contour_source import DEFORMABLE_TARGET_PRESETS
 
 
 def main(argv=None):
@@ -45,27 +43,14 @@ def main(argv=None):
     scenario = LoadScenario(
         filename=args.scenario, data=overrides, scenario_type=DeformableTargetScenario
     )
-    meshcat = None
-    if not args.no_meshcat:
-        meshcat = StartMeshcat()
-        print(f"Meshcat: {meshcat.web_url()}")
-    built = MakeDeformableTargetDiagram(
-        scenario, meshcat, record_video=not args.no_video
-    )
-    result = RunScenario(built, scenario)
-    contour_end, _ = contour_at(built.source.config, result.summary["simulated_time"])
-    written = WriteRunOutputs(
-        args.output_dir,
-        result,
+    meshcat = None if args.no_meshcat else StartMeshcat()
+    return RunExample(
+        MakeDeformableTargetDiagram,
         scenario,
-        meshcat=meshcat,
-        visualizer=built.visualizer,
-        recorder=built.recorder,
-        contour_W=contour_end,
-        title=f"deformable target '{scenario.target_preset}' (free camera)",
+        args,
+        meshcat,
+        f"deformable target '{scenario.target_preset}' (free camera)",
     )
-    print_summary(result, written)
-    return 0 if result.termination == "completed" else 1
 
 
 if __name__ == "__main__":
