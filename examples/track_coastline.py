@@ -45,7 +45,6 @@ def main(argv=None):
         scenario_type=CoastlineTrackingScenario,
     )
     meshcat = None if args.no_meshcat else StartMeshcat()
-    meshcat = None if args.no_meshcat else StartMeshcat()
     return RunExample(
         MakeCoastlineTrackingDiagram,
         scenario,
