@@ -23,6 +23,7 @@ import time
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from model._validation import check_depth
 from model.barriers import (
     StateBarrierParams,
     constraint_L1_and_gradient,
@@ -85,11 +86,11 @@ class MomentsIbvs:
             raise ValueError(
                 f"desired_features must be 4 finite values, got {desired_features!r}"
             )
+        check_depth(float(desired_depth), "desired_depth")
+        if not (math.isfinite(desired_area) and desired_area > 0):
+            raise ValueError(f"desired_area must be positive, got {desired_area!r}")
         self.desired_depth = float(desired_depth)
         self.desired_area = float(desired_area)
-        moment_features(
-            np.array([[0, 0], [1, 0], [0, 1.0]]), self.desired_depth, self.desired_area
-        )  # validates both
 
     @staticmethod
     def DesiredFeatures(desired_vertices, desired_depth):
