@@ -114,7 +114,7 @@ def run_closed_loop(
         Euler sub-steps of the true dynamics per period.
     """
     n = config.horizon
-    mpc = VisualServoMpc(config.mpc)
+    mpc = VisualServoMpc(config.mpc, config.intrinsics.field_of_view())
     x_des = config.x_desired()
     s = initial_polygon(config, start_seed)
     N = s.shape[0]

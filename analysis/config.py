@@ -12,8 +12,9 @@ import dataclasses
 
 import numpy as np
 
+from control.config import FREE_TWIST_COMPONENTS, MpcConfig
+from model.camera import CameraIntrinsics
 from model.polygon import polygon_state
-from systems.vs_nmpc import FREE_TWIST_COMPONENTS, MpcConfig
 
 __all__ = ["VerificationConfig", "desired_polygon"]
 
@@ -36,6 +37,8 @@ class VerificationConfig:
     """
 
     mpc: MpcConfig = dataclasses.field(default_factory=MpcConfig)
+    # The camera whose image bounds the L1 barrier's field of view.
+    intrinsics: CameraIntrinsics = dataclasses.field(default_factory=CameraIntrinsics)
     depth: float = 10.0  # z, depth of the target plane [m]
     vertex_count: int = 4  # N of the desired polygon
     desired_radius: float = 0.5  # circumradius of the desired polygon [normalized]
@@ -73,8 +76,8 @@ class VerificationConfig:
 
     @property
     def barriers(self):
-        """The NMPC's ``StateBarrierParams``."""
-        return self.mpc.barrier
+        """The NMPC's ``StateBarrierParams`` (margins and field of view)."""
+        return self.mpc.barrier.params(self.intrinsics.field_of_view())
 
     @property
     def Q(self) -> np.ndarray:

@@ -64,7 +64,7 @@ def drift(t, N):
 
 
 def mpc_config(mode, n, dof):
-    from systems.vs_nmpc import MpcConfig
+    from control.config import MpcConfig
 
     return MpcConfig(
         horizon=n,
@@ -89,11 +89,13 @@ class CasadiMpc:
     def __init__(self, config, N):
         import casadi as ca
 
+        from control.config import FREE_TWIST_COMPONENTS
         from model.barriers import barrier_sum_and_gradient
-        from systems.vs_nmpc import FREE_TWIST_COMPONENTS
+        from model.camera import CameraIntrinsics
 
         self._barrier_sum = barrier_sum_and_gradient
         self.config = config
+        self.barrier = config.barrier.params(CameraIntrinsics().field_of_view())
         n, m = config.horizon, config.dof
         free = FREE_TWIST_COMPONENTS[m]
         self._n, self._m, self._N = n, m, N
@@ -130,7 +132,7 @@ class CasadiMpc:
             inner = 1 - ca.exp(-((r / (r - 1)) ** 2))
             return ca.if_else(rho >= 1, 1, ca.if_else(rho > 0, inner, 0))
 
-        barrier = config.barrier
+        barrier = self.barrier
         x_min, x_max, y_min, y_max = barrier.fov_bounds
         gx, gy = barrier.gamma
         a_min, a_max = barrier.area_bounds
@@ -193,7 +195,7 @@ class CasadiMpc:
 
     def solve(self, s, Z, x_desired, ds_dt, x0):
         n, m, N = self._n, self._m, self._N
-        b, db = self._barrier_sum(x_desired, self.config.barrier)
+        b, db = self._barrier_sum(x_desired, self.barrier)
         p = np.concatenate([s.reshape(-1), x0, [Z], x_desired, ds_dt.reshape(-1)])
         p = np.concatenate([p, b, db[0]])
         if self._warm is None:
@@ -232,7 +234,7 @@ class CasadiMpc:
         w = np.asarray(solution["x"]).reshape(-1)
         self._warm = (w, np.asarray(solution["lam_x"]), np.asarray(solution["lam_g"]))
         U = w[: m * n].reshape(m, n, order="F").T
-        from systems.vs_nmpc import FREE_TWIST_COMPONENTS
+        from control.config import FREE_TWIST_COMPONENTS
 
         nu = np.zeros(6)
         nu[list(FREE_TWIST_COMPONENTS[m])] = U[0]

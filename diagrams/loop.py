@@ -20,6 +20,7 @@ from systems.moments_ibvs import MomentsIbvs, MomentsIbvsSystem
 from systems.vs_nmpc import VisualServoMpcSystem
 
 __all__ = [
+    "ControllerFieldOfView",
     "SensingAndControl",
     "AddSensingAndControl",
     "AddMeshcat",
@@ -36,6 +37,15 @@ class SensingAndControl:
     mpc: VisualServoMpcSystem | MomentsIbvsSystem  # the controller
     loggers: dict
     recorder: CameraViewRecorder | None
+
+
+def ControllerFieldOfView(scenario) -> list[float]:
+    """The field of view of the controller's L1 barrier: the extractor's
+    level window, in the normalized coordinates of the intrinsics the
+    extractor believes."""
+    return scenario.extractor_intrinsics.field_of_view(
+        scenario.extractor.level_window_inset
+    )
 
 
 def AddSensingAndControl(
@@ -73,18 +83,24 @@ def AddSensingAndControl(
     builder.Connect(X_WB_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     period = 1.0 / scenario.mpc_rate
+    field_of_view = ControllerFieldOfView(scenario)
     if scenario.controller == "moments_ibvs":
         if moments_ibvs is None:
             raise ValueError("controller 'moments_ibvs' needs its MomentsIbvs law")
         mpc = builder.AddNamedSystem(
             "moments_ibvs",
-            MomentsIbvsSystem(moments_ibvs, N, scenario.mpc.barrier, period),
+            MomentsIbvsSystem(
+                moments_ibvs, N, scenario.mpc.barrier.params(field_of_view), period
+            ),
         )
         for name in ("vertices", "status"):
             builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))
     else:
         mpc = builder.AddNamedSystem(
-            "vs_nmpc", VisualServoMpcSystem(scenario.mpc, N, update_period=period)
+            "vs_nmpc",
+            VisualServoMpcSystem(
+                scenario.mpc, N, update_period=period, field_of_view=field_of_view
+            ),
         )
         for name in ("vertices", "state", "depth", "status", "target_motion"):
             builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))

@@ -17,7 +17,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
-from model.barriers import StateBarrierParams
+from control.config import BarrierConfig, MpcConfig
 from model.camera import CameraIntrinsics
 from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
@@ -30,7 +30,6 @@ from systems.contour_source import (
 from systems.feature_extractor import ExtractorConfig
 from systems.moments_ibvs import MomentsIbvsConfig
 from systems.quadrotor_plant import QuadrotorParams
-from systems.vs_nmpc import MpcConfig
 
 __all__ = [
     "VisualizationConfig",
@@ -102,13 +101,11 @@ def _coastline_extractor():
 def _coastline_mpc():
     # The sea region in view is large: the area bounds bracket half the
     # level window (1.7 normalized^2 at the authors' camera) with room on
-    # both sides; the field of view of the barrier is the window. The NMPC
+    # both sides; the field of view of the barrier is the level window
+    # (diagrams.loop computes it from the intrinsics). The NMPC
     # runs on the level camera with the drone's 4 DoF.
-    x_min, x_max, y_min, y_max = CameraIntrinsics().normalized_bounds()
-    inset = COASTLINE_WINDOW_INSET
     return MpcConfig(
-        barrier=StateBarrierParams(
-            fov_bounds=[x_min + inset, x_max - inset, y_min + inset, y_max - inset],
+        barrier=BarrierConfig(
             gamma=[0.3, 0.2],
             area_bounds=[0.2, 3.2],
             delta=0.3,

@@ -18,6 +18,7 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import EventStatus
 
+from diagrams.loop import ControllerFieldOfView
 from model.barriers import (
     StateBarrierParams,
     constraint_L1_and_gradient,
@@ -270,7 +271,7 @@ def RunScenario(built, scenario, *, progress: bool = True) -> SimulationResult:
         scenario.duration,
         built.x_desired,
         scenario.camera.intrinsics,
-        scenario.mpc.barrier,
+        scenario.mpc.barrier.params(ControllerFieldOfView(scenario)),
         scenario.simulator,
         context=built.CreateInitialContext(),
         progress=progress,

@@ -37,9 +37,12 @@ ERRORS = (
 def run_one(task):
     """One seeded run in its own process; returns its error statistics."""
     controller, seed, duration, overrides = task
+    from control.config import STATS_FIELDS
     from diagrams.coastline import MakeCoastlineTrackingDiagram
     from diagrams.scenarios import LoadScenario, overrides_to_yaml
     from diagrams.simulation import RunScenario
+
+    SOLVE_TIME = STATS_FIELDS.index("solve_time")
 
     scenario = LoadScenario(
         data=overrides_to_yaml(
@@ -54,8 +57,8 @@ def run_one(task):
     for name, _ in ERRORS:
         values = np.abs(getattr(result.errors, name)[second_half])
         row[name] = float(np.nanmean(values))
-    row["solve_time_median"] = float(np.median(result.mpc_stats[:, 2]))
-    row["solve_time_p99"] = float(np.percentile(result.mpc_stats[:, 2], 99))
+    row["solve_time_median"] = float(np.median(result.mpc_stats[:, SOLVE_TIME]))
+    row["solve_time_p99"] = float(np.percentile(result.mpc_stats[:, SOLVE_TIME], 99))
     row["success_fraction"] = float(np.mean(result.mpc_stats[:, 0]))
     return row
 

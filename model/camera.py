@@ -87,6 +87,28 @@ class CameraIntrinsics:
             (self.height - self.cy) / self.fy,
         )
 
+    def field_of_view(self, inset: float = 0.0):
+        """The image, or a window inset from its borders, in normalized
+        coordinates.
+
+        Args:
+            inset: distance of the window's edges inside the image borders
+                [normalized], ``0 <= inset`` and small enough to leave a
+                window.
+
+        Returns:
+            ``[x_min, x_max, y_min, y_max]`` as a list of floats.
+        """
+        x_min, x_max, y_min, y_max = self.normalized_bounds()
+        if not (math.isfinite(inset) and inset >= 0):
+            raise ValueError(f"inset must be finite and non-negative, got {inset!r}")
+        if not (x_min + inset < x_max - inset and y_min + inset < y_max - inset):
+            raise ValueError(
+                f"inset {inset!r} leaves no window of the "
+                f"{self.width} x {self.height} px image"
+            )
+        return [x_min + inset, x_max - inset, y_min + inset, y_max - inset]
+
     def camera_matrix(self):
         """The 3 x 3 matrix K of OpenCV's convention."""
         return np.array(

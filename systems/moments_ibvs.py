@@ -23,6 +23,7 @@ import time
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from control.config import STATS_FIELDS, Fallback
 from model._validation import check_depth
 from model.barriers import (
     StateBarrierParams,
@@ -33,7 +34,6 @@ from model.frames import level_twist_to_heading_command
 from model.moments import moment_features, polygon_moments
 from model.polygon import polygon_state
 from model.status import FeatureStatus
-from systems.vs_nmpc import STATS_FIELDS, Fallback
 
 __all__ = ["MomentsIbvsConfig", "MomentsIbvs", "MomentsIbvsSystem"]
 
@@ -163,15 +163,30 @@ class MomentsIbvsSystem(LeafSystem):
         self._held = self.DeclareDiscreteState(BasicVector(held))
         self.DeclarePeriodicDiscreteUpdateEvent(update_period, 0.0, self._Update)
         ticket = {self.discrete_state_ticket(self._held)}
-        self.DeclareVectorOutputPort(
+        self._twist_port = self.DeclareVectorOutputPort(
             "camera_twist", 6, self._CalcTwist, prerequisites_of_calc=ticket
         )
-        self.DeclareVectorOutputPort(
+        self._heading_port = self.DeclareVectorOutputPort(
             "heading_command", 4, self._CalcHeading, prerequisites_of_calc=ticket
         )
-        self.DeclareVectorOutputPort(
+        self._stats_port = self.DeclareVectorOutputPort(
             "stats", len(STATS_FIELDS), self._CalcStats, prerequisites_of_calc=ticket
         )
+
+    def get_vertices_input_port(self):
+        return self._vertices
+
+    def get_status_input_port(self):
+        return self._status
+
+    def get_camera_twist_output_port(self):
+        return self._twist_port
+
+    def get_heading_command_output_port(self):
+        return self._heading_port
+
+    def get_stats_output_port(self):
+        return self._stats_port
 
     def _Update(self, context, discrete_state):
         start = time.perf_counter()

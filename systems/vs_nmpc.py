@@ -43,7 +43,6 @@ gives the hover twist too (:meth:`VisualServoMpc.lost_target`).
 
 import copy
 import dataclasses
-import enum
 import math
 import time
 
@@ -61,9 +60,15 @@ from pydrake.solvers import (
 )
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from control.config import (
+    FREE_TWIST_COMPONENTS,
+    STATS_FIELDS,
+    Fallback,
+    MpcConfig,
+    MpcStats,
+)
 from model._validation import as_points, check_depth
 from model.barriers import (
-    StateBarrierParams,
     barrier_sum_and_gradient,
     constraint_L1_and_gradient,
     constraint_L2_and_gradient,
@@ -71,43 +76,17 @@ from model.barriers import (
     input_barrier_hessian,
     state_barrier_curvature,
 )
+from model.camera import CameraIntrinsics
 from model.frames import level_twist_to_heading_command
 from model.polygon import polygon_state
 from model.prediction import euler_step_jacobians, state_increments, vertex_rollout
 from model.status import FeatureStatus
 
 __all__ = [
-    "FREE_TWIST_COMPONENTS",
-    "STATS_FIELDS",
-    "Fallback",
-    "MpcConfig",
-    "MpcStats",
     "VisualServoMpc",
     "VisualServoMpcSystem",
 ]
 
-# Indices into nu = [vx, vy, vz, wx, wy, wz] of the decision variables.
-FREE_TWIST_COMPONENTS = {4: (0, 1, 2, 5), 6: (0, 1, 2, 3, 4, 5)}
-
-# Layout of the ``stats`` output of VisualServoMpcSystem (and of
-# MpcStats.to_vector()): success (0/1), iterations (solver iterations,
-# or cost evaluations for IPOPT and SNOPT), solve_time [s], cost J*
-# (-1 when not finite), L1 and L2 at the current state (-1 when not
-# finite), fallback code (Fallback), consecutive failures.
-STATS_FIELDS = (
-    "success",
-    "iterations",
-    "solve_time",
-    "cost",
-    "L1",
-    "L2",
-    "fallback",
-    "consecutive_failures",
-)
-
-_SOLVERS = ("ipopt", "snopt", "rti")
-_QP_SOLVERS = ("osqp", "clarabel", "newton")
-_G_FORMS = ("exact", "paper")
 # Fraction of the distance to an input bound an RTI step may cover (as
 # IPOPT's fraction-to-the-boundary rule), so iterates stay strictly inside.
 _FRACTION_TO_BOUNDARY = 0.99
@@ -120,169 +99,6 @@ _MAX_STEP_HALVINGS = 20
 # An RTI iteration whose step is below this (inf-norm, [m/s, rad/s])
 # has converged.
 _RTI_STEP_TOLERANCE = 1e-7
-
-
-class Fallback(enum.IntEnum):
-    """Which twist the controller applied instead of a fresh solution."""
-
-    NONE = 0
-    SHIFTED_PLAN = 1
-    HOVER = 2
-
-
-def _check_weights(name, value, length):
-    array = np.asarray(value, dtype=float)
-    if array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ValueError(
-            f"MpcConfig.{name} must be {length} finite diagonal entries, got {value!r}"
-        )
-    if np.any(array <= 0):
-        raise ValueError(
-            f"MpcConfig.{name} must be positive definite (every diagonal entry "
-            f"> 0), got {value!r}"
-        )
-
-
-@dataclasses.dataclass
-class MpcConfig:
-    """Configuration of :class:`VisualServoMpc`. The weights are the
-    authors' defaults.
-
-    Raises ``ValueError`` naming the field for a bad value.
-    """
-
-    # Prediction horizon n [steps].
-    horizon: int = 10
-    # Prediction step Delta t [s]; the controller is meant to run every dt.
-    dt: float = 0.05
-    # Diagonal of Q, stage weight on e = x~ - x~_des [1/unit^2 of x~].
-    Q: list[float] = dataclasses.field(
-        default_factory=lambda: [650.0, 650.0, 1.0, 180.0]
-    )
-    # Diagonal of R, one entry per free twist component (dof of them)
-    # [s^2/m^2 for velocities, s^2/rad^2 for rates].
-    R: list[float] = dataclasses.field(default_factory=lambda: [5.0, 10.0, 300.0, 5.0])
-    # Diagonal of P, terminal weight on e_n [1/unit^2 of x~].
-    P: list[float] = dataclasses.field(
-        default_factory=lambda: [650.0, 650.0, 1.0, 180.0]
-    )
-    # Twist limits |nu_p| < nu_max_p for [vx, vy, vz, wx, wy, wz]
-    # [m/s, m/s, m/s, rad/s, rad/s, rad/s].
-    nu_max: list[float] = dataclasses.field(
-        default_factory=lambda: [1.0, 1.0, 1.0, 0.5, 0.5, 0.5]
-    )
-    # Visibility (L1) and area (L2) barrier parameters.
-    barrier: StateBarrierParams = dataclasses.field(default_factory=StateBarrierParams)
-    # Free twist components: 4 (vx, vy, vz, wz; wx = wy = 0) or 6 [-].
-    dof: int = 4
-    # "ipopt" (reference), "snopt", or "rti" (real-time Gauss-Newton SQP).
-    solver: str = "ipopt"
-    # Iteration cap of IPOPT / SNOPT [iterations].
-    max_iterations: int = 200
-    # Wall-time cap of the IPOPT / SNOPT solve [s].
-    max_solve_time: float = 0.04
-    # Convergence tolerance of IPOPT (tol) and SNOPT (optimality) [-].
-    tolerance: float = 1e-6
-    # Gauss-Newton QP iterations a solve in "rti" mode [iterations].
-    rti_iterations: int = 2
-    # QP solver of "rti": "osqp", "clarabel" (box-constrained QP) or
-    # "newton" (the unconstrained Newton step of the barrier-augmented cost,
-    # cut to stay inside the limits).
-    qp_solver: str = "newton"
-    # g(x~; s): "exact" or "paper" (row 3 as printed; see DESIGN.md).
-    g_form: str = "exact"
-    # Shifted-plan fallbacks before the hover twist [solves].
-    max_consecutive_failures: int = 3
-
-    def __post_init__(self):
-        if isinstance(self.dof, str) and self.dof in ("4", "6"):
-            self.dof = int(self.dof)
-        for name in ("horizon", "max_iterations", "rti_iterations"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or int(value) != value or value < 1:
-                raise ValueError(
-                    f"MpcConfig.{name} must be an integer >= 1, got {value!r}"
-                )
-        value = self.max_consecutive_failures
-        if isinstance(value, bool) or int(value) != value or value < 0:
-            raise ValueError(
-                f"MpcConfig.max_consecutive_failures must be an integer >= 0, "
-                f"got {value!r}"
-            )
-        for name in ("dt", "max_solve_time", "tolerance"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"MpcConfig.{name} must be positive, got {value!r}")
-        if self.dof not in FREE_TWIST_COMPONENTS:
-            raise ValueError(f"MpcConfig.dof must be 4 or 6, got {self.dof!r}")
-        _check_weights("Q", self.Q, 4)
-        _check_weights("P", self.P, 4)
-        _check_weights("R", self.R, self.dof)
-        nu_max = np.asarray(self.nu_max, dtype=float)
-        if nu_max.shape != (6,) or not np.all(np.isfinite(nu_max) & (nu_max > 0)):
-            raise ValueError(
-                f"MpcConfig.nu_max must be 6 positive finite limits, got "
-                f"{self.nu_max!r}"
-            )
-        if not isinstance(self.barrier, StateBarrierParams):
-            raise ValueError(
-                f"MpcConfig.barrier must be a StateBarrierParams, got {self.barrier!r}"
-            )
-        for name, allowed in (
-            ("solver", _SOLVERS),
-            ("qp_solver", _QP_SOLVERS),
-            ("g_form", _G_FORMS),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ValueError(
-                    f"MpcConfig.{name} must be one of {allowed}, got "
-                    f"{getattr(self, name)!r}"
-                )
-
-
-@dataclasses.dataclass
-class MpcStats:
-    """What one call of :meth:`VisualServoMpc.solve` did."""
-
-    # "solved", or why not: "solver_failure", "non_finite", "out_of_bounds",
-    # "infeasible_start", "infeasible_state", "degenerate", "lost_target".
-    status: str
-    # True when the returned twist comes from this solve.
-    success: bool
-    # Solver iterations (RTI: Gauss-Newton iterations; IPOPT, SNOPT: cost
-    # evaluations, as Drake does not report their iteration count).
-    iterations: int
-    # Wall time of the whole call, measured outside the solver [s].
-    solve_time: float
-    # J_n of the applied plan (the optimal J* on success); inf if undefined.
-    cost: float
-    # L1 and L2 at the current state (0 outside the constraint set).
-    L1: float
-    L2: float
-    # Which fallback, if any, produced the twist.
-    fallback: Fallback
-    # Failed solves in a row, including this one.
-    consecutive_failures: int
-    # The plan: (n, 6) twists [m/s, rad/s] from now on.
-    plan: np.ndarray
-    # (n + 1, 4) predicted x~ along the plan (x~_0 repeated if undefined).
-    predicted_states: np.ndarray
-    # The solver's own words (IPOPT status, RTI termination), for logs.
-    solver_status: str = ""
-
-    def to_vector(self):
-        """The finite ``(len(STATS_FIELDS),)`` vector of the stats port."""
-        values = [
-            float(self.success),
-            float(self.iterations),
-            self.solve_time,
-            self.cost,
-            self.L1,
-            self.L2,
-            float(self.fallback),
-            float(self.consecutive_failures),
-        ]
-        return np.array([v if math.isfinite(v) else -1.0 for v in values])
 
 
 @dataclasses.dataclass
@@ -304,12 +120,18 @@ class VisualServoMpc:
 
     Args:
         config: an :class:`MpcConfig`; it is copied and validated.
+        field_of_view: ``[x_min, x_max, y_min, y_max]`` the L1 barrier
+            keeps the centroid in [normalized]; None for the full image of
+            the authors' camera (``CameraIntrinsics().field_of_view()``).
     """
 
-    def __init__(self, config: MpcConfig):
+    def __init__(self, config: MpcConfig, field_of_view=None):
         config = copy.deepcopy(config)
         config.__post_init__()
         self._config = config
+        if field_of_view is None:
+            field_of_view = CameraIntrinsics().field_of_view()
+        self._barrier = config.barrier.params(field_of_view)
         n, m = config.horizon, config.dof
         self._free = np.array(FREE_TWIST_COMPONENTS[m])
         self._selection = np.eye(6)[:, self._free]
@@ -398,6 +220,11 @@ class VisualServoMpc:
         return SnoptSolver(), options
 
     @property
+    def barrier(self):
+        """The barriers' ``StateBarrierParams`` (margins and field of view)."""
+        return self._barrier
+
+    @property
     def config(self) -> MpcConfig:
         """A copy of the configuration."""
         return copy.deepcopy(self._config)
@@ -439,7 +266,7 @@ class VisualServoMpc:
         """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
         e = x_traj - problem.x_desired
         # B_x = r_1 + r_2, recentred at x_desired (model.barriers).
-        b, db = barrier_sum_and_gradient(x_traj[:-1], self._config.barrier)
+        b, db = barrier_sum_and_gradient(x_traj[:-1], self._barrier)
         B_x = b - problem.b_desired - e[:-1] @ problem.db_desired
         dB_x = db - problem.db_desired
         B_nu, dB_nu = input_barrier_and_gradient(U, self._nu_max)
@@ -462,6 +289,7 @@ class VisualServoMpc:
         key = U.tobytes()
         if self._memo is not None and self._memo[0] == key:
             return self._memo[1], self._memo[2]
+        self._evaluations += 1
         try:
             _, x_traj = self._trajectory(U, problem, jacobians=False)
             J = self._stage_terms(U, x_traj, problem)[0]
@@ -478,6 +306,7 @@ class VisualServoMpc:
     def _cost_and_gradient(self, U, problem):
         """J_n and dJ_n/dU by the adjoint (reverse) recursion."""
         n = U.shape[0]
+        self._evaluations += 1
         try:
             jac, x_traj = self._trajectory(U, problem)
         except ValueError:
@@ -502,6 +331,7 @@ class VisualServoMpc:
         """J_n, its gradient and a Gauss-Newton Hessian, by forward
         sensitivities of the rollout."""
         n, m = U.shape
+        self._evaluations += 1
         jac, x_traj = self._trajectory(U, problem)
         J, dJ_dx, dJ_dU = self._stage_terms(U, x_traj, problem)
         N = problem.s.shape[0]
@@ -521,7 +351,7 @@ class VisualServoMpc:
         W = np.zeros((n + 1, 4, 4))
         W[:, np.arange(4), np.arange(4)] = 2.0 * self._Q
         W[-1] = np.diag(2.0 * self._P)
-        W[:-1] += state_barrier_curvature(x_traj[:-1], self._config.barrier)
+        W[:-1] += state_barrier_curvature(x_traj[:-1], self._barrier)
         H = np.tensordot(Jx, W @ Jx, axes=([0, 1], [0, 1]))
         H[np.diag_indices(n * m)] += 2.0 * np.tile(self._R, n) + input_barrier_hessian(
             U, self._nu_max
@@ -535,7 +365,6 @@ class VisualServoMpc:
         if u.dtype != object:
             return self._cost((u * self._scale).reshape(n, -1), self._problem)
         U = (ExtractValue(u).reshape(-1) * self._scale).reshape(n, -1)
-        self._evaluations += 1
         J, gradient = self._cost_and_gradient(U, self._problem)
         return AutoDiffXd(J, (gradient.reshape(-1) * self._scale) @ ExtractGradient(u))
 
@@ -556,7 +385,7 @@ class VisualServoMpc:
             x_tilde = np.asarray(x_tilde, dtype=float)
             if x_tilde.shape != (4,) or not np.all(np.isfinite(x_tilde)):
                 raise ValueError(f"x_tilde must be 4 finite numbers, got {x_tilde!r}")
-        b, db = barrier_sum_and_gradient(x_desired, self._config.barrier)
+        b, db = barrier_sum_and_gradient(x_desired, self._barrier)
         if not np.isfinite(b[0]):
             raise ValueError(
                 f"x_desired = {x_desired!r} violates the barrier constraints"
@@ -608,7 +437,6 @@ class VisualServoMpc:
         return zero, self._cost(zero, problem)
 
     def _solve_nlp(self, U0, problem):
-        self._evaluations = 0
         result = self._solver.Solve(
             self._program, U0.reshape(-1) / self._scale, self._options
         )
@@ -618,7 +446,7 @@ class VisualServoMpc:
             message = details.ConvertStatusToString()
         else:
             message = f"SNOPT info {details.info}"
-        return U, result.is_success(), self._evaluations, message
+        return U, result.is_success(), 0, message
 
     def _solve_rti(self, U0, problem):
         U = U0
@@ -688,6 +516,7 @@ class VisualServoMpc:
                 A degenerate polygon is a status, not an error.
         """
         start = time.perf_counter()
+        self._evaluations = 0
         problem = self._problem_from(vertices, depth, x_desired, ds_dt, x_tilde)
         if problem.x is None:
             try:
@@ -696,10 +525,8 @@ class VisualServoMpc:
                 return self._hover("degenerate", start, problem=None)
         self._problem = problem
         self._plan_age += 1
-        L1 = float(
-            constraint_L1_and_gradient(problem.x[:2], self._config.barrier)[0][0]
-        )
-        L2 = float(constraint_L2_and_gradient(problem.x[2], self._config.barrier)[0][0])
+        L1 = float(constraint_L1_and_gradient(problem.x[:2], self._barrier)[0][0])
+        L2 = float(constraint_L2_and_gradient(problem.x[2], self._barrier)[0][0])
         if not (L1 > 0 and L2 > 0):
             return self._failure("infeasible_state", start, problem, L1, L2, 0, "")
         U0, J0 = self._initial_guess(problem)
@@ -726,6 +553,7 @@ class VisualServoMpc:
             status="solved",
             success=True,
             iterations=iterations,
+            cost_evaluations=self._evaluations,
             solve_time=time.perf_counter() - start,
             cost=J,
             L1=L1,
@@ -748,6 +576,7 @@ class VisualServoMpc:
             status=status,
             success=False,
             iterations=iterations,
+            cost_evaluations=self._evaluations,
             solve_time=time.perf_counter() - start,
             cost=self._cost(shifted, problem),
             L1=L1,
@@ -774,6 +603,7 @@ class VisualServoMpc:
             status=status,
             success=False,
             iterations=iterations,
+            cost_evaluations=self._evaluations,
             solve_time=time.perf_counter() - start,
             cost=cost,
             L1=L1,
@@ -791,6 +621,7 @@ class VisualServoMpc:
         Returns:
             ``(zeros (6,), MpcStats)`` with status ``"lost_target"``.
         """
+        self._evaluations = 0
         return self._hover("lost_target", time.perf_counter(), problem=None)
 
 
@@ -837,9 +668,16 @@ class VisualServoMpcSystem(LeafSystem):
         num_vertices: N, the fixed vertex count of the extractor.
         update_period: period of the solve [s] (20 Hz by default); it should
             equal ``config.dt`` for the shifted-plan fallback to be in step.
+        field_of_view: as :class:`VisualServoMpc`'s.
     """
 
-    def __init__(self, config: MpcConfig, num_vertices: int, update_period=0.05):
+    def __init__(
+        self,
+        config: MpcConfig,
+        num_vertices: int,
+        update_period=0.05,
+        field_of_view=None,
+    ):
         super().__init__()
         if int(num_vertices) != num_vertices or num_vertices < 3:
             raise ValueError(
@@ -847,7 +685,7 @@ class VisualServoMpcSystem(LeafSystem):
             )
         if not (math.isfinite(update_period) and update_period > 0):
             raise ValueError(f"update_period must be positive, got {update_period!r}")
-        self._mpc = VisualServoMpc(config)
+        self._mpc = VisualServoMpc(config, field_of_view)
         self._num_vertices = int(num_vertices)
         N2 = 2 * self._num_vertices
         self._vertices = self.DeclareVectorInputPort("vertices", N2)
@@ -876,6 +714,33 @@ class VisualServoMpcSystem(LeafSystem):
     def mpc(self) -> VisualServoMpc:
         """The pure controller the system runs."""
         return self._mpc
+
+    def get_vertices_input_port(self):
+        return self._vertices
+
+    def get_state_input_port(self):
+        return self._state
+
+    def get_depth_input_port(self):
+        return self._depth
+
+    def get_status_input_port(self):
+        return self._status
+
+    def get_x_desired_input_port(self):
+        return self._x_desired
+
+    def get_target_motion_input_port(self):
+        return self._target_motion
+
+    def get_camera_twist_output_port(self):
+        return self._twist_port
+
+    def get_heading_command_output_port(self):
+        return self._heading_port
+
+    def get_stats_output_port(self):
+        return self._stats_port
 
     def _initialize(self, context, discrete_state):
         self._mpc.reset()

@@ -8,6 +8,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from control.config import STATS_FIELDS, Fallback, MpcConfig
 from model.barriers import (
     StateBarrierParams,
     bump_and_derivative,
@@ -27,13 +28,7 @@ from model.prediction import (
     vertex_rollout,
 )
 from model.status import FeatureStatus
-from systems.vs_nmpc import (
-    STATS_FIELDS,
-    Fallback,
-    MpcConfig,
-    VisualServoMpc,
-    VisualServoMpcSystem,
-)
+from systems.vs_nmpc import VisualServoMpc, VisualServoMpcSystem
 
 # Weights for the closed-loop tests: the authors' Q and R, with more weight
 # on log(area) and less on vz, so that the area converges within the test
@@ -190,7 +185,10 @@ def test_bad_config_names_the_field(field, value):
 def test_dof_6_needs_six_weights():
     with pytest.raises(ValueError, match="R"):
         MpcConfig(dof=6)
-    assert MpcConfig(dof="6", R=TEST_R6).dof == 6
+    assert MpcConfig(dof=6, R=TEST_R6).dof == 6
+    # A string is YAML's business (LoadScenario types it), not the config's.
+    with pytest.raises(ValueError, match="dof"):
+        MpcConfig(dof="6", R=TEST_R6)
 
 
 def test_bad_data_raises_and_infeasible_goal_raises():
@@ -280,7 +278,7 @@ E_BOUNDS = np.array([2e-3, 2e-3, 2e-2, 5e-3])
 
 
 def check_run(mpc, log, config):
-    bounds = config.barrier.fov_bounds
+    bounds = mpc.barrier.fov_bounds
     nu_max = np.asarray(config.nu_max)
     for nu, stats, s in log:
         assert stats.success, stats.status
