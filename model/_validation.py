@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_points", "check_depth", "is_numeric"]
+__all__ = ["as_points", "check_depth", "is_numeric", "require"]
 
 
 def is_numeric(a) -> bool:
@@ -47,3 +47,11 @@ def check_depth(Z, name: str = "Z"):
                 f"positive, got {Z!r}"
             )
     return Z
+
+
+def require(condition, owner: str, field: str, value, what: str):
+    """Raises ``ValueError("{owner}.{field} must be {what}, got {value!r}")``
+    unless ``condition`` holds: the one-line error of every configuration
+    check."""
+    if not condition:
+        raise ValueError(f"{owner}.{field} must be {what}, got {value!r}")

@@ -142,7 +142,7 @@ def _rotate_rays(R, s):
     return rays[:, :2] / rays[:, 2:3]
 
 
-def camera_to_level_points(s_C, roll, pitch):
+def camera_to_level_points(s_C, roll, pitch, min_depth=None):
     """The paper's level-frame mapping of image points.
 
     A point seen at normalized ``s_C`` by the camera of a drone at
@@ -154,12 +154,27 @@ def camera_to_level_points(s_C, roll, pitch):
     Args:
         s_C: ``(N, 2)`` normalized points in C.
         roll, pitch: the body attitude [rad].
+        min_depth: for float data, the smallest depth along V's optical
+            axis a unit-depth ray of C may have; None for no check.
 
     Returns:
         ``(N, 2)`` normalized points in V.
+
+    Raises:
+        ValueError: if ``min_depth`` is given and a ray is not in front of
+            V by more than it.
     """
     R_HB = rotation_y(pitch) @ rotation_x(roll)
-    return _rotate_rays(R_BC.T @ R_HB @ R_BC, s_C)
+    R_VC = R_BC.T @ R_HB @ R_BC
+    if min_depth is not None:
+        s = np.asarray(s_C, dtype=float)
+        depth = s @ np.asarray(R_VC[2, :2], dtype=float) + float(R_VC[2, 2])
+        if not np.min(depth, initial=np.inf) > min_depth:
+            raise ValueError(
+                f"a ray is not in front of the level camera: its depth "
+                f"{float(np.min(depth))!r} is not above {min_depth!r}"
+            )
+    return _rotate_rays(R_VC, s_C)
 
 
 def level_to_camera_points(s_V, roll, pitch):

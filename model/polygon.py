@@ -16,7 +16,7 @@ The dynamics ``x~dot = g(x~; s) nu`` (eq. (full_dynamics_matrix)): rows 1,
 2 and 4 are exact as printed. Row 3 as printed, ``9 sum((y_j + y_{j+1})
 d_j)``, is not the derivative of ``log(sigma)``; the exact row is
 ``[0, 0, 2/Z, 3 y_c, -3 x_c, 0]`` with ``(x_c, y_c)`` the *area* centroid
-(see DESIGN.md). :func:`feature_interaction_matrix` is exact;
+(see docs/design.md). :func:`feature_interaction_matrix` is exact;
 :func:`paper_feature_interaction_matrix` keeps the printed row for studies.
 """
 
@@ -187,7 +187,7 @@ def feature_interaction_matrix(s, Z):
     """The exact ``(4, 6)`` g(x~; s) of ``x~dot = g nu``, in closed form.
 
     Eq. (full_dynamics_matrix) of the paper, with row 3 corrected to
-    ``[0, 0, 2/Z, 3 y_c, -3 x_c, 0]`` (area centroid; see DESIGN.md).
+    ``[0, 0, 2/Z, 3 y_c, -3 x_c, 0]`` (area centroid; see docs/design.md).
 
     Args:
         s: ``(N, 2)`` vertices, N >= 3, normalized coordinates.

@@ -2,7 +2,7 @@
 
 The extractor reports one code a frame on its ``status`` output; the NMPC
 reads it on its ``status`` input. A lost target is a status, never an
-exception (see DESIGN.md, "Reliability rules").
+exception (see docs/design.md, "Reliability rules").
 """
 
 from __future__ import annotations

@@ -1,0 +1,93 @@
+"""The stage cost F of the paper's OCP (eq. (initial_ocp)), in one place.
+
+::
+
+    F(x~, nu) = e' Q e + nu' R nu + B_x(x~, x~_des) + B_nu(nu),
+    e = x~ - x~_des,
+
+with the recentred state barrier ``B_x`` and the input barrier ``B_nu``
+of :mod:`model.barriers`; ``Q`` and ``R`` are diagonal. The NMPC's
+horizon cost, the Lipschitz study of Lemma 3 and the check of Assumption
+2 all evaluate this function.
+
+Two forms, as the rest of ``model/``: :func:`stage_cost` is
+scalar-generic (float, ``AutoDiffXd``, ``Expression``) for one stage;
+:func:`stage_costs_and_gradients` is float-only and vectorised over a
+horizon, with the gradients the NMPC needs.
+"""
+
+import numpy as np
+
+from model.barriers import (
+    StateBarrierParams,
+    barrier_sum_and_gradient,
+    input_barrier,
+    input_barrier_and_gradient,
+    state_barrier,
+)
+
+__all__ = ["stage_cost", "stage_costs_and_gradients"]
+
+
+def stage_cost(x_tilde, nu, x_desired, Q, R, barrier: StateBarrierParams, nu_max):
+    """``F(x~, nu)`` for one stage, any scalar type.
+
+    Args:
+        x_tilde: ``(4,)`` polygon state.
+        nu: ``(m,)`` twist components [m/s, rad/s].
+        x_desired: ``(4,)`` desired state (numeric, inside the barriers).
+        Q: ``(4,)`` diagonal of Q; R: ``(m,)`` diagonal of R.
+        barrier: the state barrier's parameters.
+        nu_max: ``(m,)`` limits of ``nu``.
+    """
+    x_tilde = np.asarray(x_tilde)
+    nu = np.asarray(nu)
+    e = x_tilde - np.asarray(x_desired, dtype=float)
+    return (
+        np.sum(np.asarray(Q, dtype=float) * e * e)
+        + np.sum(np.asarray(R, dtype=float) * nu * nu)
+        + state_barrier(x_tilde, x_desired, barrier)
+        + input_barrier(nu, nu_max)
+    )
+
+
+def stage_costs_and_gradients(
+    x_tilde,
+    nu,
+    x_desired,
+    Q,
+    R,
+    barrier: StateBarrierParams,
+    nu_max,
+    desired_barrier=None,
+):
+    """``F`` at ``n`` stages and its gradients, float and vectorised.
+
+    Args:
+        x_tilde: ``(n, 4)`` states; nu: ``(n, m)`` twists.
+        x_desired, Q, R, barrier, nu_max: as :func:`stage_cost`.
+        desired_barrier: ``(b, grad b)`` of ``b_1 + b_2`` at ``x_desired``
+            (``barrier_sum_and_gradient``), for a caller that evaluates
+            many horizons for one goal; computed if None.
+
+    Returns:
+        ``(F (n,), dF/dx~ (n, 4), dF/dnu (n, m))``; ``F`` is ``inf`` (with
+        zero gradients of its barrier terms) where a barrier is crossed.
+    """
+    x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    nu = np.atleast_2d(np.asarray(nu, dtype=float))
+    x_desired = np.asarray(x_desired, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    R = np.asarray(R, dtype=float)
+    if desired_barrier is None:
+        b_des, db_des = barrier_sum_and_gradient(x_desired, barrier)
+        desired_barrier = (b_des[0], db_des[0])
+    b_des, db_des = desired_barrier
+    e = x - x_desired
+    b, db = barrier_sum_and_gradient(x, barrier)
+    B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
+    F = np.sum(Q * e * e, axis=1) + np.sum(R * nu * nu, axis=1)
+    F = F + (b - b_des - e @ db_des) + B_nu
+    dF_dx = 2.0 * Q * e + (db - db_des)
+    dF_dnu = 2.0 * R * nu + dB_nu
+    return F, dF_dx, dF_dnu
