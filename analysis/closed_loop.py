@@ -31,9 +31,9 @@ import dataclasses
 import numpy as np
 
 from analysis.config import VerificationConfig
+from control.mpc import VisualServoMpc
 from model.polygon import feature_interaction_matrix, polygon_state
 from model.prediction import euler_step
-from systems.vs_nmpc import VisualServoMpc
 
 __all__ = ["DisturbanceSpec", "ClosedLoopRecord", "initial_polygon", "run_closed_loop"]
 

@@ -246,9 +246,9 @@ def run_case(mode, N, n, dof, steps):
     import casadi  # noqa: F401  (both sides import both, for a fair RSS)
     import psutil
 
+    from control.mpc import VisualServoMpc
     from model.polygon import polygon_state
     from model.prediction import euler_step
-    from systems.vs_nmpc import VisualServoMpc
 
     baseline_rss = psutil.Process().memory_info().rss
     config = mpc_config(mode, n, dof)

@@ -24,6 +24,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
 
+from control.moments_ibvs import MomentsIbvs
 from diagrams.ground import AddCoastlineGround
 from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import CoastlineTrackingScenario
@@ -36,7 +37,6 @@ from systems.contour_source import (
 )
 from systems.feature_extractor import ContourFeatureTracker
 from systems.level_camera_twist import LevelCameraTwist
-from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 

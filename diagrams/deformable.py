@@ -18,12 +18,12 @@ from pydrake.geometry import Meshcat, SceneGraph
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
+from control.moments_ibvs import MomentsIbvs
 from diagrams.ground import AddPlainGround
 from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import DeformableTargetScenario
 from systems.contour_source import EvolvingContourSource, num_contour_points
 from systems.free_camera import FreeFlyingCamera
-from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 
 __all__ = ["DeformableTargetDiagram", "MakeDeformableTargetDiagram"]

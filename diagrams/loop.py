@@ -12,11 +12,12 @@ from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
+from control.moments_ibvs import MomentsIbvs
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
 from systems.feature_extractor import ContourFeatureExtractor
 from systems.meshcat_overlay import SceneOverlay
-from systems.moments_ibvs import MomentsIbvs, MomentsIbvsSystem
+from systems.moments_ibvs import MomentsIbvsSystem
 from systems.vs_nmpc import VisualServoMpcSystem
 
 __all__ = [
@@ -98,9 +99,7 @@ def AddSensingAndControl(
     else:
         mpc = builder.AddNamedSystem(
             "vs_nmpc",
-            VisualServoMpcSystem(
-                scenario.mpc, N, update_period=period, field_of_view=field_of_view
-            ),
+            VisualServoMpcSystem(scenario.mpc, N, field_of_view=field_of_view),
         )
         for name in ("vertices", "state", "depth", "status", "target_motion"):
             builder.Connect(extractor.GetOutputPort(name), mpc.GetInputPort(name))

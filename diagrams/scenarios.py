@@ -18,6 +18,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
 from control.config import BarrierConfig, MpcConfig
+from control.moments_ibvs import MomentsIbvsConfig
 from model.camera import CameraIntrinsics
 from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
@@ -28,7 +29,6 @@ from systems.contour_source import (
     deformable_target_preset,
 )
 from systems.feature_extractor import ExtractorConfig
-from systems.moments_ibvs import MomentsIbvsConfig
 from systems.quadrotor_plant import QuadrotorParams
 
 __all__ = [

@@ -27,7 +27,9 @@ def screenshot(html: pathlib.Path, size=(1000, 700), budget_ms=15000) -> np.ndar
     executable = chromium()
     if executable is None:
         raise RuntimeError("chromium is not installed")
-    with tempfile.TemporaryDirectory() as profile:
+    # Chromium's helper processes may still write into the profile as it
+    # exits; what is left there does not matter.
+    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
         png = pathlib.Path(profile) / "shot.png"
         subprocess.run(
             [

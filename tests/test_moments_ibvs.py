@@ -11,11 +11,12 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from control.config import STATS_FIELDS, Fallback
+from control.moments_ibvs import MomentsIbvs, MomentsIbvsConfig
 from model.barriers import StateBarrierParams
 from model.interaction import stacked_interaction_matrix
 from model.moments import moment_features, polygon_moments
 from model.status import FeatureStatus
-from systems.moments_ibvs import MomentsIbvs, MomentsIbvsConfig, MomentsIbvsSystem
+from systems.moments_ibvs import MomentsIbvsSystem
 
 
 @pytest.mark.parametrize("N", [3, 8, 40])

@@ -9,6 +9,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from control.config import STATS_FIELDS, Fallback, MpcConfig
+from control.mpc import VisualServoMpc
+from control.ocp import SolverOutcome
 from model.barriers import (
     StateBarrierParams,
     bump_and_derivative,
@@ -28,7 +30,7 @@ from model.prediction import (
     vertex_rollout,
 )
 from model.status import FeatureStatus
-from systems.vs_nmpc import VisualServoMpc, VisualServoMpcSystem
+from systems.vs_nmpc import VisualServoMpcSystem
 
 # Weights for the closed-loop tests: the authors' Q and R, with more weight
 # on log(area) and less on vz, so that the area converges within the test
@@ -364,18 +366,18 @@ def test_injected_failure_falls_back_then_hovers(monkeypatch, solver, injected):
     nu_max = np.asarray(config.nu_max)
     _, first = mpc.solve(s, 2.0, X_DESIRED)
     assert first.success
-    method = "_solve_rti" if solver == "rti" else "_solve_nlp"
-    real = getattr(mpc, method)
+    real = mpc.solver.solve
 
-    def broken(U0, problem):
-        U, _, iterations, message = real(U0, problem)
+    def broken(U0, data):
+        outcome = real(U0, data)
         if injected == "flag":
-            return U, False, iterations, "injected"
+            return SolverOutcome(outcome.plan, False, outcome.iterations, "injected")
         if injected == "nan":
-            return np.full_like(U, np.nan), True, iterations, "injected"
-        return 2 * U0 + 2.0, True, iterations, "injected"
+            U = np.full_like(outcome.plan, np.nan)
+            return SolverOutcome(U, True, outcome.iterations, "injected")
+        return SolverOutcome(2 * U0 + 2.0, True, outcome.iterations, "injected")
 
-    monkeypatch.setattr(mpc, method, broken)
+    monkeypatch.setattr(mpc.solver, "solve", broken)
     expected = [Fallback.SHIFTED_PLAN, Fallback.SHIFTED_PLAN, Fallback.HOVER]
     for k, fallback in enumerate(expected, start=1):
         nu, stats = mpc.solve(s, 2.0, X_DESIRED)
@@ -388,7 +390,7 @@ def test_injected_failure_falls_back_then_hovers(monkeypatch, solver, injected):
             assert stats.consecutive_failures == k
         else:
             np.testing.assert_array_equal(nu, np.zeros(6))
-    monkeypatch.setattr(mpc, method, real)
+    monkeypatch.setattr(mpc.solver, "solve", real)
     nu, stats = mpc.solve(s, 2.0, X_DESIRED)
     assert stats.success and stats.fallback == Fallback.NONE
 

@@ -1,0 +1,271 @@
+"""The paper's visual-servoing NMPC as a plain class (no Drake system).
+
+:class:`VisualServoMpc` composes the OCP (:mod:`control.ocp`), a solver
+family (:mod:`control.rti` or :mod:`control.nlp`) and the warm-start and
+fallback policy (:mod:`control.policy`). One call of :meth:`solve` is one
+control step: check the data, warm start from the shifted previous plan,
+solve, check the result, and return the first twist with its
+:class:`~control.config.MpcStats`. Speed, as docs/design.md explains:
+each program is built once and only its data change.
+"""
+
+import copy
+import math
+import time
+
+import numpy as np
+
+from control.config import Fallback, MpcConfig, MpcStats
+from control.nlp import NlpSolver
+from control.ocp import OcpData, VisualServoOcp
+from control.policy import PlanMemory
+from control.rti import RtiSolver
+from model.barriers import constraint_L1_and_gradient, constraint_L2_and_gradient
+from model.camera import CameraIntrinsics
+from model.polygon import polygon_state
+
+__all__ = ["VisualServoMpc"]
+
+
+class VisualServoMpc:
+    """The NMPC of the paper: one :meth:`solve` a control step.
+
+    Args:
+        config: an :class:`MpcConfig`; it is copied and validated.
+        field_of_view: ``[x_min, x_max, y_min, y_max]`` the L1 barrier
+            keeps the centroid in [normalized]; None for the full image of
+            the authors' camera (``CameraIntrinsics().field_of_view()``).
+    """
+
+    def __init__(self, config: MpcConfig, field_of_view=None):
+        config = copy.deepcopy(config)
+        config.__post_init__()
+        self._config = config
+        if field_of_view is None:
+            field_of_view = CameraIntrinsics().field_of_view()
+        self._ocp = VisualServoOcp(config, config.barrier.params(field_of_view))
+        self._solver = (
+            RtiSolver(self._ocp) if config.solver == "rti" else NlpSolver(self._ocp)
+        )
+        self._memory = PlanMemory(
+            config.horizon, config.dof, config.max_consecutive_failures
+        )
+
+    @property
+    def barrier(self):
+        """The barriers' ``StateBarrierParams`` (margins and field of view)."""
+        return self._ocp.barrier
+
+    @property
+    def config(self) -> MpcConfig:
+        """A copy of the configuration."""
+        return copy.deepcopy(self._config)
+
+    @property
+    def solver(self):
+        """The solver (:class:`control.rti.RtiSolver` or
+        :class:`control.nlp.NlpSolver`)."""
+        return self._solver
+
+    @property
+    def ocp(self) -> VisualServoOcp:
+        """The OCP the controller solves."""
+        return self._ocp
+
+    def reset(self):
+        """Forgets the warm start and the failure count."""
+        self._memory.reset()
+
+    # -------------------------------------------------- the cost, exposed
+
+    def cost_and_gradient(
+        self, plan, vertices, depth, x_desired, ds_dt=None, *, x_tilde=None
+    ):
+        """J_n of eq. (initial_ocp) and its gradient, for a plan.
+
+        Args:
+            plan: ``(n, dof)`` free twist components over the horizon.
+            vertices, depth, x_desired, ds_dt, x_tilde: as :meth:`solve`.
+
+        Returns:
+            ``(J, gradient (n, dof))``; ``(inf, 0)`` outside the barriers.
+        """
+        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt, x_tilde)
+        if data.state is None:
+            data.state = polygon_state(data.vertices)
+        return self._ocp.cost_and_gradient(np.asarray(plan, dtype=float), data)
+
+    def gauss_newton(self, plan, vertices, depth, x_desired, ds_dt=None):
+        """``(J, gradient (n dof,), Gauss-Newton Hessian (n dof, n dof))``
+        of the RTI mode, for a plan inside the barriers."""
+        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt)
+        data.state = polygon_state(data.vertices)
+        return self._ocp.gauss_newton(np.asarray(plan, dtype=float), data)
+
+    # ----------------------------------------------------------- solving
+
+    def solve(self, vertices, depth, x_desired, ds_dt=None, *, x_tilde=None):
+        """One control step: solves the OCP and returns the first twist.
+
+        Args:
+            vertices: ``(N, 2)`` normalized vertices (reference vertices
+                first, see ``model.polygon``).
+            depth: the common depth Z [m].
+            x_desired: ``(4,)`` desired x~, inside the barriers.
+            ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
+            x_tilde: the measured ``(4,)`` x~, or None for
+                ``polygon_state(vertices)``.
+
+        Returns:
+            ``(nu (6,), MpcStats)``: the twist [m/s, rad/s], finite and
+            strictly within the limits (wx = wy = 0 with dof 4).
+
+        Raises:
+            ValueError: malformed data (shapes, non-finite values, depth).
+                A degenerate polygon is a status, not an error.
+        """
+        start = time.perf_counter()
+        ocp = self._ocp
+        ocp.evaluations = 0
+        data = ocp.make_data(vertices, depth, x_desired, ds_dt, x_tilde)
+        if data.state is None:
+            try:
+                data.state = polygon_state(data.vertices)
+            except ValueError:  # the vertices are valid: a degenerate polygon
+                return self._hover("degenerate", start, None)
+        self._memory.step()
+        L1 = float(constraint_L1_and_gradient(data.state[:2], ocp.barrier)[0][0])
+        L2 = float(constraint_L2_and_gradient(data.state[2], ocp.barrier)[0][0])
+        if not (L1 > 0 and L2 > 0):
+            return self._failure("infeasible_state", start, data, L1, L2)
+        U0, J0 = self._initial_guess(data)
+        if not math.isfinite(J0):
+            return self._failure("infeasible_start", start, data, L1, L2)
+        try:
+            outcome = self._solver.solve(U0, data)
+        except Exception as error:  # a solver that raises is a failure
+            message = f"{type(error).__name__}: {error}"
+            return self._failure("solver_exception", start, data, L1, L2, 0, message)
+        U = outcome.plan
+        J = math.inf
+        if not outcome.success:
+            status = "solver_failure"
+        elif not np.all(np.isfinite(U)):
+            status = "non_finite"
+        elif np.any(np.abs(U) >= ocp.nu_max):
+            status = "out_of_bounds"
+        else:
+            J = ocp.cost(U, data)
+            status = "solved" if math.isfinite(J) else "non_finite"
+        if status != "solved":
+            return self._failure(
+                status, start, data, L1, L2, outcome.iterations, outcome.message
+            )
+        self._memory.accept(U)
+        return self._stats(
+            "solved",
+            start,
+            data,
+            U,
+            Fallback.NONE,
+            L1,
+            L2,
+            outcome.iterations,
+            outcome.message,
+            cost=J,
+        )
+
+    def lost_target(self):
+        """The safe (hover) twist for a lost target; resets the warm start.
+
+        Returns:
+            ``(zeros (6,), MpcStats)`` with status ``"lost_target"``.
+        """
+        self._ocp.evaluations = 0
+        return self._hover("lost_target", time.perf_counter(), None)
+
+    def _initial_guess(self, data: OcpData):
+        """The shifted previous plan if its cost is finite, else zero."""
+        shifted = self._memory.shifted()
+        if shifted is not None:
+            J = self._ocp.cost(shifted, data)
+            if math.isfinite(J):
+                return shifted, J
+        zero = self._memory.zero()
+        return zero, self._ocp.cost(zero, data)
+
+    def _failure(self, status, start, data, L1, L2, iterations=0, message=""):
+        """Shifted previous plan while allowed, else hover."""
+        shifted = self._memory.fail()
+        if shifted is None:
+            return self._hover(status, start, data, L1, L2, iterations, message)
+        return self._stats(
+            status,
+            start,
+            data,
+            shifted,
+            Fallback.SHIFTED_PLAN,
+            L1,
+            L2,
+            iterations,
+            message,
+        )
+
+    def _hover(self, status, start, data, L1=0.0, L2=0.0, iterations=0, message=""):
+        """The safe twist (zero), with the warm start reset."""
+        failures = self._memory.failures
+        if status in ("lost_target", "degenerate"):
+            failures = 0
+        self._memory.reset()
+        return self._stats(
+            status,
+            start,
+            data,
+            self._memory.zero(),
+            Fallback.HOVER,
+            L1,
+            L2,
+            iterations,
+            message,
+            failures=failures,
+        )
+
+    def _stats(
+        self,
+        status,
+        start,
+        data,
+        U,
+        fallback,
+        L1,
+        L2,
+        iterations,
+        message,
+        cost=None,
+        failures=None,
+    ):
+        """The applied twist and its :class:`MpcStats` (the one builder)."""
+        ocp = self._ocp
+        plan = ocp.full(U)
+        if data is None:
+            states, cost = np.zeros((ocp.horizon + 1, 4)), math.inf
+        else:
+            states = ocp.predicted_states(U, data)
+            cost = ocp.cost(U, data) if cost is None else cost
+        return plan[0].copy(), MpcStats(
+            status=status,
+            success=fallback == Fallback.NONE,
+            iterations=iterations,
+            cost_evaluations=ocp.evaluations,
+            solve_time=time.perf_counter() - start,
+            cost=cost,
+            L1=L1,
+            L2=L2,
+            fallback=fallback,
+            consecutive_failures=(
+                self._memory.failures if failures is None else failures
+            ),
+            plan=plan,
+            predicted_states=states,
+            solver_status=message,
+        )

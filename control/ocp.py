@@ -1,0 +1,274 @@
+"""The optimal control problem of the paper's NMPC, over the free twists.
+
+The OCP of eq. (initial_ocp), over the camera twists ``nu_0 .. nu_{n-1}``::
+
+    min  sum_{i=0}^{n-1} F(x~_i, nu_i) + e_n' P e_n,   e_i = x~_i - x~_des,
+
+with the stage cost ``F`` of :mod:`model.cost` (quadratic terms and the
+barriers ``B_x``, ``B_nu``), subject to the coupled Euler model (eq.
+(discrete_time_system), :mod:`model.prediction`; the target motion
+``ds_dt`` is held over the horizon, the depth is constant). Only the free
+twist components are decision variables: with ``dof=4`` (an underactuated
+multirotor) ``vx, vy, vz, wz``, and ``wx = wy = 0``.
+
+:class:`VisualServoOcp` evaluates the cost, its gradient by an adjoint
+(reverse) recursion, and a Gauss-Newton Hessian by forward sensitivities,
+all vectorised numpy from the closed-form Jacobians of the Euler step
+(``model.prediction.euler_step_jacobians``). The solvers of
+:mod:`control.rti` and :mod:`control.nlp` take it.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from control.config import FREE_TWIST_COMPONENTS, MpcConfig
+from model._validation import as_points, check_depth
+from model.barriers import (
+    StateBarrierParams,
+    barrier_sum_and_gradient,
+    input_barrier_hessian,
+    state_barrier_curvature,
+)
+from model.cost import stage_costs_and_gradients
+from model.prediction import euler_step_jacobians, state_increments, vertex_rollout
+
+__all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
+
+
+@dataclasses.dataclass
+class OcpData:
+    """The data of one OCP: current vertices and state, depth, goal, drift."""
+
+    vertices: np.ndarray  # (N, 2) normalized
+    state: np.ndarray | None  # (4,) measured x~; None until computed
+    depth: float  # Z [m]
+    x_desired: np.ndarray  # (4,)
+    target_motion: np.ndarray | None  # (N, 2) ds_dt [1/s], or None
+    # b_1 + b_2 and its gradient at x_desired, for the recentring.
+    desired_barrier: tuple[float, np.ndarray]
+
+
+@dataclasses.dataclass
+class SolverOutcome:
+    """What a solver of the OCP returns for one warm start."""
+
+    plan: np.ndarray  # (n, dof) free twist components [m/s, rad/s]
+    success: bool  # the solver's own verdict (checked again by the caller)
+    iterations: int  # Gauss-Newton iterations (RTI); 0 where not reported
+    message: str  # the solver's own words, for logs
+
+
+class VisualServoOcp:
+    """The OCP's cost and derivatives for plans of free twist components.
+
+    A plan ``U`` is an ``(n, dof)`` array. Every evaluation counts in
+    :attr:`evaluations`; the last cost evaluation is remembered, as a line
+    search ends on it.
+
+    Args:
+        config: the validated :class:`MpcConfig`.
+        barrier: the state barrier's parameters (margins and field of view).
+    """
+
+    def __init__(self, config: MpcConfig, barrier: StateBarrierParams):
+        self.config = config
+        self.barrier = barrier
+        self.horizon, self.dof = config.horizon, config.dof
+        self.free = np.array(FREE_TWIST_COMPONENTS[config.dof])
+        self._selection = np.eye(6)[:, self.free]
+        self._Q = np.asarray(config.Q, dtype=float)
+        self._R = np.asarray(config.R, dtype=float)
+        self._P = np.asarray(config.P, dtype=float)
+        # Limits of the free components, (dof,) [m/s, rad/s].
+        self.nu_max = np.asarray(config.nu_max, dtype=float)[self.free]
+        self.evaluations = 0
+        self._memo = None
+
+    # ------------------------------------------------------------ data
+
+    def make_data(self, vertices, depth, x_desired, ds_dt=None, x_tilde=None):
+        """Checks one step's data and returns it as :class:`OcpData`.
+
+        Args:
+            vertices: ``(N, 2)`` normalized vertices (reference vertices
+                first, see ``model.polygon``).
+            depth: the common depth Z [m].
+            x_desired: ``(4,)`` desired x~, inside the barriers.
+            ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
+            x_tilde: the measured ``(4,)`` x~, or None (the caller then sets
+                ``state``, e.g. to ``polygon_state(vertices)``).
+
+        Raises:
+            ValueError: malformed data (shapes, non-finite values, depth),
+                or a goal outside the barriers.
+        """
+        s = as_points(vertices, name="vertices", min_count=3)
+        check_depth(depth, name="depth")
+        x_desired = np.asarray(x_desired, dtype=float)
+        if x_desired.shape != (4,) or not np.all(np.isfinite(x_desired)):
+            raise ValueError(f"x_desired must be 4 finite numbers, got {x_desired!r}")
+        if ds_dt is not None:
+            ds_dt = as_points(ds_dt, name="ds_dt")
+            if ds_dt.shape != s.shape:
+                raise ValueError(
+                    f"ds_dt must have the shape of vertices {s.shape}, got "
+                    f"{ds_dt.shape}"
+                )
+        if x_tilde is not None:
+            x_tilde = np.asarray(x_tilde, dtype=float)
+            if x_tilde.shape != (4,) or not np.all(np.isfinite(x_tilde)):
+                raise ValueError(f"x_tilde must be 4 finite numbers, got {x_tilde!r}")
+        b, db = barrier_sum_and_gradient(x_desired, self.barrier)
+        if not np.isfinite(b[0]):
+            raise ValueError(
+                f"x_desired = {x_desired!r} violates the barrier constraints"
+            )
+        self._memo = None
+        return OcpData(s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]))
+
+    def full(self, U):
+        """The ``(n, 6)`` twists of a plan of free components."""
+        return U @ self._selection.T
+
+    # ------------------------------------------------------------ the cost
+
+    def _trajectory(self, U, data: OcpData, jacobians=True):
+        """Rollout of ``U``: the step Jacobians (or None) and the states;
+        raises ValueError if the polygon degenerates."""
+        nus = self.full(U)
+        dt = self.config.dt
+        g_form = self.config.g_form
+        s_traj = vertex_rollout(data.vertices, nus, data.depth, dt, data.target_motion)
+        if jacobians:
+            jac = euler_step_jacobians(
+                s_traj[:-1], nus, data.depth, dt, data.target_motion, g_form
+            )
+            increments = jac.x_increment
+        else:
+            jac = None
+            increments = state_increments(
+                s_traj, nus, data.depth, dt, data.target_motion, g_form
+            )
+        x_traj = np.empty((U.shape[0] + 1, 4))
+        x_traj[0] = data.state
+        x_traj[1:] = data.state + np.cumsum(increments, axis=0)
+        return jac, x_traj
+
+    def _terms(self, U, x_traj, data: OcpData):
+        """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
+        F, dF_dx, dF_dU = stage_costs_and_gradients(
+            x_traj[:-1],
+            U,
+            data.x_desired,
+            self._Q,
+            self._R,
+            self.barrier,
+            self.nu_max,
+            desired_barrier=data.desired_barrier,
+        )
+        e_n = x_traj[-1] - data.x_desired
+        J = float(np.sum(F) + np.sum(self._P * e_n * e_n))
+        dJ_dx = np.empty_like(x_traj)
+        dJ_dx[:-1] = dF_dx
+        dJ_dx[-1] = 2.0 * self._P * e_n
+        return J, dJ_dx, dF_dU
+
+    def evaluate(self, U, data: OcpData):
+        """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where it
+        is undefined (a degenerate polygon or a crossed barrier)."""
+        key = U.tobytes()
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1], self._memo[2]
+        self.evaluations += 1
+        try:
+            _, x_traj = self._trajectory(U, data, jacobians=False)
+            J = self._terms(U, x_traj, data)[0]
+        except ValueError:
+            J, x_traj = math.inf, None
+        if not math.isfinite(J):
+            J = math.inf
+        self._memo = (key, J, x_traj)
+        return J, x_traj
+
+    def cost(self, U, data: OcpData) -> float:
+        """J_n of a plan (``inf`` where undefined)."""
+        return self.evaluate(U, data)[0]
+
+    def predicted_states(self, U, data: OcpData):
+        """The ``(n + 1, 4)`` x~ along a plan (x~_0 repeated if undefined)."""
+        x_traj = self.evaluate(U, data)[1]
+        if x_traj is None:
+            x_traj = np.repeat(data.state[None, :], U.shape[0] + 1, axis=0)
+        return x_traj
+
+    def cost_and_gradient(self, U, data: OcpData):
+        """J_n and dJ_n/dU by the adjoint (reverse) recursion.
+
+        Returns:
+            ``(J, gradient (n, dof))``; ``(inf, 0)`` where undefined.
+        """
+        n = U.shape[0]
+        self.evaluations += 1
+        try:
+            jac, x_traj = self._trajectory(U, data)
+        except ValueError:
+            return math.inf, np.zeros_like(U)
+        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
+        if not math.isfinite(J):
+            return math.inf, np.zeros_like(U)
+        # lambda_x_{k+1} = sum_{j > k} dJ/dx~_j, since dx~_{k+1}/dx~_k = I.
+        lambda_x = np.cumsum(dJ_dx[:0:-1], axis=0)[::-1]
+        forcing = np.einsum("kri,kr->ki", jac.dx_ds, lambda_x).reshape(n, -1, 2)
+        lambda_s = np.zeros((n + 1, *data.vertices.shape))
+        for k in range(n - 1, 0, -1):
+            lambda_s[k] = (
+                np.einsum("jab,ja->jb", jac.ds_ds[k], lambda_s[k + 1]) + forcing[k]
+            )
+        grad_nu = np.einsum(
+            "kri,kr->ki", jac.ds_dnu, lambda_s[1:].reshape(n, -1)
+        ) + np.einsum("kri,kr->ki", jac.dx_dnu, lambda_x)
+        return J, grad_nu @ self._selection + dJ_dU
+
+    def gauss_newton(self, U, data: OcpData):
+        """J_n, its gradient and a Gauss-Newton Hessian, by forward
+        sensitivities of the rollout, for a plan inside the barriers.
+
+        The Hessian is that of the quadratic terms through the rollout's
+        Jacobian, plus the convexified curvature of the barriers.
+
+        Returns:
+            ``(J, gradient (n dof,), H (n dof, n dof))``.
+
+        Raises:
+            ValueError: if the polygon degenerates along the plan.
+        """
+        n, m = U.shape
+        self.evaluations += 1
+        jac, x_traj = self._trajectory(U, data)
+        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
+        N = data.vertices.shape[0]
+        B_s = (jac.ds_dnu @ self._selection).reshape(n, N, 2, m)
+        B_x = jac.dx_dnu @ self._selection
+        # Phi = d s_k / dU, (N, 2, n, m); Jx[k] = d x~_k / dU, (4, n, m).
+        Phi = np.zeros((N, 2, n, m))
+        Jx = np.zeros((n + 1, 4, n, m))
+        for k in range(n):
+            Jx[k + 1] = Jx[k] + np.tensordot(
+                jac.dx_ds[k].reshape(4, N, 2), Phi, axes=([1, 2], [0, 1])
+            )
+            Jx[k + 1, :, k] += B_x[k]
+            Phi = np.einsum("jab,jbkm->jakm", jac.ds_ds[k], Phi)
+            Phi[:, :, k] += B_s[k]
+        Jx = Jx.reshape(n + 1, 4, n * m)
+        W = np.zeros((n + 1, 4, 4))
+        W[:, np.arange(4), np.arange(4)] = 2.0 * self._Q
+        W[-1] = np.diag(2.0 * self._P)
+        W[:-1] += state_barrier_curvature(x_traj[:-1], self.barrier)
+        H = np.tensordot(Jx, W @ Jx, axes=([0, 1], [0, 1]))
+        H[np.diag_indices(n * m)] += 2.0 * np.tile(self._R, n) + input_barrier_hessian(
+            U, self.nu_max
+        ).reshape(-1)
+        gradient = np.einsum("kai,ka->i", Jx, dJ_dx) + dJ_dU.reshape(-1)
+        return J, gradient, H

@@ -1,0 +1,128 @@
+"""The base of the image-space controller systems: a twist held between
+periodic updates, with its heading command and statistics.
+
+Every controller in the loop (the paper's NMPC, the image-moment
+baselines) computes, once a control period, a camera twist in the (level)
+camera frame and a :data:`control.config.STATS_FIELDS` vector. Both are
+discrete state, so the outputs hold between updates and depend only on
+that state.
+"""
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from control.config import STATS_FIELDS, Fallback
+from model.frames import level_twist_to_heading_command
+from model.status import FeatureStatus
+
+__all__ = ["HeldTwistController"]
+
+
+class HeldTwistController(LeafSystem):
+    """A periodic controller whose twist and stats are held.
+
+    .. pydrake_system::
+
+        name: HeldTwistController
+        output_ports:
+        - camera_twist
+        - heading_command
+        - stats
+
+    ``camera_twist`` (6) ``[vx, vy, vz, wx, wy, wz]`` in the (level) camera
+    frame [m/s, rad/s]; ``heading_command`` (4) ``[vx_H, vy_H, vz_H,
+    yaw_rate]`` for the velocity controller
+    (``model.frames.level_twist_to_heading_command``); ``stats`` the vector
+    of :data:`control.config.STATS_FIELDS`. Before the first update the
+    twist is zero and the stats say HOVER.
+
+    A subclass declares its inputs, then calls :meth:`DeclareHeldOutputs`,
+    and implements :meth:`_ComputeTwist`.
+
+    Args:
+        update_period: the control period [s], positive.
+    """
+
+    def __init__(self, update_period: float):
+        super().__init__()
+        if not (
+            isinstance(update_period, int | float)
+            and math.isfinite(update_period)
+            and update_period > 0
+        ):
+            raise ValueError(f"update_period must be positive, got {update_period!r}")
+        self.update_period = float(update_period)
+
+    def DeclareHeldOutputs(self):
+        """Declares the held state, the periodic update and the outputs."""
+        held = np.zeros(6 + len(STATS_FIELDS))
+        held[6 + STATS_FIELDS.index("fallback")] = float(Fallback.HOVER)
+        self._held = self.DeclareDiscreteState(BasicVector(held))
+        self.DeclarePeriodicDiscreteUpdateEvent(self.update_period, 0.0, self._Update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._Initialize)
+        ticket = {self.discrete_state_ticket(self._held)}
+        self._twist_port = self.DeclareVectorOutputPort(
+            "camera_twist", 6, self._CalcTwist, prerequisites_of_calc=ticket
+        )
+        self._heading_port = self.DeclareVectorOutputPort(
+            "heading_command", 4, self._CalcHeading, prerequisites_of_calc=ticket
+        )
+        self._stats_port = self.DeclareVectorOutputPort(
+            "stats", len(STATS_FIELDS), self._CalcStats, prerequisites_of_calc=ticket
+        )
+
+    def get_camera_twist_output_port(self):
+        return self._twist_port
+
+    def get_heading_command_output_port(self):
+        return self._heading_port
+
+    def get_stats_output_port(self):
+        return self._stats_port
+
+    @staticmethod
+    def StatusHasFeatures(port, context) -> bool:
+        """True when an optional ``status`` input is unconnected or holds a
+        :class:`model.status.FeatureStatus` with features."""
+        if not port.HasValue(context):
+            return True
+        value = float(port.Eval(context)[0])
+        if not math.isfinite(value) or value != int(value):
+            return False
+        try:
+            return FeatureStatus(int(value)).has_features
+        except ValueError:
+            return False
+
+    def _ComputeTwist(self, context):
+        """Returns ``(nu (6,), stats (len(STATS_FIELDS),))``, finite."""
+        raise NotImplementedError
+
+    def _ResetController(self):
+        """Called at initialization; forgets what the controller remembers."""
+
+    def _Initialize(self, context, discrete_state):
+        self._ResetController()
+        discrete_state.set_value(
+            self._held, context.get_discrete_state(self._held).value()
+        )
+
+    def _Update(self, context, discrete_state):
+        nu, stats = self._ComputeTwist(context)
+        held = np.concatenate([nu, stats])
+        if not np.all(np.isfinite(held)):
+            held = np.zeros_like(held)
+            held[6 + STATS_FIELDS.index("fallback")] = float(Fallback.HOVER)
+        discrete_state.set_value(self._held, held)
+
+    def _CalcTwist(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._held).value()[:6])
+
+    def _CalcHeading(self, context, output):
+        nu = context.get_discrete_state(self._held).value()[:6]
+        output.SetFromVector(level_twist_to_heading_command(nu))
+
+    def _CalcStats(self, context, output):
+        output.SetFromVector(context.get_discrete_state(self._held).value()[6:])
