@@ -48,6 +48,8 @@ class OcpData:
     target_motion: np.ndarray | None  # (N, 2) ds_dt [1/s], or None
     # b_1 + b_2 and its gradient at x_desired, for the recentring.
     desired_barrier: tuple[float, np.ndarray]
+    # (2N, 2N) vertex motion map (model.clipped_region), or None.
+    motion_map: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -88,7 +90,9 @@ class VisualServoOcp:
 
     # ------------------------------------------------------------ data
 
-    def make_data(self, vertices, depth, x_desired, ds_dt=None, x_tilde=None):
+    def make_data(
+        self, vertices, depth, x_desired, ds_dt=None, x_tilde=None, motion_map=None
+    ):
         """Checks one step's data and returns it as :class:`OcpData`.
 
         Args:
@@ -99,6 +103,9 @@ class VisualServoOcp:
             ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
             x_tilde: the measured ``(4,)`` x~, or None (the caller then sets
                 ``state``, e.g. to ``polygon_state(vertices)``).
+            motion_map: the ``(2N, 2N)`` vertex motion map of a clipped
+                polygon (``model.clipped_region.vertex_motion_map``), or
+                None for material vertices.
 
         Raises:
             ValueError: malformed data (shapes, non-finite values, depth),
@@ -125,8 +132,19 @@ class VisualServoOcp:
             raise ValueError(
                 f"x_desired = {x_desired!r} violates the barrier constraints"
             )
+        if motion_map is not None:
+            motion_map = np.asarray(motion_map, dtype=float)
+            if motion_map.shape != (2 * s.shape[0],) * 2 or not np.all(
+                np.isfinite(motion_map)
+            ):
+                raise ValueError(
+                    f"motion_map must be a finite ({2 * s.shape[0]}, "
+                    f"{2 * s.shape[0]}) array, got shape {motion_map.shape}"
+                )
         self._memo = None
-        return OcpData(s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]))
+        return OcpData(
+            s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]), motion_map
+        )
 
     def full(self, U):
         """The ``(n, 6)`` twists of a plan of free components."""
@@ -140,16 +158,19 @@ class VisualServoOcp:
         nus = self.full(U)
         dt = self.config.dt
         g_form = self.config.g_form
-        s_traj = vertex_rollout(data.vertices, nus, data.depth, dt, data.target_motion)
+        K = data.motion_map
+        s_traj = vertex_rollout(
+            data.vertices, nus, data.depth, dt, data.target_motion, K
+        )
         if jacobians:
             jac = euler_step_jacobians(
-                s_traj[:-1], nus, data.depth, dt, data.target_motion, g_form
+                s_traj[:-1], nus, data.depth, dt, data.target_motion, g_form, K
             )
             increments = jac.x_increment
         else:
             jac = None
             increments = state_increments(
-                s_traj, nus, data.depth, dt, data.target_motion, g_form
+                s_traj, nus, data.depth, dt, data.target_motion, g_form, K
             )
         x_traj = np.empty((U.shape[0] + 1, 4))
         x_traj[0] = data.state
@@ -220,15 +241,13 @@ class VisualServoOcp:
             return math.inf, np.zeros_like(U)
         # lambda_x_{k+1} = sum_{j > k} dJ/dx~_j, since dx~_{k+1}/dx~_k = I.
         lambda_x = np.cumsum(dJ_dx[:0:-1], axis=0)[::-1]
-        forcing = np.einsum("kri,kr->ki", jac.dx_ds, lambda_x).reshape(n, -1, 2)
-        lambda_s = np.zeros((n + 1, *data.vertices.shape))
+        forcing = np.einsum("kri,kr->ki", jac.dx_ds, lambda_x)
+        lambda_s = np.zeros((n + 1, data.vertices.size))
         for k in range(n - 1, 0, -1):
-            lambda_s[k] = (
-                np.einsum("jab,ja->jb", jac.ds_ds[k], lambda_s[k + 1]) + forcing[k]
-            )
-        grad_nu = np.einsum(
-            "kri,kr->ki", jac.ds_dnu, lambda_s[1:].reshape(n, -1)
-        ) + np.einsum("kri,kr->ki", jac.dx_dnu, lambda_x)
+            lambda_s[k] = lambda_s[k + 1] @ jac.ds_ds[k] + forcing[k]
+        grad_nu = np.einsum("kri,kr->ki", jac.ds_dnu, lambda_s[1:]) + np.einsum(
+            "kri,kr->ki", jac.dx_dnu, lambda_x
+        )
         return J, grad_nu @ self._selection + dJ_dU
 
     def gauss_newton(self, U, data: OcpData):
@@ -248,20 +267,18 @@ class VisualServoOcp:
         self.evaluations += 1
         jac, x_traj = self._trajectory(U, data)
         J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
-        N = data.vertices.shape[0]
-        B_s = (jac.ds_dnu @ self._selection).reshape(n, N, 2, m)
+        size = data.vertices.size
+        B_s = jac.ds_dnu @ self._selection
         B_x = jac.dx_dnu @ self._selection
-        # Phi = d s_k / dU, (N, 2, n, m); Jx[k] = d x~_k / dU, (4, n, m).
-        Phi = np.zeros((N, 2, n, m))
-        Jx = np.zeros((n + 1, 4, n, m))
+        # Phi = d s_k / dU, (2N, n m); Jx[k] = d x~_k / dU, (4, n m).
+        Phi = np.zeros((size, n * m))
+        Jx = np.zeros((n + 1, 4, n * m))
         for k in range(n):
-            Jx[k + 1] = Jx[k] + np.tensordot(
-                jac.dx_ds[k].reshape(4, N, 2), Phi, axes=([1, 2], [0, 1])
-            )
-            Jx[k + 1, :, k] += B_x[k]
-            Phi = np.einsum("jab,jbkm->jakm", jac.ds_ds[k], Phi)
-            Phi[:, :, k] += B_s[k]
-        Jx = Jx.reshape(n + 1, 4, n * m)
+            columns = slice(k * m, (k + 1) * m)
+            Jx[k + 1] = Jx[k] + jac.dx_ds[k] @ Phi
+            Jx[k + 1, :, columns] += B_x[k]
+            Phi = jac.ds_ds[k] @ Phi
+            Phi[:, columns] += B_s[k]
         W = np.zeros((n + 1, 4, 4))
         W[:, np.arange(4), np.arange(4)] = 2.0 * self._Q
         W[-1] = np.diag(2.0 * self._P)

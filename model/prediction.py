@@ -10,6 +10,13 @@ The vertices ``s`` and the state ``x~`` are propagated side by side, as the
 paper does; the target-motion term ``ds_dt`` is held over the horizon and
 the depth ``Z`` is constant (the paper's Assumption 1).
 
+Every function takes an optional *vertex motion map* ``K``
+(``model.clipped_region.vertex_motion_map``), held over the horizon: the
+vertices then move by ``K (L(s) nu + ds_dt)`` instead of ``L(s) nu +
+ds_dt``, which is the motion of a polygon a fixed window cuts (its
+crossings slide along the window's edges, its corners stay). With
+``K = None`` (every vertex a material point) the model is the paper's.
+
 Two families of functions: :func:`euler_step` and :func:`rollout` are
 scalar-generic (float, ``AutoDiffXd``, ``Expression``), for analysis; the
 float-only :func:`vertex_rollout` and :func:`euler_step_jacobians` are
@@ -51,7 +58,19 @@ def _feature_matrix(g_form):
     raise ValueError(f"g_form must be 'exact' or 'paper', got {g_form!r}")
 
 
-def euler_step(s, x_tilde, nu, Z, dt, ds_dt=None, g_form="exact"):
+def _check_motion_map(motion_map, N):
+    if motion_map is None:
+        return None
+    K = np.asarray(motion_map, dtype=float)
+    if K.shape != (2 * N, 2 * N) or not np.all(np.isfinite(K)):
+        raise ValueError(
+            f"motion_map must be a finite ({2 * N}, {2 * N}) array for {N} "
+            f"vertices, got shape {K.shape}"
+        )
+    return K
+
+
+def euler_step(s, x_tilde, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=None):
     """One Euler step of the coupled model.
 
     Args:
@@ -62,6 +81,7 @@ def euler_step(s, x_tilde, nu, Z, dt, ds_dt=None, g_form="exact"):
         dt: step [s], positive.
         ds_dt: ``(N, 2)`` target motion on the image plane [1/s], or None.
         g_form: ``"exact"`` or ``"paper"`` (row 3 as printed).
+        motion_map: ``(2N, 2N)`` vertex motion map ``K``, or None.
 
     Returns:
         ``(s_next, x_next)``.
@@ -70,18 +90,35 @@ def euler_step(s, x_tilde, nu, Z, dt, ds_dt=None, g_form="exact"):
     check_depth(Z)
     if not dt > 0:
         raise ValueError(f"dt must be positive, got {dt!r}")
-    g = _feature_matrix(g_form)(s, Z)
+    K = _check_motion_map(motion_map, s.shape[0])
     nu = np.asarray(nu)
-    s_dot = (stacked_interaction_matrix(s, Z) @ nu).reshape(s.shape)
-    x_dot = g @ nu
     if ds_dt is not None:
         ds_dt = as_points(ds_dt, name="ds_dt", min_count=s.shape[0])
-        s_dot = s_dot + ds_dt
-        x_dot = x_dot + polygon_state_gradient(s) @ ds_dt.reshape(-1)
-    return s + s_dot * dt, np.asarray(x_tilde) + x_dot * dt
+    if K is None:
+        # The paper's model, with g in closed form.
+        g = _feature_matrix(g_form)(s, Z)
+        s_dot = (stacked_interaction_matrix(s, Z) @ nu).reshape(s.shape)
+        x_dot = g @ nu
+        if ds_dt is not None:
+            s_dot = s_dot + ds_dt
+            x_dot = x_dot + polygon_state_gradient(s) @ ds_dt.reshape(-1)
+        return s + s_dot * dt, np.asarray(x_tilde) + x_dot * dt
+    # The clipped polygon: x~dot = grad_s x~ K (L nu + ds_dt).
+    w = stacked_interaction_matrix(s, Z) @ nu
+    if ds_dt is not None:
+        w = w + ds_dt.reshape(-1)
+    G = polygon_state_gradient(s)
+    v = K @ w
+    x_dot = G @ v
+    if _feature_matrix(g_form) is paper_feature_interaction_matrix:
+        # Row 3 as printed acts on the twist; the drift enters by the chain
+        # rule through the motion map.
+        drift = 0.0 if ds_dt is None else G[2] @ (K @ ds_dt.reshape(-1))
+        x_dot[2] = paper_feature_interaction_matrix(s, Z)[2] @ nu + drift
+    return s + v.reshape(s.shape) * dt, np.asarray(x_tilde) + x_dot * dt
 
 
-def rollout(s, x_tilde, nus, Z, dt, ds_dt=None, g_form="exact"):
+def rollout(s, x_tilde, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None):
     """Predicts over a horizon of twists.
 
     Args:
@@ -98,13 +135,15 @@ def rollout(s, x_tilde, nus, Z, dt, ds_dt=None, g_form="exact"):
         raise ValueError(f"nus must be (n, 6), got shape {nus.shape}")
     s_traj, x_traj = [s], [np.asarray(x_tilde)]
     for nu in nus:
-        s_next, x_next = euler_step(s_traj[-1], x_traj[-1], nu, Z, dt, ds_dt, g_form)
+        s_next, x_next = euler_step(
+            s_traj[-1], x_traj[-1], nu, Z, dt, ds_dt, g_form, motion_map
+        )
         s_traj.append(s_next)
         x_traj.append(x_next)
     return np.array(s_traj), np.array(x_traj)
 
 
-def vertex_rollout(s, nus, Z, dt, ds_dt=None):
+def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     """The vertex half of :func:`rollout`, float and fast.
 
     The vertices do not depend on ``x~``, so they are propagated alone;
@@ -115,6 +154,7 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None):
         s: ``(N, 2)`` vertices, normalized.
         nus: ``(n, 6)`` camera twists [m/s, rad/s].
         Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
+        motion_map: ``(2N, 2N)`` vertex motion map, or None.
 
     Returns:
         ``(n + 1, N, 2)`` vertices, starting with ``s``.
@@ -122,6 +162,7 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None):
     s = np.asarray(s, dtype=float)
     nus = np.asarray(nus, dtype=float)
     n = nus.shape[0]
+    M = _check_motion_map(motion_map, s.shape[0])
     xs = np.empty((n + 1, s.shape[0]))
     ys = np.empty((n + 1, s.shape[0]))
     xs[0], ys[0] = s[:, 0], s[:, 1]
@@ -135,8 +176,13 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None):
     for k in range(n):
         x, y = xs[k], ys[k]
         xy = x * y
-        xs[k + 1] = x + (a[k] * x + wx[k] * xy - wy[k] * x * x + wz[k] * y + b_x[k])
-        ys[k + 1] = y + (a[k] * y - wy[k] * xy + wx[k] * y * y - wz[k] * x + b_y[k])
+        step_x = a[k] * x + wx[k] * xy - wy[k] * x * x + wz[k] * y + b_x[k]
+        step_y = a[k] * y - wy[k] * xy + wx[k] * y * y - wz[k] * x + b_y[k]
+        if M is not None:
+            moved = M @ np.stack([step_x, step_y], axis=1).reshape(-1)
+            step_x, step_y = moved[0::2], moved[1::2]
+        xs[k + 1] = x + step_x
+        ys[k + 1] = y + step_y
     return np.stack([xs, ys], axis=-1)
 
 
@@ -174,7 +220,7 @@ def _paper_row_3(s, cross, Z):
     return row
 
 
-def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact"):
+def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None):
     """The x~ increments ``x~_{k+1} - x~_k`` along a vertex trajectory.
 
     For the exact g, ``x~_{k+1} - x~_k = grad_s x~(s_k) (s_{k+1} - s_k)``
@@ -183,7 +229,7 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact"):
 
     Args:
         s_traj: ``(n + 1, N, 2)`` from :func:`vertex_rollout`.
-        nus, Z, dt, ds_dt: as :func:`vertex_rollout`.
+        nus, Z, dt, ds_dt, motion_map: as :func:`vertex_rollout`.
 
     Returns:
         ``(n, 4)``.
@@ -206,7 +252,11 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact"):
         row = _paper_row_3(s, cross, Z)
         drift = 0.0
         if ds_dt is not None:
-            drift = np.einsum("kna,na->k", grad_A, np.asarray(ds_dt, dtype=float)) / A
+            moved = np.asarray(ds_dt, dtype=float).reshape(-1)
+            M = _check_motion_map(motion_map, N)
+            if M is not None:
+                moved = M @ moved
+            drift = np.einsum("kna,na->k", grad_A, moved.reshape(N, 2)) / A
         increments[:, 2] = dt * (np.einsum("ki,ki->k", row, np.asarray(nus)) + drift)
     return increments
 
@@ -214,35 +264,35 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact"):
 class StepJacobians(NamedTuple):
     """One Euler step and its Jacobians, for a batch of ``K`` steps.
 
-    The step's Jacobian w.r.t. ``x~`` is the identity. The Jacobian of the
-    next vertices w.r.t. the current ones is block diagonal (a vertex
-    moves by its own interaction matrix), so only its ``2 x 2`` blocks are
-    kept.
+    The step's Jacobian w.r.t. ``x~`` is the identity. Vertex vectors are
+    ordered ``[x_1, y_1, x_2, ...]``.
     """
 
     s_next: np.ndarray  # (K, N, 2) next vertices [normalized].
     x_increment: np.ndarray  # (K, 4) x~_{k+1} - x~_k.
-    ds_ds: np.ndarray  # (K, N, 2, 2) block j: d s_{k+1, j} / d s_{k, j}.
-    dx_ds: np.ndarray  # (K, 4, 2N) d x~_{k+1} / d s_k (order x1 y1 x2 ...).
+    ds_ds: np.ndarray  # (K, 2N, 2N) d s_{k+1} / d s_k.
+    dx_ds: np.ndarray  # (K, 4, 2N) d x~_{k+1} / d s_k.
     ds_dnu: np.ndarray  # (K, 2N, 6) d s_{k+1} / d nu_k [s/m, s/rad].
     dx_dnu: np.ndarray  # (K, 4, 6) d x~_{k+1} / d nu_k = g dt.
 
 
-def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
+def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=None):
     """:func:`euler_step` and its closed-form Jacobians, vectorised.
 
-    With the vertex velocity ``v = L(s) nu + ds_dt``, the exact ``x~``
-    dynamics are ``x~dot = grad_s x~(s) v`` (the chain rule that defines g),
-    so ``d x~dot / d s = (d grad_s x~ / d s) v + grad_s x~ (d v / d s)``;
-    the Hessians of ``log(sigma)`` and ``tan(a) = E2 / E1`` contract with
-    ``v`` in O(N). ``g_form="paper"`` replaces row 3 by the printed one
-    (see :func:`model.polygon.paper_feature_interaction_matrix`).
+    With the vertex velocity ``v = K (L(s) nu + ds_dt)`` (``K = I`` without a
+    motion map), the exact ``x~`` dynamics are ``x~dot = grad_s x~(s) v``
+    (the chain rule that defines g), so ``d x~dot / d s = (d grad_s x~ /
+    d s) v + grad_s x~ (d v / d s)``; the Hessians of ``log(sigma)`` and
+    ``tan(a) = E2 / E1`` contract with ``v`` in O(N). ``g_form="paper"``
+    replaces row 3 by the printed one (see
+    :func:`model.polygon.paper_feature_interaction_matrix`).
 
     Args:
         s: ``(K, N, 2)`` (or ``(N, 2)``) vertices, float.
         nu: ``(K, 6)`` (or ``(6,)``) twists [m/s, rad/s].
         Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
         g_form: ``"exact"`` or ``"paper"``.
+        motion_map: ``(2N, 2N)`` vertex motion map, or None.
 
     Returns:
         :class:`StepJacobians` (with a leading ``K`` axis, also for one
@@ -256,8 +306,9 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
     s = np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:])
     nu = np.asarray(nu, dtype=float).reshape(-1, 6)
     K, N, _ = s.shape
+    M = _check_motion_map(motion_map, N)
     x, y = s[..., 0], s[..., 1]
-    vx, vy, vz, wx, wy, wz = (nu[:, i, None] for i in range(6))
+    vz, wx, wy, wz = (nu[:, i, None] for i in (2, 3, 4, 5))
     inverse_Z = 1.0 / Z
     drift = np.zeros((N, 2)) if ds_dt is None else np.asarray(ds_dt, dtype=float)
 
@@ -266,12 +317,21 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
     ones, zeros = np.full_like(x, inverse_Z), np.zeros_like(x)
     L[:, :, 0] = np.stack([-ones, zeros, x * inverse_Z, x * y, -(1 + x * x), y], -1)
     L[:, :, 1] = np.stack([zeros, -ones, y * inverse_Z, 1 + y * y, -x * y, -x], -1)
-    v = np.einsum("knai,ki->kna", L, nu) + drift
-    dv = np.empty((K, N, 2, 2))
-    dv[..., 0, 0] = vz * inverse_Z + y * wx - 2 * x * wy
-    dv[..., 0, 1] = x * wx + wz
-    dv[..., 1, 0] = -y * wy - wz
-    dv[..., 1, 1] = vz * inverse_Z + 2 * y * wx - x * wy
+    L = L.reshape(K, 2 * N, 6)
+    w = np.einsum("kji,ki->kj", L, nu) + drift.reshape(-1)
+    # d w_j / d s_j: the material flow's Jacobian, block diagonal.
+    dw = np.zeros((K, N, 2, N, 2))
+    j = np.arange(N)
+    dw[:, j, 0, j, 0] = vz * inverse_Z + y * wx - 2 * x * wy
+    dw[:, j, 0, j, 1] = x * wx + wz
+    dw[:, j, 1, j, 0] = -y * wy - wz
+    dw[:, j, 1, j, 1] = vz * inverse_Z + 2 * y * wx - x * wy
+    dw = dw.reshape(K, 2 * N, 2 * N)
+    if M is None:
+        v, dv, B = w, dw, L
+    else:
+        v, dv, B = w @ M.T, M @ dw, M @ L
+    v_points = v.reshape(K, N, 2)
 
     # grad_s x~ (polygon.polygon_state_gradient), as (K, 4, N, 2).
     A, grad_A, c, E1, E2, cross = _polygon_terms(s)
@@ -284,30 +344,31 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
     G[:, 2] = grad_A / A[:, None, None]
     G[:, 3, :, 0] = -(T / E1)[:, None] * c
     G[:, 3, :, 1] = c / E1[:, None]
+    G = G.reshape(K, 4, 2 * N)
 
-    def log_area_hessian_times(w):
-        # H_logA w = H_A w / A - grad_A (grad_A . w) / A^2, H_A bilinear.
-        w_x, w_y = w[..., 0], w[..., 1]
-        H_A_w = 0.5 * np.stack(
+    def log_area_hessian_times(u):
+        # H_logA u = H_A u / A - grad_A (grad_A . u) / A^2, H_A bilinear.
+        u_x, u_y = u[..., 0], u[..., 1]
+        H_A_u = 0.5 * np.stack(
             [
-                np.roll(w_y, -1, axis=1) - np.roll(w_y, 1, axis=1),
-                np.roll(w_x, 1, axis=1) - np.roll(w_x, -1, axis=1),
+                np.roll(u_y, -1, axis=1) - np.roll(u_y, 1, axis=1),
+                np.roll(u_x, 1, axis=1) - np.roll(u_x, -1, axis=1),
             ],
             axis=-1,
         )
-        grad_A_w = np.einsum("kna,kna->k", grad_A, w)
-        return H_A_w / A[:, None, None] - grad_A * (grad_A_w / A**2)[:, None, None]
+        grad_A_u = np.einsum("kna,kna->k", grad_A, u)
+        return H_A_u / A[:, None, None] - grad_A * (grad_A_u / A**2)[:, None, None]
 
     # (d grad_s x~ / d s) v, row by row; rows 1 and 2 are constant.
     dGv = np.zeros((K, 4, N, 2))
-    dGv[:, 2] = log_area_hessian_times(v)
-    c_vx, c_vy = v[..., 0] @ c, v[..., 1] @ c
+    dGv[:, 2] = log_area_hessian_times(v_points)
+    c_vx, c_vy = v_points[..., 0] @ c, v_points[..., 1] @ c
     dGv[:, 3, :, 0] = ((-c_vy + 2 * T * c_vx) / E1**2)[:, None] * c
     dGv[:, 3, :, 1] = (-c_vx / E1**2)[:, None] * c
-    dx_ds = dGv + np.einsum("krja,kjab->krjb", G, dv)
+    dx_ds = dGv.reshape(K, 4, 2 * N) + G @ dv
 
-    x_dot = np.einsum("krna,kna->kr", G, v)
-    g = np.einsum("krna,knai->kri", G, L)
+    x_dot = np.einsum("krj,kj->kr", G, v)
+    g = G @ B
     if g_form == "paper":
         # Row 3 as printed: [0, 0, 2/Z, 9 S_y, -9 S_x, 0] + grad log A ds_dt.
         cross_prev = np.roll(cross, 1, axis=1)
@@ -326,22 +387,20 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact"):
             axis=-1,
         )
         g[:, 2] = _paper_row_3(s, cross, Z)
-        drift_k = np.broadcast_to(drift, (K, N, 2))
-        x_dot[:, 2] = np.einsum("ki,ki->k", g[:, 2], nu) + np.einsum(
-            "kna,na->k", G[:, 2], drift
-        )
+        moved_drift = drift.reshape(-1) if M is None else M @ drift.reshape(-1)
+        drift_k = np.broadcast_to(moved_drift.reshape(N, 2), (K, N, 2))
+        x_dot[:, 2] = np.einsum("ki,ki->k", g[:, 2], nu) + G[:, 2] @ moved_drift
         dx_ds[:, 2] = (
-            9.0 * wx[:, :, None] * dS_y
-            - 9.0 * wy[:, :, None] * dS_x
-            + log_area_hessian_times(drift_k)
+            9.0 * wx * dS_y.reshape(K, 2 * N)
+            - 9.0 * wy * dS_x.reshape(K, 2 * N)
+            + log_area_hessian_times(drift_k).reshape(K, 2 * N)
         )
 
-    ds_ds = np.eye(2) + dt * dv
     return StepJacobians(
-        s_next=s + dt * v,
+        s_next=s + dt * v_points,
         x_increment=dt * x_dot,
-        ds_ds=ds_ds,
-        dx_ds=dt * dx_ds.reshape(K, 4, 2 * N),
-        ds_dnu=dt * L.reshape(K, 2 * N, 6),
+        ds_ds=np.eye(2 * N) + dt * dv,
+        dx_ds=dt * dx_ds,
+        ds_dnu=dt * B,
         dx_dnu=dt * g,
     )

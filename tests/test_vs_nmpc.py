@@ -64,9 +64,7 @@ def test_step_jacobians_match_finite_differences(rng, g_form):
     s_next, x_next = euler_step(s, x, nu, Z, dt, ds_dt, g_form)
     np.testing.assert_allclose(jac.s_next[0], s_next, atol=1e-15)
     np.testing.assert_allclose(x + jac.x_increment[0], x_next, atol=1e-14)
-    ds_ds = np.zeros((12, 12))
-    for j in range(6):
-        ds_ds[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] = jac.ds_ds[0, j]
+    ds_ds = jac.ds_ds[0]
     for i in range(12):
         e = np.zeros(12)
         e[i] = h
