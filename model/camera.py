@@ -4,12 +4,19 @@ The paper's eq. (1): ``x = (u - c_u) / a_x``, ``y = (v - c_v) / a_y``.
 Pixel ``u`` grows to the right and ``v`` downwards, with the origin at the
 upper-left corner of the image, so normalized ``x`` is along the camera's
 x axis (right) and ``y`` along its y axis (down).
+
+Pixel coordinates are continuous: pixel ``(i, j)`` covers ``[i, i + 1) x
+[j, j + 1)``, so its centre is at ``(i + 0.5, j + 0.5)``. Drake's
+``CameraInfo`` puts the centre of pixel ``(0, 0)`` at ``(0, 0)``: its
+principal point is half a pixel less than ours (:meth:`CameraIntrinsics.
+to_camera_info`, :meth:`CameraIntrinsics.from_camera_info`).
 """
 
 import dataclasses
 import math
 
 import numpy as np
+from pydrake.systems.sensors import CameraInfo
 
 __all__ = [
     "AUTHORS_FOCAL_PX",
@@ -19,6 +26,9 @@ __all__ = [
 
 # The focal length of the authors' simulated camera (720 x 480 px).
 AUTHORS_FOCAL_PX = 252.07
+
+# Our principal point minus Drake's CameraInfo's for the same camera [px].
+_DRAKE_PIXEL_CENTRE_OFFSET = 0.5
 
 
 @dataclasses.dataclass
@@ -113,6 +123,45 @@ class CameraIntrinsics:
         """The 3 x 3 matrix K of OpenCV's convention."""
         return np.array(
             [[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]]
+        )
+
+    def to_camera_info(self) -> CameraInfo:
+        """The same camera as Drake's ``CameraInfo`` (pixel centres at
+        integer coordinates: the principal point moves by half a pixel).
+
+        Raises:
+            ValueError: naming ``cx`` or ``cy`` if the principal point is
+                outside the image, which ``CameraInfo`` does not accept.
+        """
+        center = {}
+        for name, size in (("cx", self.width), ("cy", self.height)):
+            value = getattr(self, name) - _DRAKE_PIXEL_CENTRE_OFFSET
+            if not 0 < value < size:
+                raise ValueError(
+                    f"CameraIntrinsics.{name} must be inside the image for "
+                    f"CameraInfo, got {getattr(self, name)!r}"
+                )
+            center[name] = value
+        return CameraInfo(
+            width=self.width,
+            height=self.height,
+            focal_x=self.fx,
+            focal_y=self.fy,
+            center_x=center["cx"],
+            center_y=center["cy"],
+        )
+
+    @classmethod
+    def from_camera_info(cls, info: CameraInfo) -> "CameraIntrinsics":
+        """The intrinsics of Drake's ``CameraInfo`` (its principal point
+        moved by half a pixel to this module's convention)."""
+        return cls(
+            width=info.width(),
+            height=info.height(),
+            fx=info.focal_x(),
+            fy=info.focal_y(),
+            cx=info.center_x() + _DRAKE_PIXEL_CENTRE_OFFSET,
+            cy=info.center_y() + _DRAKE_PIXEL_CENTRE_OFFSET,
         )
 
 
