@@ -43,16 +43,26 @@ class CameraViewRecorder(LeafSystem):
         - X_WB
         output_ports: []
 
-    ``vertices`` (2N) are the extractor's level-frame normalized vertices;
-    they are mapped back into the tilted camera with the body attitude
-    from ``X_WB`` and drawn with the extractor's intrinsics. The first
-    vertex is marked (the reference pair is vertices 0 and 1).
+    Ports:
+        color_image: the camera's ``ImageRgba8U``.
+        vertices: ``2N`` the extractor's level-frame normalized vertices;
+            they are mapped back into the tilted camera with the body
+            attitude from ``X_WB`` and drawn with the extractor's
+            intrinsics. The first vertex is marked (the reference pair is
+            vertices 0 and 1).
+        status: ``1`` a :class:`model.status.FeatureStatus` code (the
+            polygon's colour).
+        X_WB: the body pose in W (abstract ``RigidTransform``).
 
     Args:
         vertex_count: N.
-        intrinsics: the extractor's intrinsics.
+        intrinsics: the intrinsics the extractor believes.
         period: recording period [s].
         scale: image scale of the stored frames.
+
+    Raises:
+        ValueError: if ``period`` is not positive or ``scale`` not in
+            (0, 1].
     """
 
     def __init__(
@@ -81,6 +91,23 @@ class CameraViewRecorder(LeafSystem):
         )
         self.frames: list[np.ndarray] = []
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Record)
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        """The intrinsics the vertices are drawn with."""
+        return self._intrinsics
+
+    def get_color_image_input_port(self):
+        return self._image
+
+    def get_vertices_input_port(self):
+        return self._vertices
+
+    def get_status_input_port(self):
+        return self._status
+
+    def get_pose_input_port(self):
+        return self._X_WB
 
     def _Record(self, context):
         image = self._image.Eval(context)

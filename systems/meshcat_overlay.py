@@ -26,6 +26,13 @@ class AnimatedPolyline:
 
     A slot whose segment has not changed sends nothing, so a recording
     holds only what moved.
+
+    Args:
+        meshcat: where to draw.
+        path: the Meshcat path of the pool.
+        capacity: the number of segments.
+        rgba: their colour.
+        width: their square cross-section's side [m].
     """
 
     def __init__(
@@ -52,7 +59,7 @@ class AnimatedPolyline:
             lengths = np.linalg.norm(b - a, axis=1)
             keep = np.flatnonzero(lengths > 1e-9)[: self.capacity]
             for count, k in enumerate(keep, start=1):
-                self._draw_segment(count - 1, a[k], b[k], time)
+                self._DrawSegment(count - 1, a[k], b[k], time)
         for i in range(count, self.capacity):
             if self._shown[i]:
                 self._meshcat.SetProperty(f"{self._path}/{i}", "visible", False, time)
@@ -66,11 +73,11 @@ class AnimatedPolyline:
             self._last_point is not None
             and np.linalg.norm(point - self._last_point) > 1e-9
         ):
-            self._draw_segment(self._next, self._last_point, point, time)
+            self._DrawSegment(self._next, self._last_point, point, time)
             self._next = (self._next + 1) % self.capacity
         self._last_point = point
 
-    def _draw_segment(self, i, a, b, time):
+    def _DrawSegment(self, i, a, b, time):
         segment = np.concatenate([a, b])
         if np.array_equal(segment, self._drawn[i]):
             return
@@ -98,10 +105,16 @@ class AnimatedPolyline:
 def camera_footprint_W(
     X_WB: RigidTransform, intrinsics: CameraIntrinsics, ground_z: float = 0.0
 ) -> np.ndarray:
-    """Corners where the image's corner rays meet the ground, ``(5, 3)``.
+    """Corners where the image's corner rays meet the ground.
 
-    A closed loop (the first corner repeated); rays that do not reach the
-    ground are cut at 100 m.
+    Args:
+        X_WB: the body pose in W; the camera is mounted by ``R_BC``.
+        intrinsics: the camera's.
+        ground_z: the ground's height in W [m].
+
+    Returns:
+        ``(5, 3)`` points in W [m], a closed loop (the first corner
+        repeated); rays that do not reach the ground are cut at 100 m.
     """
     x_min, x_max, y_min, y_max = intrinsics.normalized_bounds()
     rays_C = np.array(
@@ -130,17 +143,21 @@ class SceneOverlay(LeafSystem):
         - contour_W
         output_ports: []
 
-    ``X_WB`` is the body pose (abstract ``RigidTransform``); ``contour_W``
-    is the contour, ``3 M`` values ``[x_1, y_1, z_1, ...]`` in W [m].
+    Ports:
+        X_WB: the body pose in W (abstract ``RigidTransform``).
+        contour_W: the contour, ``3 M`` values ``[x_1, y_1, z_1, ...]`` in
+            W [m].
 
     Args:
         meshcat: where to draw.
         contour_points: M.
-        intrinsics: the camera's, for the footprint.
+        intrinsics: the camera's true intrinsics, for the footprint.
         period: drawing period [s].
         radius: contour points farther than this from the drone, on the
             ground, are not drawn [m].
         trail_length: number of trail segments.
+        closed_contour: draw the contour as a closed loop (a target) or
+            open (a coastline).
     """
 
     def __init__(
@@ -181,6 +198,12 @@ class SceneOverlay(LeafSystem):
         )
         self.DeclarePeriodicPublishEvent(period, 0.0, self._Draw)
         self.DeclareForcedPublishEvent(self._Draw)
+
+    def get_pose_input_port(self):
+        return self._X_WB
+
+    def get_contour_input_port(self):
+        return self._contour_W
 
     def _Draw(self, context):
         t = context.get_time()

@@ -10,6 +10,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
 
 from model.camera import CameraIntrinsics
+from systems.camera_view_recorder import CameraViewRecorder
 from systems.meshcat_overlay import SceneOverlay, camera_footprint_W
 from systems.quadrotor_geometry import QuadrotorGeometry
 
@@ -102,3 +103,21 @@ def test_static_html_renders_a_non_blank_canvas(tmp_path):
     green = (g > 100) & (r < 60) & (b < 60)
     assert yellow.mean() > 1e-3
     assert green.mean() > 1e-3
+
+
+def test_overlay_and_recorder_ports_are_held_by_accessors():
+    overlay = SceneOverlay(Meshcat(), 50, CameraIntrinsics())
+    assert overlay.get_pose_input_port() is overlay.GetInputPort("X_WB")
+    assert overlay.get_contour_input_port() is overlay.GetInputPort("contour_W")
+    assert overlay.get_contour_input_port().size() == 150
+    intrinsics = CameraIntrinsics(fx=300.0)
+    recorder = CameraViewRecorder(6, intrinsics)
+    for accessor, name in (
+        (recorder.get_color_image_input_port, "color_image"),
+        (recorder.get_vertices_input_port, "vertices"),
+        (recorder.get_status_input_port, "status"),
+        (recorder.get_pose_input_port, "X_WB"),
+    ):
+        assert accessor() is recorder.GetInputPort(name), name
+    assert recorder.get_vertices_input_port().size() == 12
+    assert recorder.intrinsics == intrinsics
