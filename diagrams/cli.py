@@ -2,12 +2,15 @@
 
 import argparse
 import pathlib
+from collections.abc import Callable
 
 from pydrake.geometry import Meshcat
 
+from diagrams.loop import ClosedLoopDiagram
 from diagrams.outputs import WriteRunOutputs
-from diagrams.scenarios import overrides_to_yaml
-from diagrams.simulation import RunScenario
+from diagrams.scenario_io import overrides_to_yaml
+from diagrams.scenarios import SensingAndControlConfig
+from diagrams.simulation import RunScenario, SimulationResult
 from systems.contour_source import contour_at
 
 __all__ = [
@@ -45,7 +48,7 @@ def add_common_arguments(parser: argparse.ArgumentParser, default_output: str):
     )
 
 
-def scenario_overrides(args) -> list[str]:
+def scenario_overrides(args: argparse.Namespace) -> list[str]:
     """The ``--set`` overrides, then ``--duration`` and ``--seed``."""
     assignments = list(args.set)
     if args.duration is not None:
@@ -55,7 +58,7 @@ def scenario_overrides(args) -> list[str]:
     return overrides_to_yaml(assignments)
 
 
-def print_summary(result, written):
+def print_summary(result: SimulationResult, written: dict[str, pathlib.Path]):
     """Prints the run's outcome, errors and the files written."""
     summary = result.summary
     print(f"termination: {result.termination}")
@@ -82,7 +85,11 @@ def print_summary(result, written):
 
 
 def RunExample(
-    make_diagram, scenario, args, meshcat: Meshcat | None, title: str
+    make_diagram: Callable[..., ClosedLoopDiagram],
+    scenario: SensingAndControlConfig,
+    args: argparse.Namespace,
+    meshcat: Meshcat | None,
+    title: str,
 ) -> int:
     """Builds, runs and writes one closed-loop example; returns its exit code.
 

@@ -19,13 +19,18 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.geometry import Meshcat, SceneGraph
+from pydrake.geometry import Meshcat
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from diagrams.ground import AddCoastlineGround
-from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
+from diagrams.loop import (
+    AddSensingAndControl,
+    BuildClosedLoopDiagram,
+    ClosedLoopDiagram,
+    MeshcatScene,
+)
 from diagrams.scenarios import CoastlineTrackingScenario
 from systems.camera import GroundRenderer
 from systems.cascaded_pid import CascadedPidController
@@ -34,10 +39,9 @@ from systems.contour_source import (
     contour_at,
     num_contour_points,
 )
-from systems.feature_extractor import ContourFeatureTracker
+from systems.feature_extractor import ContourFeatureTracker, FeatureFrame
 from systems.level_camera_twist import LevelCameraTwist
 from systems.moments_ibvs import MomentsIbvs
-from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 
 __all__ = [
@@ -50,17 +54,11 @@ __all__ = [
 
 
 @dataclasses.dataclass
-class CoastlineTrackingDiagram:
-    """What :func:`MakeCoastlineTrackingDiagram` returns."""
+class CoastlineTrackingDiagram(ClosedLoopDiagram):
+    """What :func:`MakeCoastlineTrackingDiagram` returns; ``initial_state``
+    is the plant's."""
 
-    diagram: object
     plant: QuadrotorPlant
-    source: EvolvingContourSource
-    loggers: dict  # VectorLogSinks keyed as RunSimulation expects
-    x_desired: np.ndarray  # the desired polygon state
-    initial_state: np.ndarray  # the plant's initial state
-    recorder: object  # CameraViewRecorder, or None
-    visualizer: object  # MeshcatVisualizer, or None
 
     def CreateInitialContext(self):
         """A diagram context with the plant at :attr:`initial_state`."""
@@ -74,14 +72,19 @@ def _seeded_coastline(scenario):
     return dataclasses.replace(scenario.coastline, seed=scenario.seed)
 
 
-def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario):
-    """What the extractor reports at the desired view (a ``FeatureFrame``).
+def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario) -> FeatureFrame:
+    """What the extractor reports at the desired view.
 
     The desired view: a straight, calm coast straight up the image (the
     drone's heading along the shore), the waterline ``waterline_offset``
     from the image centre, the sea on the image's left, seen level from
-    ``altitude``. Rendering that view and extracting it gives x~_des in
-    the extractor's own conventions (vertex mean, reference vertices).
+    ``altitude``. Rendering that view with the camera's intrinsics and
+    extracting it with the believed ones gives x~_des in the extractor's
+    own conventions (vertex mean, reference vertices).
+
+    Raises:
+        ValueError: naming ``altitude`` and ``waterline_offset`` if that
+            view shows no features.
     """
     straight = dataclasses.replace(
         scenario.coastline,
@@ -97,7 +100,7 @@ def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario):
     X_WB = RigidTransform([0.0, scenario.waterline_offset * h, h])
     camera = dataclasses.replace(scenario.camera, noise_std=0.0, blur_sigma=0.0)
     image = GroundRenderer(camera).render(X_WB, points, 0.0)
-    tracker = ContourFeatureTracker(scenario.extractor, scenario.extractor_intrinsics)
+    tracker = ContourFeatureTracker(scenario.extractor, scenario.believed_intrinsics())
     frame = tracker.process(image, 0.0, 0.0, h)
     if not frame.status.has_features:
         raise ValueError(
@@ -159,8 +162,10 @@ def MakeCoastlineTrackingDiagram(
     pid = builder.AddNamedSystem(
         "cascaded_pid", CascadedPidController(scenario.quadrotor, scenario.pid)
     )
-    builder.Connect(pid.get_output_port(), plant.get_propeller_force_input_port())
-    builder.Connect(plant.get_state_output_port(), pid.GetInputPort("state"))
+    builder.Connect(
+        pid.get_propeller_force_output_port(), plant.get_propeller_force_input_port()
+    )
+    builder.Connect(plant.get_state_output_port(), pid.get_state_input_port())
     wind = builder.AddNamedSystem("wind_W", ConstantVectorSource(scenario.wind_W))
     builder.Connect(wind.get_output_port(), plant.get_disturbance_force_input_port())
 
@@ -185,10 +190,10 @@ def MakeCoastlineTrackingDiagram(
         "feed_forward_H", ConstantVectorSource(feed_forward_H)
     )
     builder.Connect(
-        loop.mpc.GetOutputPort("heading_command"), command.get_input_port(0)
+        loop.controller.get_heading_command_output_port(), command.get_input_port(0)
     )
     builder.Connect(feed_forward.get_output_port(), command.get_input_port(1))
-    builder.Connect(command.get_output_port(), pid.GetInputPort("velocity_command"))
+    builder.Connect(command.get_output_port(), pid.get_velocity_command_input_port())
     # The extractor's target-motion estimate subtracts the motion the camera
     # actually made (the paper's nu_hat), measured from the plant's state.
     measured = builder.AddNamedSystem("level_camera_twist", LevelCameraTwist())
@@ -197,42 +202,34 @@ def MakeCoastlineTrackingDiagram(
         measured.get_output_port(), loop.extractor.get_camera_twist_input_port()
     )
 
-    loggers = dict(loop.loggers)
-    loggers["vehicle_state"] = LogVectorOutput(
-        plant.get_state_output_port(), builder, publish_period=0.05
-    )
-    loggers["vehicle_state"].set_name("log_vehicle_state")
-
-    visualizer = None
     initial_state = InitialCoastlineState(scenario)
-    if meshcat is not None:
-        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-        QuadrotorGeometry.AddToBuilder(
-            builder, X_WB, scene_graph, arm_length=scenario.quadrotor.arm_length
-        )
-        AddCoastlineGround(scene_graph, coastline)
-        visualizer = AddMeshcat(
-            builder,
-            scene_graph,
-            meshcat,
-            scenario,
-            X_WB,
-            source.get_contour_output_port(),
-            M,
+    start = initial_state[:3]
+    heading = np.array([math.cos(initial_state[5]), math.sin(initial_state[5]), 0])
+    diagram, loggers, visualizer = BuildClosedLoopDiagram(
+        builder,
+        "coastline_tracking",
+        scenario,
+        loop,
+        plant.get_state_output_port(),
+        meshcat,
+        MeshcatScene(
+            X_WB_port=X_WB,
+            contour_port=source.get_contour_output_port(),
+            num_contour_points=M,
             closed_contour=False,
-        )
-        start = initial_state[:3]
-        heading = np.array([math.cos(initial_state[5]), math.sin(initial_state[5]), 0])
-        ConfigureMeshcatView(meshcat, start - 22 * heading + [0, 0, 22], start)
-    diagram = builder.Build()
-    diagram.set_name("coastline_tracking")
+            arm_length=scenario.quadrotor.arm_length,
+            add_ground=lambda scene_graph: AddCoastlineGround(scene_graph, coastline),
+            camera_in_world=start - 22 * heading + [0, 0, 22],
+            target_in_world=start,
+        ),
+    )
     return CoastlineTrackingDiagram(
         diagram=diagram,
-        plant=plant,
         source=source,
         loggers=loggers,
         x_desired=x_desired,
         initial_state=initial_state,
         recorder=loop.recorder,
         visualizer=visualizer,
+        plant=plant,
     )

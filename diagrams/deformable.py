@@ -14,33 +14,33 @@ frame and the NMPC's twist drives it directly.
 import dataclasses
 
 import numpy as np
-from pydrake.geometry import Meshcat, SceneGraph
+from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput
 
 from diagrams.ground import AddPlainGround
-from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
+from diagrams.loop import (
+    AddSensingAndControl,
+    BuildClosedLoopDiagram,
+    ClosedLoopDiagram,
+    MeshcatScene,
+)
 from diagrams.scenarios import DeformableTargetScenario
 from systems.contour_source import EvolvingContourSource, num_contour_points
 from systems.free_camera import FreeFlyingCamera
 from systems.moments_ibvs import MomentsIbvs
-from systems.quadrotor_geometry import QuadrotorGeometry
 
 __all__ = ["DeformableTargetDiagram", "MakeDeformableTargetDiagram"]
 
+# The drone drawn around the free camera [m].
+_DRAWN_ARM_LENGTH = 0.25
+
 
 @dataclasses.dataclass
-class DeformableTargetDiagram:
-    """What :func:`MakeDeformableTargetDiagram` returns."""
+class DeformableTargetDiagram(ClosedLoopDiagram):
+    """What :func:`MakeDeformableTargetDiagram` returns; ``initial_state``
+    is ``[x, y, z, roll, pitch, yaw]`` of the camera body."""
 
-    diagram: object
     camera_body: FreeFlyingCamera
-    source: EvolvingContourSource
-    loggers: dict
-    x_desired: np.ndarray
-    initial_state: np.ndarray  # [x, y, z, roll, pitch, yaw] of the camera body
-    recorder: object
-    visualizer: object
 
     def CreateInitialContext(self):
         """A diagram context with the camera at :attr:`initial_state`."""
@@ -57,7 +57,14 @@ def MakeDeformableTargetDiagram(
     *,
     record_video: bool = True,
 ) -> DeformableTargetDiagram:
-    """Builds the free-camera loop of the paper's first study."""
+    """Builds the free-camera loop of the paper's first study.
+
+    Args:
+        scenario: the typed scenario.
+        meshcat: draw the camera body, the field, the target's outline,
+            the camera's footprint and the trail there; headless if None.
+        record_video: keep the camera's frames for a video.
+    """
     builder = DiagramBuilder()
     target = scenario.target_config()
     M = num_contour_points(target)
@@ -85,46 +92,36 @@ def MakeDeformableTargetDiagram(
         record_video=record_video,
         moments_ibvs=moments,
     )
-    builder.Connect(
-        loop.mpc.GetOutputPort("camera_twist"), body.get_camera_twist_input_port()
-    )
-    builder.Connect(
-        loop.mpc.GetOutputPort("camera_twist"),
-        loop.extractor.get_camera_twist_input_port(),
-    )
-    loggers = dict(loop.loggers)
-    loggers["vehicle_state"] = LogVectorOutput(
-        body.get_state_output_port(), builder, publish_period=0.05
-    )
-    loggers["vehicle_state"].set_name("log_vehicle_state")
+    twist = loop.controller.get_camera_twist_output_port()
+    builder.Connect(twist, body.get_camera_twist_input_port())
+    builder.Connect(twist, loop.extractor.get_camera_twist_input_port())
 
-    visualizer = None
-    initial_state = np.asarray(scenario.initial_pose, dtype=float)
-    if meshcat is not None:
-        scene_graph = builder.AddNamedSystem("scene_graph", SceneGraph())
-        QuadrotorGeometry.AddToBuilder(builder, X_WB, scene_graph, arm_length=0.25)
-        AddPlainGround(scene_graph)
-        visualizer = AddMeshcat(
-            builder,
-            scene_graph,
-            meshcat,
-            scenario,
-            X_WB,
-            source.get_contour_output_port(),
-            M,
+    center = np.array([*target.center_W, 0.0])
+    diagram, loggers, visualizer = BuildClosedLoopDiagram(
+        builder,
+        "deformable_target_tracking",
+        scenario,
+        loop,
+        body.get_state_output_port(),
+        meshcat,
+        MeshcatScene(
+            X_WB_port=X_WB,
+            contour_port=source.get_contour_output_port(),
+            num_contour_points=M,
             closed_contour=True,
-        )
-        center = np.array([*target.center_W, 0.0])
-        ConfigureMeshcatView(meshcat, center + [-14.0, -14.0, 16.0], center)
-    diagram = builder.Build()
-    diagram.set_name("deformable_target_tracking")
+            arm_length=_DRAWN_ARM_LENGTH,
+            add_ground=AddPlainGround,
+            camera_in_world=center + [-14.0, -14.0, 16.0],
+            target_in_world=center,
+        ),
+    )
     return DeformableTargetDiagram(
         diagram=diagram,
-        camera_body=body,
         source=source,
         loggers=loggers,
         x_desired=x_desired,
-        initial_state=initial_state,
+        initial_state=np.asarray(scenario.initial_pose, dtype=float),
         recorder=loop.recorder,
         visualizer=visualizer,
+        camera_body=body,
     )

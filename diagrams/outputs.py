@@ -4,23 +4,25 @@ import json
 import pathlib
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 
 from diagrams.figures import SavePaperFigures
-from diagrams.scenarios import SaveScenario
+from diagrams.scenario_io import SaveScenario
+from diagrams.scenarios import SensingAndControlConfig
 from diagrams.simulation import SimulationResult
+from systems.camera_view_recorder import CameraViewRecorder
 
 __all__ = ["WriteRunOutputs"]
 
 
 def WriteRunOutputs(
-    output_dir,
+    output_dir: str | pathlib.Path,
     result: SimulationResult,
-    scenario,
+    scenario: SensingAndControlConfig,
     *,
     meshcat: Meshcat | None = None,
-    visualizer=None,
-    recorder=None,
+    visualizer: MeshcatVisualizer | None = None,
+    recorder: CameraViewRecorder | None = None,
     contour_W: np.ndarray | None = None,
     title: str = "",
 ) -> dict[str, pathlib.Path]:

@@ -1,23 +1,31 @@
-"""Typed scenarios for the closed-loop studies, loadable from YAML.
+"""Typed scenarios for the closed-loop studies.
 
 A scenario nests the configurations of every system in the loop and
-Drake's ``SimulatorConfig``. :func:`LoadScenario` layers a YAML file and a
-YAML override string on the defaults (as manipulation's ``LoadScenario``),
-then validates the whole tree: an unknown key, a value of the wrong type
-or out of range raises ``ValueError`` naming the field.
+Drake's ``SimulatorConfig`` and ``VisualizationConfig``.
+:class:`SensingAndControlConfig` holds what both studies share (the camera,
+the extractor, the faults, the controllers, the simulator, what is drawn);
+:class:`CoastlineTrackingScenario` and :class:`DeformableTargetScenario`
+add their vehicle, contour and goal. The YAML keys stay flat
+(``mpc.horizon``, ``seed``): :mod:`diagrams.scenario_io` loads and saves
+them. Invalid values raise ``ValueError`` naming the field.
+
+Each fact has one source: the camera's intrinsics (``camera.intrinsics``,
+with ``faults.calibration`` applied: :meth:`SensingAndControlConfig.
+believed_intrinsics`) give the extractor's, the recorder's and the
+barrier's geometry; ``mpc.dt`` is the control period of every controller.
 """
 
 import dataclasses
 import math
-import pathlib
-import typing
 
 import numpy as np
-import yaml
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.geometry import MeshcatVisualizerParams, Role
 from pydrake.systems.analysis import SimulatorConfig
+from pydrake.visualization import VisualizationConfig
 
 from control.config import BarrierConfig, MpcConfig
+from diagrams.faults import FaultsConfig
+from model._validation import require
 from model.camera import CameraIntrinsics
 from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
@@ -32,56 +40,13 @@ from systems.moments_ibvs import MomentsIbvsConfig
 from systems.quadrotor_plant import QuadrotorParams
 
 __all__ = [
-    "VisualizationConfig",
+    "CLOSED_LOOP_SOLVER",
+    "COASTLINE_WINDOW_INSET",
+    "MeshcatAndVideoConfig",
+    "SensingAndControlConfig",
     "CoastlineTrackingScenario",
     "DeformableTargetScenario",
-    "LoadScenario",
-    "SaveScenario",
-    "overrides_to_yaml",
 ]
-
-
-def _require(condition, owner, field, value, what):
-    if not condition:
-        raise ValueError(f"{owner}.{field} must be {what}, got {value!r}")
-
-
-@dataclasses.dataclass
-class VisualizationConfig:
-    """What the run draws and records (Meshcat and the camera video)."""
-
-    publish_period: float = 0.05  # Meshcat drawing period [s]
-    overlay_period: float = 0.1  # contour, footprint and trail period [s]
-    trail_length: int = 300  # trail segments [-]
-    contour_radius: float = 80.0  # draw the contour this near the drone [m]
-    video_period: float = 0.1  # camera-view video frame period [s]
-    video_scale: float = 0.5  # camera-view video image scale [-]
-
-    def __post_init__(self):
-        owner = "VisualizationConfig"
-        for name in (
-            "publish_period",
-            "overlay_period",
-            "contour_radius",
-            "video_period",
-        ):
-            value = getattr(self, name)
-            _require(math.isfinite(value) and value > 0, owner, name, value, "positive")
-        _require(
-            0 < self.video_scale <= 1,
-            owner,
-            "video_scale",
-            self.video_scale,
-            "in (0, 1]",
-        )
-        _require(
-            int(self.trail_length) == self.trail_length and self.trail_length >= 1,
-            owner,
-            "trail_length",
-            self.trail_length,
-            "an integer >= 1",
-        )
-
 
 # The closed loops solve with the real-time Gauss-Newton iterations: IPOPT
 # through Drake (limited-memory Hessian) has a p99 above the 50 ms control
@@ -93,6 +58,199 @@ CLOSED_LOOP_SOLVER = "rti"
 # [normalized]: a tilt of 14 degrees moves the view by about 0.25.
 COASTLINE_WINDOW_INSET = 0.25
 
+# The parts of Drake's VisualizationConfig the diagrams cannot honour: they
+# have no MultibodyPlant (contacts, inertia) and register illustration
+# geometry only.
+_UNSUPPORTED_PUBLISHING = ("publish_proximity", "publish_contacts", "publish_inertia")
+
+
+def _meshcat_publishing():
+    return VisualizationConfig(
+        publish_period=0.05,
+        publish_proximity=False,
+        publish_contacts=False,
+        publish_inertia=False,
+    )
+
+
+@dataclasses.dataclass
+class MeshcatAndVideoConfig:
+    """What a run draws in Meshcat and records of the camera's view.
+
+    ``meshcat`` is Drake's ``VisualizationConfig`` for the drawing of the
+    scene's geometry (:meth:`meshcat_visualizer_params`): its
+    ``publish_period``, ``default_illustration_color``,
+    ``delete_on_initialization_event`` and ``enable_alpha_sliders`` apply;
+    ``publish_illustration`` must stay true and ``publish_proximity``,
+    ``publish_contacts`` and ``publish_inertia`` false (no proximity
+    geometry, no ``MultibodyPlant``); ``lcm_bus`` and
+    ``enable_meshcat_creation`` have no effect, as the run draws in the
+    Meshcat it is given. Raises ``ValueError`` naming the field.
+    """
+
+    # Drake's visualization of the scene geometry (period [s], colours).
+    meshcat: VisualizationConfig = dataclasses.field(
+        default_factory=_meshcat_publishing
+    )
+    overlay_period: float = 0.1  # contour, footprint and trail period [s]
+    trail_length: int = 300  # trail segments [-]
+    contour_radius: float = 80.0  # draw the contour this near the drone [m]
+    video_period: float = 0.1  # camera-view video frame period [s]
+    video_scale: float = 0.5  # camera-view video image scale [-]
+
+    def __post_init__(self):
+        owner = "MeshcatAndVideoConfig"
+        require(
+            isinstance(self.meshcat, VisualizationConfig),
+            owner,
+            "meshcat",
+            self.meshcat,
+            "a pydrake.visualization.VisualizationConfig",
+        )
+        require(
+            math.isfinite(self.meshcat.publish_period)
+            and self.meshcat.publish_period > 0,
+            owner,
+            "meshcat.publish_period",
+            self.meshcat.publish_period,
+            "positive",
+        )
+        require(
+            self.meshcat.publish_illustration,
+            owner,
+            "meshcat.publish_illustration",
+            self.meshcat.publish_illustration,
+            "true (the replay records the illustration)",
+        )
+        for name in _UNSUPPORTED_PUBLISHING:
+            value = getattr(self.meshcat, name)
+            require(
+                not value,
+                owner,
+                f"meshcat.{name}",
+                value,
+                "false (no proximity geometry, no MultibodyPlant)",
+            )
+        for name in ("overlay_period", "contour_radius", "video_period"):
+            value = getattr(self, name)
+            require(math.isfinite(value) and value > 0, owner, name, value, "positive")
+        require(
+            0 < self.video_scale <= 1,
+            owner,
+            "video_scale",
+            self.video_scale,
+            "in (0, 1]",
+        )
+        require(
+            int(self.trail_length) == self.trail_length and self.trail_length >= 1,
+            owner,
+            "trail_length",
+            self.trail_length,
+            "an integer >= 1",
+        )
+
+    def meshcat_visualizer_params(self) -> MeshcatVisualizerParams:
+        """The ``MeshcatVisualizer``'s parameters for the illustration."""
+        return MeshcatVisualizerParams(
+            publish_period=self.meshcat.publish_period,
+            role=Role.kIllustration,
+            default_color=self.meshcat.default_illustration_color,
+            delete_on_initialization_event=self.meshcat.delete_on_initialization_event,
+            enable_alpha_slider=self.meshcat.enable_alpha_sliders,
+        )
+
+
+def _closed_loop_mpc():
+    return MpcConfig(solver=CLOSED_LOOP_SOLVER)
+
+
+def _free_camera_simulator():
+    return SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=0.02, accuracy=1e-4
+    )
+
+
+@dataclasses.dataclass
+class SensingAndControlConfig:
+    """What both closed-loop studies share: camera, extractor, faults,
+    controllers, simulator and drawing.
+
+    ``camera.intrinsics`` are the camera's true intrinsics, the one source
+    of the image geometry: the extractor, the recorder, the desired view
+    and the controller's barrier use them with ``faults.calibration``
+    applied (:meth:`believed_intrinsics`). ``mpc.dt`` is the control
+    period of whichever controller runs. Raises ``ValueError`` naming the
+    field.
+    """
+
+    duration: float = 20.0  # simulated time [s]
+    # Seeds the contour's shape and motion and the camera's texture and
+    # noise (it overrides their own seeds).
+    seed: int = 0
+    # The true camera; its intrinsics are the one source of the image
+    # geometry.
+    camera: DownwardCameraConfig = dataclasses.field(
+        default_factory=DownwardCameraConfig
+    )
+    extractor: ExtractorConfig = dataclasses.field(default_factory=ExtractorConfig)
+    # Injected faults; none by default.
+    faults: FaultsConfig = dataclasses.field(default_factory=FaultsConfig)
+    # The paper's NMPC. Its prediction step ``mpc.dt`` [s] is the control
+    # period of every controller (the NMPC's solve, the IBVS's update) and
+    # the sampling period of the control-signal logs.
+    mpc: MpcConfig = dataclasses.field(default_factory=_closed_loop_mpc)
+    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
+    controller: str = "vs_nmpc"
+    # The moment IBVS's gains and limits; it runs every ``mpc.dt``.
+    ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=MomentsIbvsConfig)
+    simulator: SimulatorConfig = dataclasses.field(
+        default_factory=_free_camera_simulator
+    )
+    visualization: MeshcatAndVideoConfig = dataclasses.field(
+        default_factory=MeshcatAndVideoConfig
+    )
+
+    def __post_init__(self):
+        owner = type(self).__name__
+        require(
+            self.controller in ("vs_nmpc", "moments_ibvs"),
+            owner,
+            "controller",
+            self.controller,
+            "'vs_nmpc' or 'moments_ibvs'",
+        )
+        require(
+            math.isfinite(self.duration) and self.duration > 0,
+            owner,
+            "duration",
+            self.duration,
+            "positive",
+        )
+        require(
+            int(self.seed) == self.seed and self.seed >= 0,
+            owner,
+            "seed",
+            self.seed,
+            "a non-negative integer",
+        )
+        try:
+            self.controller_field_of_view()
+        except ValueError as error:
+            raise ValueError(f"{owner}.extractor.level_window_inset: {error}") from None
+
+    def believed_intrinsics(self) -> CameraIntrinsics:
+        """The intrinsics the image pipeline believes: the camera's, with
+        the calibration error of ``faults.calibration``."""
+        return self.faults.calibration.apply(self.camera.intrinsics)
+
+    def controller_field_of_view(self) -> list[float]:
+        """The field of view of the controller's L1 barrier: the
+        extractor's level window in the believed normalized coordinates,
+        ``[x_min, x_max, y_min, y_max]``."""
+        return self.believed_intrinsics().field_of_view(
+            self.extractor.level_window_inset
+        )
+
 
 def _coastline_extractor():
     return ExtractorConfig(level_window_inset=COASTLINE_WINDOW_INSET)
@@ -102,8 +260,8 @@ def _coastline_mpc():
     # The sea region in view is large: the area bounds bracket half the
     # level window (1.7 normalized^2 at the authors' camera) with room on
     # both sides; the field of view of the barrier is the level window
-    # (diagrams.loop computes it from the intrinsics). The NMPC
-    # runs on the level camera with the drone's 4 DoF.
+    # (SensingAndControlConfig.controller_field_of_view). The NMPC runs on
+    # the level camera with the drone's 4 DoF.
     return MpcConfig(
         barrier=BarrierConfig(
             gamma=[0.3, 0.2],
@@ -113,6 +271,89 @@ def _coastline_mpc():
         nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5],
         solver=CLOSED_LOOP_SOLVER,
     )
+
+
+def _coastline_ibvs():
+    return MomentsIbvsConfig(nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5])
+
+
+def _quadrotor_simulator():
+    # The attitude loop of the autopilot is faster than the free camera.
+    return SimulatorConfig(
+        integration_scheme="runge_kutta3", max_step_size=0.01, accuracy=1e-3
+    )
+
+
+@dataclasses.dataclass
+class CoastlineTrackingScenario(SensingAndControlConfig):
+    """The paper's coastline study: the quadrotor follows a wavy shore.
+
+    The drone flies along the coast at ``forward_speed`` (a feed-forward of
+    the velocity command, as in the paper) while the NMPC keeps the sea in
+    view at the desired image configuration: the waterline straight up the
+    image, ``waterline_offset`` from its centre, seen from ``altitude``.
+    The desired polygon state is what the extractor reports for that view
+    of a straight coast (``diagrams.coastline.DesiredCoastlineFeatures``).
+    """
+
+    duration: float = 30.0  # simulated time [s]
+    # The sea region is clipped to the level window.
+    extractor: ExtractorConfig = dataclasses.field(default_factory=_coastline_extractor)
+    mpc: MpcConfig = dataclasses.field(default_factory=_coastline_mpc)
+    ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=_coastline_ibvs)
+    simulator: SimulatorConfig = dataclasses.field(default_factory=_quadrotor_simulator)
+    coastline: CoastlineConfig = dataclasses.field(default_factory=CoastlineConfig)
+    quadrotor: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams.iris)
+    pid: CascadedPidGains = dataclasses.field(default_factory=CascadedPidGains)
+    altitude: float = 15.0  # initial and desired height above the water [m]
+    waterline_offset: float = 0.0  # desired waterline image x [normalized]
+    forward_speed: float = 1.5  # feed-forward along the coast [m/s]
+    initial_along_shore: float = -60.0  # start, along the shore from centre [m]
+    initial_lateral_error: float = 5.0  # start, landward of the goal [m]
+    initial_yaw_error: float = 0.3  # start, yaw from the shore's direction [rad]
+    wind_W: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0, 0.0]
+    )  # constant disturbance force on the drone, in W [N]
+
+    def __post_init__(self):
+        super().__post_init__()
+        owner = "CoastlineTrackingScenario"
+        require(
+            math.isfinite(self.altitude) and self.altitude > 1,
+            owner,
+            "altitude",
+            self.altitude,
+            "above 1 m",
+        )
+        require(
+            math.isfinite(self.forward_speed) and abs(self.forward_speed) < 10,
+            owner,
+            "forward_speed",
+            self.forward_speed,
+            "finite, |v| < 10 m/s",
+        )
+        for name in (
+            "waterline_offset",
+            "initial_along_shore",
+            "initial_lateral_error",
+            "initial_yaw_error",
+        ):
+            value = getattr(self, name)
+            require(math.isfinite(value), owner, name, value, "finite")
+        require(
+            abs(self.waterline_offset) < 0.8,
+            owner,
+            "waterline_offset",
+            self.waterline_offset,
+            "inside the image, |x| < 0.8",
+        )
+        require(
+            len(self.wind_W) == 3 and np.all(np.isfinite(self.wind_W)),
+            owner,
+            "wind_W",
+            self.wind_W,
+            "3 finite forces [N]",
+        )
 
 
 def _deformable_target_mpc():
@@ -129,115 +370,16 @@ def _deformable_target_mpc():
 
 
 @dataclasses.dataclass
-class CoastlineTrackingScenario:
-    """The paper's coastline study: the quadrotor follows a wavy shore.
-
-    The drone flies along the coast at ``forward_speed`` (a feed-forward of
-    the velocity command, as in the paper) while the NMPC keeps the sea in
-    view at the desired image configuration: the waterline straight up the
-    image, ``waterline_offset`` from its centre, seen from ``altitude``.
-    The desired polygon state is what the extractor reports for that view
-    of a straight coast (``diagrams.coastline.DesiredCoastlineFeatures``).
-    """
-
-    duration: float = 30.0  # [s]
-    # Seeds the coastline's shape and waves and the camera's texture and
-    # noise (it overrides their own seeds).
-    seed: int = 0
-    coastline: CoastlineConfig = dataclasses.field(default_factory=CoastlineConfig)
-    quadrotor: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams.iris)
-    pid: CascadedPidGains = dataclasses.field(default_factory=CascadedPidGains)
-    camera: DownwardCameraConfig = dataclasses.field(
-        default_factory=DownwardCameraConfig
-    )
-    extractor: ExtractorConfig = dataclasses.field(default_factory=_coastline_extractor)
-    # What the extractor believes; the camera's true intrinsics by default.
-    extractor_intrinsics: CameraIntrinsics = dataclasses.field(
-        default_factory=CameraIntrinsics
-    )
-    mpc: MpcConfig = dataclasses.field(default_factory=_coastline_mpc)
-    mpc_rate: float = 20.0  # NMPC solve rate [Hz]
-    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
-    controller: str = "vs_nmpc"
-    ibvs: MomentsIbvsConfig = dataclasses.field(
-        default_factory=lambda: MomentsIbvsConfig(nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5])
-    )
-    altitude: float = 15.0  # initial and desired height above the water [m]
-    waterline_offset: float = 0.0  # desired waterline image x [normalized]
-    forward_speed: float = 1.5  # feed-forward along the coast [m/s]
-    initial_along_shore: float = -60.0  # start, along the shore from centre [m]
-    initial_lateral_error: float = 5.0  # start, landward of the goal [m]
-    initial_yaw_error: float = 0.3  # start, yaw from the shore's direction [rad]
-    wind_W: list[float] = dataclasses.field(
-        default_factory=lambda: [0.0, 0.0, 0.0]
-    )  # constant disturbance force on the drone, in W [N]
-    simulator: SimulatorConfig = dataclasses.field(
-        default_factory=lambda: SimulatorConfig(
-            integration_scheme="runge_kutta3", max_step_size=0.01, accuracy=1e-3
-        )
-    )
-    visualization: VisualizationConfig = dataclasses.field(
-        default_factory=VisualizationConfig
-    )
-
-    def __post_init__(self):
-        _validate_common(self, "CoastlineTrackingScenario")
-        owner = "CoastlineTrackingScenario"
-        _require(
-            math.isfinite(self.forward_speed) and abs(self.forward_speed) < 10,
-            owner,
-            "forward_speed",
-            self.forward_speed,
-            "finite, |v| < 10 m/s",
-        )
-        for name in (
-            "waterline_offset",
-            "initial_along_shore",
-            "initial_lateral_error",
-            "initial_yaw_error",
-        ):
-            value = getattr(self, name)
-            _require(math.isfinite(value), owner, name, value, "finite")
-        _require(
-            abs(self.waterline_offset) < 0.8,
-            owner,
-            "waterline_offset",
-            self.waterline_offset,
-            "inside the image, |x| < 0.8",
-        )
-        _require(
-            len(self.wind_W) == 3 and np.all(np.isfinite(self.wind_W)),
-            owner,
-            "wind_W",
-            self.wind_W,
-            "3 finite forces [N]",
-        )
-
-
-@dataclasses.dataclass
-class DeformableTargetScenario:
+class DeformableTargetScenario(SensingAndControlConfig):
     """The paper's first study: a free-flying camera (roll and pitch held at
     zero) tracks a deforming target on the ground."""
 
-    duration: float = 20.0  # [s]
-    seed: int = 0  # seeds the target's deformation and the camera (overrides)
+    mpc: MpcConfig = dataclasses.field(default_factory=_deformable_target_mpc)
     # One of DEFORMABLE_TARGET_PRESETS; "" to use ``target`` as given.
     target_preset: str = "pulsing_blob"
     target: DeformableTargetConfig = dataclasses.field(
         default_factory=DeformableTargetConfig
     )
-    camera: DownwardCameraConfig = dataclasses.field(
-        default_factory=DownwardCameraConfig
-    )
-    extractor: ExtractorConfig = dataclasses.field(default_factory=ExtractorConfig)
-    extractor_intrinsics: CameraIntrinsics = dataclasses.field(
-        default_factory=CameraIntrinsics
-    )
-    mpc: MpcConfig = dataclasses.field(default_factory=_deformable_target_mpc)
-    mpc_rate: float = 20.0  # NMPC solve rate [Hz]
-    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
-    controller: str = "vs_nmpc"
-    ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=MomentsIbvsConfig)
     # Desired image configuration: centroid [normalized], area
     # [normalized^2], angle a of the reference vertices [rad].
     desired_centroid: list[float] = dataclasses.field(
@@ -250,48 +392,40 @@ class DeformableTargetScenario:
     initial_pose: list[float] = dataclasses.field(
         default_factory=lambda: [2.0, -1.5, 9.0, 0.0, 0.0, 0.4]
     )
-    simulator: SimulatorConfig = dataclasses.field(
-        default_factory=lambda: SimulatorConfig(
-            integration_scheme="runge_kutta3", max_step_size=0.02, accuracy=1e-4
-        )
-    )
-    visualization: VisualizationConfig = dataclasses.field(
-        default_factory=VisualizationConfig
-    )
 
     def __post_init__(self):
-        _validate_common(self, "DeformableTargetScenario")
+        super().__post_init__()
         owner = "DeformableTargetScenario"
         if self.target_preset:
-            _require(
+            require(
                 self.target_preset in DEFORMABLE_TARGET_PRESETS,
                 owner,
                 "target_preset",
                 self.target_preset,
                 f"one of {sorted(DEFORMABLE_TARGET_PRESETS)} or ''",
             )
-        _require(
+        require(
             len(self.desired_centroid) == 2,
             owner,
             "desired_centroid",
             self.desired_centroid,
             "[x, y]",
         )
-        _require(
+        require(
             math.isfinite(self.desired_area) and self.desired_area > 0,
             owner,
             "desired_area",
             self.desired_area,
             "positive",
         )
-        _require(
+        require(
             abs(self.desired_angle) < math.pi / 3,
             owner,
             "desired_angle",
             self.desired_angle,
             "within 60 degrees of 0",
         )
-        _require(
+        require(
             len(self.initial_pose) == 6
             and np.all(np.isfinite(self.initial_pose))
             and self.initial_pose[2] > 0,
@@ -319,192 +453,3 @@ class DeformableTargetScenario:
                 math.tan(self.desired_angle),
             ]
         )
-
-
-def _validate_common(scenario, owner):
-    _require(
-        scenario.controller in ("vs_nmpc", "moments_ibvs"),
-        owner,
-        "controller",
-        scenario.controller,
-        "'vs_nmpc' or 'moments_ibvs'",
-    )
-    _require(
-        math.isfinite(scenario.duration) and scenario.duration > 0,
-        owner,
-        "duration",
-        scenario.duration,
-        "positive",
-    )
-    _require(
-        int(scenario.seed) == scenario.seed and scenario.seed >= 0,
-        owner,
-        "seed",
-        scenario.seed,
-        "a non-negative integer",
-    )
-    _require(
-        math.isfinite(scenario.mpc_rate) and scenario.mpc_rate > 0,
-        owner,
-        "mpc_rate",
-        scenario.mpc_rate,
-        "positive",
-    )
-    if hasattr(scenario, "altitude"):
-        _require(
-            math.isfinite(scenario.altitude) and scenario.altitude > 1,
-            owner,
-            "altitude",
-            scenario.altitude,
-            "above 1 m",
-        )
-    for name in ("width", "height"):
-        _require(
-            getattr(scenario.extractor_intrinsics, name)
-            == getattr(scenario.camera.intrinsics, name),
-            owner,
-            f"extractor_intrinsics.{name}",
-            getattr(scenario.extractor_intrinsics, name),
-            f"the camera's image {name}",
-        )
-
-
-def _revalidate(obj):
-    """Rebuilds every nested dataclass so each ``__post_init__`` runs (YAML
-    loading sets fields without it)."""
-    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        return obj
-    changes = {
-        field.name: _revalidate(getattr(obj, field.name))
-        for field in dataclasses.fields(obj)
-        if field.init
-    }
-    return type(obj)(**changes)
-
-
-def _field_types(schema) -> dict:
-    """Field name -> type of a dataclass or of a Drake config struct."""
-    if dataclasses.is_dataclass(schema):
-        return typing.get_type_hints(schema)
-    return {field.name: field.type for field in getattr(schema, "__fields__", ())}
-
-
-def _check_document(node, schema, path: str):
-    """Names the first unknown key or wrongly typed value of a YAML tree.
-
-    pydrake's loader says that a string is no float, but not where; this
-    walk over the parsed document and the scenario's schema says where.
-    """
-    if schema is float or schema is int:
-        if isinstance(node, bool) or not isinstance(node, int | float):
-            raise ValueError(f"{path} must be a number, got {node!r}")
-        if schema is int and isinstance(node, float) and not node.is_integer():
-            raise ValueError(f"{path} must be an integer, got {node!r}")
-        return
-    if schema is bool:
-        if not isinstance(node, bool):
-            raise ValueError(f"{path} must be true or false, got {node!r}")
-        return
-    if schema is str:
-        if not isinstance(node, str):
-            raise ValueError(f"{path} must be a string, got {node!r}")
-        return
-    if typing.get_origin(schema) is list:
-        if not isinstance(node, list):
-            raise ValueError(f"{path} must be a list, got {node!r}")
-        (item,) = typing.get_args(schema)
-        for i, value in enumerate(node):
-            _check_document(value, item, f"{path}[{i}]")
-        return
-    fields = _field_types(schema)
-    if fields:
-        if not isinstance(node, dict):
-            raise ValueError(f"{path} must be a mapping of fields, got {node!r}")
-        for key, value in node.items():
-            if key not in fields:
-                raise ValueError(
-                    f"{path}.{key} is not a field of {schema.__name__}; "
-                    f"its fields are {sorted(fields)}"
-                )
-            _check_document(value, fields[key], f"{path}.{key}")
-
-
-def _load_document(scenario, text: str, origin: str):
-    tree = yaml.safe_load(text)
-    if tree is None:
-        return scenario
-    _check_document(tree, type(scenario), f"{type(scenario).__name__} ({origin})")
-    return yaml_load_typed(data=text, defaults=scenario)
-
-
-def LoadScenario(
-    *,
-    filename: str | pathlib.Path | None = None,
-    data: str | list[str] | None = None,
-    scenario_type=CoastlineTrackingScenario,
-):
-    """The default scenario, overridden by a YAML file, then YAML strings.
-
-    Args:
-        filename: a YAML file of the scenario's fields (any subset).
-        data: a YAML string, or a list of them applied in order (as
-            :func:`overrides_to_yaml` makes from ``KEY=VALUE`` overrides).
-        scenario_type: :class:`CoastlineTrackingScenario` or
-            :class:`DeformableTargetScenario`.
-
-    Raises:
-        ValueError: naming the field, for an unknown key, a value of the
-            wrong type or out of range, or a missing file.
-    """
-    scenario = scenario_type()
-    if filename is not None:
-        path = pathlib.Path(filename)
-        if not path.is_file():
-            raise ValueError(f"scenario file {str(path)!r} does not exist")
-        scenario = _load_document(scenario, path.read_text(), str(path))
-    for document in [data] if isinstance(data, str) else data or []:
-        scenario = _load_document(scenario, document, "overrides")
-    return _revalidate(scenario)
-
-
-def SaveScenario(scenario, filename: str | pathlib.Path):
-    """Writes the scenario as YAML that :func:`LoadScenario` reads back."""
-    pathlib.Path(filename).write_text(yaml_dump_typed(scenario))
-
-
-def overrides_to_yaml(assignments: list[str]) -> list[str]:
-    """``["mpc.horizon=12", "seed=3"]`` -> YAML documents for LoadScenario.
-
-    Values are YAML scalars or flow sequences (``wind_W=[1, 0, 0]``). An
-    argument without ``=`` is taken as a YAML document itself. The
-    ``KEY=VALUE`` assignments make one nested document, applied last.
-    """
-    documents, tree = [], {}
-    for assignment in assignments:
-        if "=" not in assignment:
-            documents.append(assignment)
-            continue
-        key, value = assignment.split("=", 1)
-        parts = key.strip().split(".")
-        if not all(parts):
-            raise ValueError(f"bad override key {key!r} in {assignment!r}")
-        node = tree
-        for part in parts[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"override {assignment!r} conflicts with another")
-        node[parts[-1]] = value.strip()
-
-    def emit(node, indent):
-        lines = []
-        for key, value in node.items():
-            if isinstance(value, dict):
-                lines.append(f"{' ' * indent}{key}:")
-                lines.extend(emit(value, indent + 2))
-            else:
-                lines.append(f"{' ' * indent}{key}: {value}")
-        return lines
-
-    if tree:
-        documents.append("\n".join(emit(tree, 0)))
-    return documents

@@ -18,7 +18,8 @@ import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import EventStatus
 
-from diagrams.loop import ControllerFieldOfView
+from diagrams.loop import ClosedLoopDiagram
+from diagrams.scenarios import SensingAndControlConfig
 from model.barriers import (
     StateBarrierParams,
     constraint_L1_and_gradient,
@@ -184,10 +185,15 @@ def RunSimulation(
     """Simulates ``diagram`` for ``duration`` seconds and reads its loggers.
 
     Args:
+        diagram: the closed loop.
         loggers: ``VectorLogSink`` s keyed ``features``, ``status``,
             ``camera_twist``, ``mpc_stats`` and ``vehicle_state``.
+        duration: simulated time [s].
         desired: the desired polygon state x~ (4).
-        intrinsics, barrier: for the error series and constraint values.
+        intrinsics: the camera model that turns the normalized errors
+            into pixels.
+        barrier: the constraints whose values the result reports.
+        simulator_config: the integrator; Drake's defaults if None.
         context: an initial diagram context; the default one if None.
         progress: show progress (a bar on a terminal, lines otherwise).
 
@@ -256,12 +262,20 @@ def RunSimulation(
     return result
 
 
-def RunScenario(built, scenario, *, progress: bool = True) -> SimulationResult:
+def RunScenario(
+    built: ClosedLoopDiagram,
+    scenario: SensingAndControlConfig,
+    *,
+    progress: bool = True,
+) -> SimulationResult:
     """Runs a diagram built by ``MakeCoastlineTrackingDiagram`` or
     ``MakeDeformableTargetDiagram`` for its scenario's duration.
 
-    Starts the Meshcat recording first when the diagram draws to Meshcat
-    (:func:`diagrams.outputs.WriteRunOutputs` stops and saves it).
+    The errors are in the pixels of the believed intrinsics (those the
+    extractor measured with), the constraint values those of the
+    controller's barrier. Starts the Meshcat recording first when the
+    diagram draws to Meshcat (:func:`diagrams.outputs.WriteRunOutputs`
+    stops and saves it).
     """
     if built.visualizer is not None:
         built.visualizer.StartRecording(set_transforms_while_recording=True)
@@ -270,8 +284,8 @@ def RunScenario(built, scenario, *, progress: bool = True) -> SimulationResult:
         built.loggers,
         scenario.duration,
         built.x_desired,
-        scenario.camera.intrinsics,
-        scenario.mpc.barrier.params(ControllerFieldOfView(scenario)),
+        scenario.believed_intrinsics(),
+        scenario.mpc.barrier.params(scenario.controller_field_of_view()),
         scenario.simulator,
         context=built.CreateInitialContext(),
         progress=progress,

@@ -39,7 +39,7 @@ def run_one(task):
     controller, seed, duration, overrides = task
     from control.config import STATS_FIELDS
     from diagrams.coastline import MakeCoastlineTrackingDiagram
-    from diagrams.scenarios import LoadScenario, overrides_to_yaml
+    from diagrams.scenario_io import LoadScenario, overrides_to_yaml
     from diagrams.simulation import RunScenario
 
     SOLVE_TIME = STATS_FIELDS.index("solve_time")

@@ -18,6 +18,7 @@ Examples:
     python examples/track_coastline.py --duration 10 --no-meshcat
     python examples/track_coastline.py --set forward_speed=2.5 --set seed=3
     python examples/track_coastline.py --scenario scenarios/coastline_windy.yaml
+    python examples/track_coastline.py --scenario scenarios/coastline_miscalibrated.yaml
 """
 
 import argparse
@@ -27,10 +28,8 @@ from pydrake.geometry import StartMeshcat
 
 from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.coastline import MakeCoastlineTrackingDiagram
-from diagrams.scenarios import (
-    CoastlineTrackingScenario,
-    LoadScenario,
-)
+from diagrams.scenario_io import LoadScenario
+from diagrams.scenarios import CoastlineTrackingScenario
 
 
 def main(argv=None):

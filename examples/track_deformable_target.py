@@ -22,7 +22,8 @@ from pydrake.geometry import StartMeshcat
 
 from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.deformable import MakeDeformableTargetDiagram
-from diagrams.scenarios import DeformableTargetScenario, LoadScenario
+from diagrams.scenario_io import LoadScenario
+from diagrams.scenarios import DeformableTargetScenario
 from systems.contour_source import DEFORMABLE_TARGET_PRESETS
 
 

@@ -1,6 +1,7 @@
 """The closed-loop diagrams: scenarios, factories and short runs."""
 
 import dataclasses
+import pathlib
 
 import numpy as np
 import pytest
@@ -15,12 +16,11 @@ from diagrams.coastline import (
     MakeCoastlineTrackingDiagram,
 )
 from diagrams.deformable import MakeDeformableTargetDiagram
+from diagrams.scenario_io import LoadScenario, SaveScenario, overrides_to_yaml
 from diagrams.scenarios import (
     CoastlineTrackingScenario,
     DeformableTargetScenario,
-    LoadScenario,
-    SaveScenario,
-    overrides_to_yaml,
+    SensingAndControlConfig,
 )
 from diagrams.simulation import RunScenario, RunSimulation
 from model.barriers import StateBarrierParams
@@ -168,7 +168,10 @@ def test_overrides_layer_on_file(tmp_path):
         ("altitude: -3\n", "altitude"),
         ("wind_W: [1.0, a, 0.0]\n", "wind_W[1]"),
         ("coastline:\n  waves:\n  - {amplitude: -1.0}\n", "waves[0].amplitude"),
-        ("extractor_intrinsics:\n  width: 640\n", "extractor_intrinsics.width"),
+        (
+            "faults:\n  calibration:\n    focal_scale: [1.0, -1.0]\n",
+            "CalibrationErrorConfig.focal_scale",
+        ),
     ],
 )
 def test_bad_scenario_file_names_the_field(tmp_path, document, field):
@@ -224,3 +227,109 @@ def test_run_stops_with_a_reason_on_non_finite_state():
             CameraIntrinsics(),
             StateBarrierParams(),
         )
+
+
+def _coastline_with(*documents):
+    scenario = LoadScenario(data=list(documents))
+    built = MakeCoastlineTrackingDiagram(scenario, record_video=True)
+    return scenario, built
+
+
+def test_barrier_and_extractor_follow_the_camera_intrinsics():
+    """One source: the camera's intrinsics, with the calibration error,
+    give the extractor's, the recorder's and the barrier's geometry."""
+    inset = CoastlineTrackingScenario().extractor.level_window_inset
+    default_fov = CameraIntrinsics().field_of_view(inset)
+    narrow = "camera:\n  intrinsics:\n    fx: 300.0\n    fy: 300.0\n"
+    miscalibrated = (
+        "faults:\n  calibration:\n    focal_scale: [1.1, 0.9]\n"
+        "    principal_point_offset: [4.0, -3.0]\n"
+    )
+    for documents in ([narrow], [narrow, miscalibrated]):
+        scenario, built = _coastline_with(*documents)
+        believed = scenario.believed_intrinsics()
+        fov = built.diagram.GetSubsystemByName("vs_nmpc").mpc.barrier.fov_bounds
+        np.testing.assert_allclose(fov, believed.field_of_view(inset))
+        assert not np.allclose(fov, default_fov)
+        extractor = built.diagram.GetSubsystemByName("feature_extractor")
+        assert extractor.intrinsics == believed
+        assert built.recorder.intrinsics == believed
+        camera = built.diagram.GetSubsystemByName("camera")
+        assert camera.config.intrinsics == scenario.camera.intrinsics
+    # The calibration error moves the field of view from the camera's.
+    assert believed != scenario.camera.intrinsics
+    assert believed.fx == pytest.approx(330.0) and believed.cy == 237.0
+    assert not np.allclose(fov, scenario.camera.intrinsics.field_of_view(inset))
+
+
+@pytest.mark.parametrize("controller", ["vs_nmpc", "moments_ibvs"])
+def test_every_controller_runs_at_the_prediction_step(controller):
+    scenario = LoadScenario(
+        data=["mpc:\n  dt: 0.1\n", f"controller: {controller}\n"],
+        scenario_type=DeformableTargetScenario,
+    )
+    built = MakeDeformableTargetDiagram(scenario, record_video=False)
+    system = built.diagram.GetSubsystemByName(controller)
+    period = system.GetUniquePeriodicDiscreteUpdateAttribute().period_sec()
+    assert period == scenario.mpc.dt == 0.1
+
+
+@pytest.mark.parametrize(
+    "document, field",
+    [
+        ("mpc_rate: 20.0\n", "mpc_rate is not a field"),
+        ("extractor_intrinsics:\n  fx: 250.0\n", "extractor_intrinsics is not a field"),
+        (
+            "faults:\n  calibration:\n    principal_point_offset: [1.0]\n",
+            "CalibrationErrorConfig.principal_point_offset",
+        ),
+        ("faults:\n  wind: 3.0\n", "faults.wind is not a field"),
+        (
+            "visualization:\n  meshcat:\n    publish_contacts: true\n",
+            "MeshcatAndVideoConfig.meshcat.publish_contacts",
+        ),
+        (
+            "visualization:\n  meshcat:\n    publish_period: 0.0\n",
+            "MeshcatAndVideoConfig.meshcat.publish_period",
+        ),
+        (
+            # A long focal length: 0.5 leaves no window of the narrow view.
+            "camera:\n  intrinsics: {fx: 600.0, fy: 600.0}\n"
+            "extractor:\n  level_window_inset: 0.5\n",
+            "extractor.level_window_inset",
+        ),
+    ],
+)
+def test_shared_sections_name_the_bad_field(document, field):
+    for scenario_type in (CoastlineTrackingScenario, DeformableTargetScenario):
+        with pytest.raises(ValueError, match=field):
+            LoadScenario(data=document, scenario_type=scenario_type)
+
+
+def test_both_scenarios_share_the_sensing_and_control_fields():
+    shared = {f.name for f in dataclasses.fields(SensingAndControlConfig)}
+    assert "mpc_rate" not in shared and "extractor_intrinsics" not in shared
+    for scenario_type in (CoastlineTrackingScenario, DeformableTargetScenario):
+        assert issubclass(scenario_type, SensingAndControlConfig)
+        assert shared <= {f.name for f in dataclasses.fields(scenario_type)}
+    # Subclasses change defaults, not the fields: the coastline's window.
+    assert CoastlineTrackingScenario().extractor.level_window_inset > 0
+    assert DeformableTargetScenario().extractor.level_window_inset == 0
+
+
+SCENARIO_FILES = sorted(
+    (pathlib.Path(__file__).resolve().parents[1] / "scenarios").glob("*.yaml")
+)
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda path: path.name)
+def test_every_scenario_file_loads_and_round_trips(path, tmp_path):
+    scenario_type = (
+        DeformableTargetScenario
+        if path.name.startswith("deformable")
+        else CoastlineTrackingScenario
+    )
+    scenario = LoadScenario(filename=path, scenario_type=scenario_type)
+    SaveScenario(scenario, tmp_path / "saved.yaml")
+    saved = LoadScenario(filename=tmp_path / "saved.yaml", scenario_type=scenario_type)
+    assert yaml_dump_typed(saved) == yaml_dump_typed(scenario)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from browser import chromium, screenshot
 
-from diagrams.scenarios import DeformableTargetScenario, LoadScenario
+from diagrams.scenario_io import LoadScenario
+from diagrams.scenarios import DeformableTargetScenario
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
 PROMISED = [
