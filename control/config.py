@@ -23,6 +23,7 @@ __all__ = [
     "SOLVERS",
     "QP_SOLVERS",
     "G_FORMS",
+    "WEIGHTINGS",
     "Fallback",
     "BarrierConfig",
     "MpcConfig",
@@ -51,6 +52,7 @@ STATS_FIELDS = (
 )
 
 SOLVERS = ("ipopt", "snopt", "rti")
+WEIGHTINGS = ("per_step", "per_time")
 QP_SOLVERS = ("osqp", "clarabel", "newton")
 G_FORMS = ("exact", "paper")
 
@@ -61,6 +63,9 @@ class Fallback(enum.IntEnum):
     NONE = 0
     SHIFTED_PLAN = 1
     HOVER = 2
+    # A fresh solution of the relaxed OCP (no state barriers), steering an
+    # infeasible state or start back into the constraint set.
+    RECOVERY = 3
 
 
 def _check_weights(name, value, length):
@@ -131,8 +136,11 @@ class BarrierConfig:
 
 @dataclasses.dataclass
 class MpcConfig:
-    """Configuration of the visual-servoing NMPC. The weights are the
-    authors' defaults.
+    """Configuration of the visual-servoing NMPC.
+
+    The defaults are the paper's OCP with the authors' weights, summed per
+    prediction step; the scenarios in ``diagrams/`` choose their own (see
+    docs/design.md, "Weights per unit time").
 
     Raises ``ValueError`` naming the field for a bad value.
     """
@@ -179,6 +187,20 @@ class MpcConfig:
     g_form: str = "exact"
     # Shifted-plan fallbacks before the hover twist [solves].
     max_consecutive_failures: int = 3
+    # How the stage costs add up: "per_step" (the paper's sum over the
+    # horizon's steps) or "per_time" (each stage weighted by dt, so the
+    # cost is a time integral and means the same at any step; the terminal
+    # cost is not weighted).
+    weighting: str = "per_step"
+    # Diagonal weight on the change of the twist between steps, one entry
+    # per free component, or [] for none. "per_step": on (nu_i - nu_{i-1})^2
+    # [s^2/m^2, s^2/rad^2]; "per_time": on the rate ((nu_i - nu_{i-1})/dt)^2,
+    # times dt [s^4/m^2, s^4/rad^2]. nu_{-1} is the twist last applied.
+    R_delta: list[float] = dataclasses.field(default_factory=list)
+    # Steer back into the constraint set with the relaxed OCP (no state
+    # barriers) when the state or every warm start is outside it, instead
+    # of the shifted-plan / hover fallback.
+    recovery: bool = False
 
     def __post_init__(self):
         for name in ("horizon", "max_iterations", "rti_iterations"):
@@ -204,6 +226,12 @@ class MpcConfig:
         _check_weights("Q", self.Q, 4)
         _check_weights("P", self.P, 4)
         _check_weights("R", self.R, self.dof)
+        if len(self.R_delta):
+            _check_weights("R_delta", self.R_delta, self.dof)
+        if not isinstance(self.recovery, bool):
+            raise ValueError(
+                f"MpcConfig.recovery must be true or false, got {self.recovery!r}"
+            )
         nu_max = np.asarray(self.nu_max, dtype=float)
         if nu_max.shape != (6,) or not np.all(np.isfinite(nu_max) & (nu_max > 0)):
             raise ValueError(
@@ -218,6 +246,7 @@ class MpcConfig:
             ("solver", SOLVERS),
             ("qp_solver", QP_SOLVERS),
             ("g_form", G_FORMS),
+            ("weighting", WEIGHTINGS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(
@@ -230,10 +259,12 @@ class MpcConfig:
 class MpcStats:
     """What one control step of a controller did."""
 
-    # "solved", or why not: "solver_failure", "non_finite", "out_of_bounds",
-    # "infeasible_start", "infeasible_state", "degenerate", "lost_target".
+    # "solved"; "recovered" (the relaxed OCP steered an infeasible state or
+    # start back); or why not: "solver_failure", "solver_exception",
+    # "non_finite", "out_of_bounds", "infeasible_start", "infeasible_state",
+    # "degenerate", "lost_target".
     status: str
-    # True when the returned twist comes from this solve.
+    # True when the returned twist comes from this solve (nominal or relaxed).
     success: bool
     # Gauss-Newton iterations of RTI; 0 for IPOPT and SNOPT (Drake does not
     # report their iteration count).

@@ -134,13 +134,24 @@ class VisualServoMpc:
             except ValueError:  # the vertices are valid: a degenerate polygon
                 return self._hover("degenerate", start, None)
         self._memory.step()
+        data.previous_twist = self._memory.applied
         L1 = float(constraint_L1_and_gradient(data.state[:2], ocp.barrier)[0][0])
         L2 = float(constraint_L2_and_gradient(data.state[2], ocp.barrier)[0][0])
+        infeasible = None
         if not (L1 > 0 and L2 > 0):
-            return self._failure("infeasible_state", start, data, L1, L2)
-        U0, J0 = self._initial_guess(data)
-        if not math.isfinite(J0):
-            return self._failure("infeasible_start", start, data, L1, L2)
+            infeasible = "infeasible_state"
+        else:
+            U0, J0 = self._initial_guess(data)
+            if not math.isfinite(J0):
+                infeasible = "infeasible_start"
+        if infeasible is not None:
+            if not self._config.recovery:
+                return self._failure(infeasible, start, data, L1, L2)
+            # Steer back: the relaxed OCP, without the state barriers.
+            data.relaxed = True
+            U0, J0 = self._initial_guess(data)
+            if not math.isfinite(J0):
+                return self._failure(infeasible, start, data, L1, L2)
         try:
             outcome = self._solver.solve(U0, data)
         except Exception as error:  # a solver that raises is a failure
@@ -163,11 +174,11 @@ class VisualServoMpc:
             )
         self._memory.accept(U)
         return self._stats(
-            "solved",
+            "recovered" if data.relaxed else "solved",
             start,
             data,
             U,
-            Fallback.NONE,
+            Fallback.RECOVERY if data.relaxed else Fallback.NONE,
             L1,
             L2,
             outcome.iterations,
@@ -185,14 +196,16 @@ class VisualServoMpc:
         return self._hover("lost_target", time.perf_counter(), None)
 
     def _initial_guess(self, data: OcpData):
-        """The shifted previous plan if its cost is finite, else zero."""
+        """The cheaper of the shifted previous plan and the zero plan
+        (``(plan, inf)`` when neither has a finite cost)."""
+        zero = self._memory.zero()
+        best = (zero, self._ocp.cost(zero, data))
         shifted = self._memory.shifted()
         if shifted is not None:
             J = self._ocp.cost(shifted, data)
-            if math.isfinite(J):
-                return shifted, J
-        zero = self._memory.zero()
-        return zero, self._ocp.cost(zero, data)
+            if J < best[1]:
+                best = (shifted, J)
+        return best
 
     def _failure(self, status, start, data, L1, L2, iterations=0, message=""):
         """Shifted previous plan while allowed, else hover."""
@@ -247,6 +260,7 @@ class VisualServoMpc:
         """The applied twist and its :class:`MpcStats` (the one builder)."""
         ocp = self._ocp
         plan = ocp.full(U)
+        self._memory.applied = U[0].copy()
         if data is None:
             states, cost = np.zeros((ocp.horizon + 1, 4)), math.inf
         else:
@@ -254,7 +268,7 @@ class VisualServoMpc:
             cost = ocp.cost(U, data) if cost is None else cost
         return plan[0].copy(), MpcStats(
             status=status,
-            success=fallback == Fallback.NONE,
+            success=fallback in (Fallback.NONE, Fallback.RECOVERY),
             iterations=iterations,
             cost_evaluations=ocp.evaluations,
             solve_time=time.perf_counter() - start,

@@ -50,6 +50,10 @@ class OcpData:
     desired_barrier: tuple[float, np.ndarray]
     # (2N, 2N) vertex motion map (model.clipped_region), or None.
     motion_map: np.ndarray | None = None
+    # (dof,) the twist applied last, for the R_delta term; None for zero.
+    previous_twist: np.ndarray | None = None
+    # True for the relaxed OCP of a recovery: no state barriers.
+    relaxed: bool = False
 
 
 @dataclasses.dataclass
@@ -83,6 +87,13 @@ class VisualServoOcp:
         self._Q = np.asarray(config.Q, dtype=float)
         self._R = np.asarray(config.R, dtype=float)
         self._P = np.asarray(config.P, dtype=float)
+        # The stages' weight: 1 per step, or dt per unit time.
+        self._stage_weight = config.dt if config.weighting == "per_time" else 1.0
+        self._R_delta = np.asarray(config.R_delta, dtype=float)
+        if self._R_delta.size:
+            per_step = 1.0 / config.dt if config.weighting == "per_time" else 1.0
+            self._R_delta = self._R_delta * per_step
+        self._delta_hessian = self._change_hessian()
         # Limits of the free components, (dof,) [m/s, rad/s].
         self.nu_max = np.asarray(config.nu_max, dtype=float)[self.free]
         self.evaluations = 0
@@ -146,6 +157,29 @@ class VisualServoOcp:
             s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]), motion_map
         )
 
+    def _change_hessian(self):
+        """The constant Hessian of the R_delta term, ``(n dof, n dof)``."""
+        n, m = self.horizon, self.dof
+        H = np.zeros((n * m, n * m))
+        if not self._R_delta.size:
+            return H
+        # sum_i (u_i - u_{i-1})' R_d (u_i - u_{i-1}), u_{-1} given.
+        D = np.eye(n) - np.eye(n, k=-1)
+        return 2.0 * np.kron(D.T @ D, np.diag(self._R_delta))
+
+    def _change_terms(self, U, data: OcpData):
+        """The R_delta term and its gradient w.r.t. U."""
+        if not self._R_delta.size:
+            return 0.0, 0.0
+        previous = (
+            np.zeros(self.dof) if data.previous_twist is None else data.previous_twist
+        )
+        D = np.diff(np.vstack([previous, U]), axis=0)
+        weighted = self._R_delta * D
+        gradient = 2.0 * weighted
+        gradient[:-1] -= 2.0 * weighted[1:]
+        return float(np.sum(weighted * D)), gradient
+
     def full(self, U):
         """The ``(n, 6)`` twists of a plan of free components."""
         return U @ self._selection.T
@@ -188,13 +222,16 @@ class VisualServoOcp:
             self.barrier,
             self.nu_max,
             desired_barrier=data.desired_barrier,
+            state_barrier_on=not data.relaxed,
         )
+        w = self._stage_weight
         e_n = x_traj[-1] - data.x_desired
-        J = float(np.sum(F) + np.sum(self._P * e_n * e_n))
+        change, dchange_dU = self._change_terms(U, data)
+        J = float(w * np.sum(F) + np.sum(self._P * e_n * e_n) + change)
         dJ_dx = np.empty_like(x_traj)
-        dJ_dx[:-1] = dF_dx
+        dJ_dx[:-1] = w * dF_dx
         dJ_dx[-1] = 2.0 * self._P * e_n
-        return J, dJ_dx, dF_dU
+        return J, dJ_dx, w * dF_dU + dchange_dU
 
     def evaluate(self, U, data: OcpData):
         """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where it
@@ -279,13 +316,17 @@ class VisualServoOcp:
             Jx[k + 1, :, columns] += B_x[k]
             Phi = jac.ds_ds[k] @ Phi
             Phi[:, columns] += B_s[k]
+        w = self._stage_weight
         W = np.zeros((n + 1, 4, 4))
-        W[:, np.arange(4), np.arange(4)] = 2.0 * self._Q
+        W[:, np.arange(4), np.arange(4)] = 2.0 * w * self._Q
         W[-1] = np.diag(2.0 * self._P)
-        W[:-1] += state_barrier_curvature(x_traj[:-1], self.barrier)
+        if not data.relaxed:
+            W[:-1] += w * state_barrier_curvature(x_traj[:-1], self.barrier)
         H = np.tensordot(Jx, W @ Jx, axes=([0, 1], [0, 1]))
-        H[np.diag_indices(n * m)] += 2.0 * np.tile(self._R, n) + input_barrier_hessian(
-            U, self.nu_max
-        ).reshape(-1)
+        H[np.diag_indices(n * m)] += w * (
+            2.0 * np.tile(self._R, n)
+            + input_barrier_hessian(U, self.nu_max).reshape(-1)
+        )
+        H += self._delta_hessian
         gradient = np.einsum("kai,ka->i", Jx, dJ_dx) + dJ_dU.reshape(-1)
         return J, gradient, H

@@ -27,10 +27,12 @@ class PlanMemory:
         self.reset()
 
     def reset(self):
-        """Forgets the plan and the failure count."""
+        """Forgets the plan, the failure count and the applied twist."""
         self._plan = None  # last good (n, dof) plan of free components
         self._age = 0  # control steps since it was computed
         self.failures = 0
+        # (dof,) free components of the twist applied last.
+        self.applied = np.zeros(self._dof)
 
     def step(self):
         """Marks the start of a control step (the plan ages by one)."""

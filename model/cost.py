@@ -60,6 +60,7 @@ def stage_costs_and_gradients(
     barrier: StateBarrierParams,
     nu_max,
     desired_barrier=None,
+    state_barrier_on: bool = True,
 ):
     """``F`` at ``n`` stages and its gradients, float and vectorised.
 
@@ -69,6 +70,8 @@ def stage_costs_and_gradients(
         desired_barrier: ``(b, grad b)`` of ``b_1 + b_2`` at ``x_desired``
             (``barrier_sum_and_gradient``), for a caller that evaluates
             many horizons for one goal; computed if None.
+        state_barrier_on: False drops ``B_x`` (the relaxed cost of a
+            recovery from outside the constraint set).
 
     Returns:
         ``(F (n,), dF/dx~ (n, 4), dF/dnu (n, m))``; ``F`` is ``inf`` (with
@@ -79,15 +82,17 @@ def stage_costs_and_gradients(
     x_desired = np.asarray(x_desired, dtype=float)
     Q = np.asarray(Q, dtype=float)
     R = np.asarray(R, dtype=float)
-    if desired_barrier is None:
-        b_des, db_des = barrier_sum_and_gradient(x_desired, barrier)
-        desired_barrier = (b_des[0], db_des[0])
-    b_des, db_des = desired_barrier
     e = x - x_desired
-    b, db = barrier_sum_and_gradient(x, barrier)
     B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
-    F = np.sum(Q * e * e, axis=1) + np.sum(R * nu * nu, axis=1)
-    F = F + (b - b_des - e @ db_des) + B_nu
-    dF_dx = 2.0 * Q * e + (db - db_des)
+    F = np.sum(Q * e * e, axis=1) + np.sum(R * nu * nu, axis=1) + B_nu
+    dF_dx = 2.0 * Q * e
     dF_dnu = 2.0 * R * nu + dB_nu
+    if state_barrier_on:
+        if desired_barrier is None:
+            b_des, db_des = barrier_sum_and_gradient(x_desired, barrier)
+            desired_barrier = (b_des[0], db_des[0])
+        b_des, db_des = desired_barrier
+        b, db = barrier_sum_and_gradient(x, barrier)
+        F = F + (b - b_des - e @ db_des)
+        dF_dx = dF_dx + (db - db_des)
     return F, dF_dx, dF_dnu
