@@ -1,12 +1,15 @@
-"""The paper's visual-servoing NMPC as a plain class (no Drake system).
+"""The predictive controllers' control step, and the paper's NMPC.
 
-:class:`VisualServoMpc` composes the OCP (:mod:`control.ocp`), a solver
-family (:mod:`control.rti` or :mod:`control.nlp`) and the warm-start and
-fallback policy (:mod:`control.policy`). One call of :meth:`solve` is one
-control step: check the data, warm start from the shifted previous plan,
-solve, check the result, and return the first twist with its
-:class:`~control.config.MpcStats`. Speed, as docs/design.md explains:
-each program is built once and only its data change.
+:class:`PredictiveController` is the control step every predictive
+controller shares: check the state against the constraints, warm start
+from the cheaper of the shifted previous plan and the zero plan, solve
+(:mod:`control.rti` or :mod:`control.nlp`), check the result, and fall
+back or recover (:mod:`control.policy`) where it fails.
+:class:`VisualServoMpc` is the paper's NMPC on it (:mod:`control.ocp`).
+One call of :meth:`VisualServoMpc.solve` is one control step; it returns
+the first twist with its :class:`~control.config.MpcStats`. Speed, as
+docs/design.md explains: each program is built once and only its data
+change.
 """
 
 import copy
@@ -20,33 +23,32 @@ from control.nlp import NlpSolver
 from control.ocp import OcpData, VisualServoOcp
 from control.policy import PlanMemory
 from control.rti import RtiSolver
-from model.barriers import constraint_L1_and_gradient, constraint_L2_and_gradient
 from model.camera import CameraIntrinsics
 from model.polygon import polygon_state
 
-__all__ = ["VisualServoMpc"]
+__all__ = ["PredictiveController", "VisualServoMpc"]
 
 
-class VisualServoMpc:
-    """The NMPC of the paper: one :meth:`solve` a control step.
+class PredictiveController:
+    """The control step shared by the predictive controllers.
+
+    A subclass builds its OCP's data from its measurements and calls
+    :meth:`_step`.
 
     Args:
-        config: an :class:`MpcConfig`; it is copied and validated.
-        field_of_view: ``[x_min, x_max, y_min, y_max]`` the L1 barrier
-            keeps the centroid in [normalized]; None for the full image of
-            the authors' camera (``CameraIntrinsics().field_of_view()``).
+        config: the validated :class:`MpcConfig` (solver, caps, fallbacks,
+            recovery).
+        ocp: :class:`control.ocp.VisualServoOcp`, or an OCP with the same
+            methods (``constraint_values``, ``cost``, ``cost_and_gradient``,
+            ``gauss_newton``, ``full``, ``predicted_states``, the attributes
+            ``config``, ``horizon``, ``dof``, ``nu_max``, ``evaluations``)
+            whose data carry ``state``, ``previous_twist`` and ``relaxed``.
     """
 
-    def __init__(self, config: MpcConfig, field_of_view=None):
-        config = copy.deepcopy(config)
-        config.__post_init__()
+    def __init__(self, config: MpcConfig, ocp):
         self._config = config
-        if field_of_view is None:
-            field_of_view = CameraIntrinsics().field_of_view()
-        self._ocp = VisualServoOcp(config, config.barrier.params(field_of_view))
-        self._solver = (
-            RtiSolver(self._ocp) if config.solver == "rti" else NlpSolver(self._ocp)
-        )
+        self._ocp = ocp
+        self._solver = RtiSolver(ocp) if config.solver == "rti" else NlpSolver(ocp)
         self._memory = PlanMemory(
             config.horizon, config.dof, config.max_consecutive_failures
         )
@@ -68,7 +70,7 @@ class VisualServoMpc:
         return self._solver
 
     @property
-    def ocp(self) -> VisualServoOcp:
+    def ocp(self):
         """The OCP the controller solves."""
         return self._ocp
 
@@ -76,67 +78,21 @@ class VisualServoMpc:
         """Forgets the warm start and the failure count."""
         self._memory.reset()
 
-    # -------------------------------------------------- the cost, exposed
-
-    def cost_and_gradient(
-        self, plan, vertices, depth, x_desired, ds_dt=None, *, x_tilde=None
-    ):
-        """J_n of eq. (initial_ocp) and its gradient, for a plan.
-
-        Args:
-            plan: ``(n, dof)`` free twist components over the horizon.
-            vertices, depth, x_desired, ds_dt, x_tilde: as :meth:`solve`.
+    def lost_target(self):
+        """The safe (hover) twist for a lost target; resets the warm start.
 
         Returns:
-            ``(J, gradient (n, dof))``; ``(inf, 0)`` outside the barriers.
+            ``(zeros (6,), MpcStats)`` with status ``"lost_target"``.
         """
-        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt, x_tilde)
-        if data.state is None:
-            data.state = polygon_state(data.vertices)
-        return self._ocp.cost_and_gradient(np.asarray(plan, dtype=float), data)
+        self._ocp.evaluations = 0
+        return self._hover("lost_target", time.perf_counter(), None)
 
-    def gauss_newton(self, plan, vertices, depth, x_desired, ds_dt=None):
-        """``(J, gradient (n dof,), Gauss-Newton Hessian (n dof, n dof))``
-        of the RTI mode, for a plan inside the barriers."""
-        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt)
-        data.state = polygon_state(data.vertices)
-        return self._ocp.gauss_newton(np.asarray(plan, dtype=float), data)
-
-    # ----------------------------------------------------------- solving
-
-    def solve(self, vertices, depth, x_desired, ds_dt=None, *, x_tilde=None):
-        """One control step: solves the OCP and returns the first twist.
-
-        Args:
-            vertices: ``(N, 2)`` normalized vertices (reference vertices
-                first, see ``model.polygon``).
-            depth: the common depth Z [m].
-            x_desired: ``(4,)`` desired x~, inside the barriers.
-            ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
-            x_tilde: the measured ``(4,)`` x~, or None for
-                ``polygon_state(vertices)``.
-
-        Returns:
-            ``(nu (6,), MpcStats)``: the twist [m/s, rad/s], finite and
-            strictly within the limits (wx = wy = 0 with dof 4).
-
-        Raises:
-            ValueError: malformed data (shapes, non-finite values, depth).
-                A degenerate polygon is a status, not an error.
-        """
-        start = time.perf_counter()
+    def _step(self, data, start):
+        """One control step on checked data whose ``state`` is set."""
         ocp = self._ocp
-        ocp.evaluations = 0
-        data = ocp.make_data(vertices, depth, x_desired, ds_dt, x_tilde)
-        if data.state is None:
-            try:
-                data.state = polygon_state(data.vertices)
-            except ValueError:  # the vertices are valid: a degenerate polygon
-                return self._hover("degenerate", start, None)
         self._memory.step()
         data.previous_twist = self._memory.applied
-        L1 = float(constraint_L1_and_gradient(data.state[:2], ocp.barrier)[0][0])
-        L2 = float(constraint_L2_and_gradient(data.state[2], ocp.barrier)[0][0])
+        L1, L2 = ocp.constraint_values(data)
         infeasible = None
         if not (L1 > 0 and L2 > 0):
             infeasible = "infeasible_state"
@@ -185,15 +141,6 @@ class VisualServoMpc:
             outcome.message,
             cost=J,
         )
-
-    def lost_target(self):
-        """The safe (hover) twist for a lost target; resets the warm start.
-
-        Returns:
-            ``(zeros (6,), MpcStats)`` with status ``"lost_target"``.
-        """
-        self._ocp.evaluations = 0
-        return self._hover("lost_target", time.perf_counter(), None)
 
     def _initial_guess(self, data: OcpData):
         """The cheaper of the shifted previous plan and the zero plan
@@ -283,3 +230,90 @@ class VisualServoMpc:
             predicted_states=states,
             solver_status=message,
         )
+
+
+class VisualServoMpc(PredictiveController):
+    """The NMPC of the paper: one :meth:`solve` a control step.
+
+    Args:
+        config: an :class:`MpcConfig`; it is copied and validated.
+        field_of_view: ``[x_min, x_max, y_min, y_max]`` the L1 barrier
+            keeps the centroid in [normalized]; None for the full image of
+            the authors' camera (``CameraIntrinsics().field_of_view()``).
+    """
+
+    def __init__(self, config: MpcConfig, field_of_view=None):
+        config = copy.deepcopy(config)
+        config.__post_init__()
+        if field_of_view is None:
+            field_of_view = CameraIntrinsics().field_of_view()
+        super().__init__(
+            config, VisualServoOcp(config, config.barrier.params(field_of_view))
+        )
+
+    def cost_and_gradient(
+        self, plan, vertices, depth, x_desired, ds_dt=None, *, x_tilde=None
+    ):
+        """J_n of eq. (initial_ocp) and its gradient, for a plan.
+
+        Args:
+            plan: ``(n, dof)`` free twist components over the horizon.
+            vertices, depth, x_desired, ds_dt, x_tilde: as :meth:`solve`.
+
+        Returns:
+            ``(J, gradient (n, dof))``; ``(inf, 0)`` outside the barriers.
+        """
+        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt, x_tilde)
+        if data.state is None:
+            data.state = polygon_state(data.vertices)
+        return self._ocp.cost_and_gradient(np.asarray(plan, dtype=float), data)
+
+    def gauss_newton(self, plan, vertices, depth, x_desired, ds_dt=None):
+        """``(J, gradient (n dof,), Gauss-Newton Hessian (n dof, n dof))``
+        of the RTI mode, for a plan inside the barriers."""
+        data = self._ocp.make_data(vertices, depth, x_desired, ds_dt)
+        data.state = polygon_state(data.vertices)
+        return self._ocp.gauss_newton(np.asarray(plan, dtype=float), data)
+
+    def solve(
+        self,
+        vertices,
+        depth,
+        x_desired,
+        ds_dt=None,
+        *,
+        x_tilde=None,
+        motion_map=None,
+    ):
+        """One control step: solves the OCP and returns the first twist.
+
+        Args:
+            vertices: ``(N, 2)`` normalized vertices (reference vertices
+                first, see ``model.polygon``).
+            depth: the common depth Z [m].
+            x_desired: ``(4,)`` desired x~, inside the barriers.
+            ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
+            x_tilde: the measured ``(4,)`` x~, or None for
+                ``polygon_state(vertices)``.
+            motion_map: the ``(2N, 2N)`` vertex motion map of a polygon the
+                window cuts (``model.clipped_region``), or None.
+
+        Returns:
+            ``(nu (6,), MpcStats)``: the twist [m/s, rad/s], finite and
+            strictly within the limits (wx = wy = 0 with dof 4).
+
+        Raises:
+            ValueError: malformed data (shapes, non-finite values, depth).
+                A degenerate polygon is a status, not an error.
+        """
+        start = time.perf_counter()
+        self._ocp.evaluations = 0
+        data = self._ocp.make_data(
+            vertices, depth, x_desired, ds_dt, x_tilde, motion_map
+        )
+        if data.state is None:
+            try:
+                data.state = polygon_state(data.vertices)
+            except ValueError:  # the vertices are valid: a degenerate polygon
+                return self._hover("degenerate", start, None)
+        return self._step(data, start)

@@ -28,6 +28,8 @@ from model._validation import as_points, check_depth
 from model.barriers import (
     StateBarrierParams,
     barrier_sum_and_gradient,
+    constraint_L1_and_gradient,
+    constraint_L2_and_gradient,
     input_barrier_hessian,
     state_barrier_curvature,
 )
@@ -179,6 +181,12 @@ class VisualServoOcp:
         gradient = 2.0 * weighted
         gradient[:-1] -= 2.0 * weighted[1:]
         return float(np.sum(weighted * D)), gradient
+
+    def constraint_values(self, data: OcpData):
+        """``(L1, L2)`` at the measured state (0 outside the constraints)."""
+        L1 = constraint_L1_and_gradient(data.state[:2], self.barrier)[0][0]
+        L2 = constraint_L2_and_gradient(data.state[2], self.barrier)[0][0]
+        return float(L1), float(L2)
 
     def full(self, U):
         """The ``(n, 6)`` twists of a plan of free components."""
