@@ -15,15 +15,23 @@ Frames (monogram notation, as Drake):
 The camera sits at the body origin (``p_BC = 0``), as the paper assumes.
 
 All functions are scalar-generic: angles and points may be ``float``,
-``AutoDiffXd`` or ``Expression``.
+``AutoDiffXd`` or ``Expression``. Rotations are Drake's
+``RotationMatrix_[T]`` and ``RollPitchYaw_[T]``, with ``T`` from
+:func:`scalar_type`.
 """
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.math import RollPitchYaw_, RotationMatrix_
+from pydrake.symbolic import Expression
 
 __all__ = [
     "R_BC",
+    "scalar_type",
     "rotation_x",
     "rotation_y",
     "rotation_z",
@@ -49,39 +57,54 @@ R_BC = np.array(
 )
 
 
-def _array(rows):
-    return np.array(rows, dtype=object if _is_object(rows) else float)
+def scalar_type(*values):
+    """The Drake scalar type that holds every entry of ``values``.
 
+    Args:
+        values: scalars or arrays of ``float``, ``AutoDiffXd``,
+            ``Expression`` or ``Variable``.
 
-def _is_object(rows):
-    return any(
-        not isinstance(v, float | int | np.floating | np.integer)
-        for row in rows
-        for v in row
-    )
+    Returns:
+        ``AutoDiffXd`` if an entry is one, else ``Expression`` if an entry is
+        not a real number, else ``float``: the ``T`` of
+        ``RotationMatrix_[T]`` and ``RollPitchYaw_[T]``.
+    """
+    T = float
+    for value in values:
+        array = np.asarray(value)
+        if array.dtype != object:
+            continue
+        for item in array.flat:
+            if isinstance(item, AutoDiffXd):
+                return AutoDiffXd
+            if not isinstance(item, numbers.Real):
+                T = Expression
+    return T
 
 
 def rotation_x(angle):
-    """Rotation about x by ``angle`` [rad], as a 3 x 3 array."""
-    c, s = np.cos(angle), np.sin(angle)
-    return _array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    """Rotation about x by ``angle`` [rad], as a 3 x 3 array.
+
+    ``RotationMatrix_[T].MakeXRotation``; so are :func:`rotation_y` and
+    :func:`rotation_z` about their axes.
+    """
+    return RotationMatrix_[scalar_type(angle)].MakeXRotation(angle).matrix()
 
 
 def rotation_y(angle):
     """Rotation about y by ``angle`` [rad], as a 3 x 3 array."""
-    c, s = np.cos(angle), np.sin(angle)
-    return _array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return RotationMatrix_[scalar_type(angle)].MakeYRotation(angle).matrix()
 
 
 def rotation_z(angle):
     """Rotation about z by ``angle`` [rad], as a 3 x 3 array."""
-    c, s = np.cos(angle), np.sin(angle)
-    return _array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return RotationMatrix_[scalar_type(angle)].MakeZRotation(angle).matrix()
 
 
 def rotation_rpy(roll, pitch, yaw):
     """``R_WB`` of Drake's ``RollPitchYaw``: ``Rz(yaw) Ry(pitch) Rx(roll)``."""
-    return rotation_z(yaw) @ rotation_y(pitch) @ rotation_x(roll)
+    T = scalar_type(roll, pitch, yaw)
+    return RollPitchYaw_[T](roll, pitch, yaw).ToRotationMatrix().matrix()
 
 
 def camera_rotation_in_world(roll, pitch, yaw):
@@ -164,7 +187,7 @@ def camera_to_level_points(s_C, roll, pitch, min_depth=None):
         ValueError: if ``min_depth`` is given and a ray is not in front of
             V by more than it.
     """
-    R_HB = rotation_y(pitch) @ rotation_x(roll)
+    R_HB = rotation_rpy(roll, pitch, 0.0)
     R_VC = R_BC.T @ R_HB @ R_BC
     if min_depth is not None:
         s = np.asarray(s_C, dtype=float)
@@ -179,7 +202,7 @@ def camera_to_level_points(s_C, roll, pitch, min_depth=None):
 
 def level_to_camera_points(s_V, roll, pitch):
     """The inverse of :func:`camera_to_level_points`."""
-    R_HB = rotation_y(pitch) @ rotation_x(roll)
+    R_HB = rotation_rpy(roll, pitch, 0.0)
     return _rotate_rays(R_BC.T @ R_HB.T @ R_BC, s_V)
 
 

@@ -2,8 +2,14 @@
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import (
+    AutoDiffXd,
+    ExtractGradient,
+    ExtractValue,
+    InitializeAutoDiff,
+)
 from pydrake.math import RollPitchYaw
-from pydrake.symbolic import Evaluate, Variable
+from pydrake.symbolic import Evaluate, Expression, Variable
 
 from model.camera import project_points
 from model.frames import (
@@ -16,7 +22,10 @@ from model.frames import (
     level_to_camera_points,
     level_twist_to_heading_command,
     rotation_rpy,
+    rotation_x,
+    rotation_y,
     rotation_z,
+    scalar_type,
 )
 from model.interaction import point_interaction_matrix
 
@@ -57,6 +66,87 @@ def test_rotation_rpy_matches_drake():
         RollPitchYaw(rpy).ToRotationMatrix().matrix(),
         atol=1e-15,
     )
+
+
+def _rotation_x_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], dtype=object)
+
+
+def _rotation_y_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=object)
+
+
+def _rotation_z_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=object)
+
+
+def _rotation_rpy_reference(roll, pitch, yaw):
+    return (
+        _rotation_z_reference(yaw)
+        @ _rotation_y_reference(pitch)
+        @ _rotation_x_reference(roll)
+    )
+
+
+def _rotations(rpy):
+    """Each rotation of model.frames, with its hand-written reference."""
+    roll, pitch, yaw = rpy
+    return [
+        (rotation_x(roll), _rotation_x_reference(roll)),
+        (rotation_y(pitch), _rotation_y_reference(pitch)),
+        (rotation_z(yaw), _rotation_z_reference(yaw)),
+        (rotation_rpy(roll, pitch, yaw), _rotation_rpy_reference(roll, pitch, yaw)),
+    ]
+
+
+def test_rotations_equal_the_hand_written_formulas():
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        for drake, reference in _rotations(rng.uniform(-np.pi, np.pi, 3)):
+            assert drake.dtype == float
+            np.testing.assert_allclose(drake, reference.astype(float), atol=1e-15)
+
+
+def test_rotations_equal_the_hand_written_formulas_in_autodiff():
+    rng = np.random.default_rng(12)
+    for _ in range(5):
+        rpy = InitializeAutoDiff(rng.uniform(-np.pi, np.pi, 3)).ravel()
+        for drake, reference in _rotations(rpy):
+            assert isinstance(drake[0, 0], AutoDiffXd)
+            np.testing.assert_allclose(
+                ExtractValue(drake), ExtractValue(reference), atol=1e-15
+            )
+            np.testing.assert_allclose(
+                ExtractGradient(drake.ravel()),
+                ExtractGradient(reference.ravel()),
+                atol=1e-15,
+            )
+
+
+def test_rotations_equal_the_hand_written_formulas_symbolically():
+    variables = [Variable("roll"), Variable("pitch"), Variable("yaw")]
+    rotations = _rotations(variables)
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        env = dict(zip(variables, rng.uniform(-np.pi, np.pi, 3), strict=True))
+        for drake, reference in rotations:
+            assert isinstance(drake[0, 0], Expression)
+            np.testing.assert_allclose(
+                Evaluate(drake, env),
+                Evaluate(reference, env),
+                atol=1e-15,
+            )
+
+
+def test_scalar_type():
+    assert scalar_type(0.3, np.zeros(3), 2) is float
+    assert scalar_type(np.array([0.1, AutoDiffXd(0.2, [1.0])])) is AutoDiffXd
+    assert scalar_type(0.1, Variable("a")) is Expression
+    assert scalar_type(np.array([Expression(1.0), 2.0], dtype=object)) is Expression
+    assert scalar_type(np.array([1.0, 2.0], dtype=object)) is float
 
 
 def test_level_drone_gives_the_identity():
