@@ -29,16 +29,12 @@ import math
 
 import numpy as np
 from pydrake.common.containers import namedview
+from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from model.frames import rotation_z
-from systems.quadrotor_plant import (
-    QuadrotorParams,
-    QuadrotorState,
-    angular_velocity_in_body_from_rpy_rates,
-    saturate,
-)
+from model.frames import rotation_z, scalar_type
+from systems.quadrotor_plant import QuadrotorParams, QuadrotorState, saturate
 
 __all__ = [
     "CascadedPidGains",
@@ -170,6 +166,9 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     """
     x = QuadrotorState(plant_state)
     g = gains
+    rpy = RollPitchYaw_[scalar_type(controller_state, command, plant_state)](
+        plant_state[3:6]
+    )
     v_ref_H = controller_state[0:3]
     i_vel_H = controller_state[3:6]
     i_rate_B = controller_state[6:9]
@@ -219,7 +218,7 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
             saturate([command[3]], -g.max_yaw_rate, g.max_yaw_rate)[0],
         ]
     )
-    w_des_B = angular_velocity_in_body_from_rpy_rates(plant_state[3:6], rpyDt_des)
+    w_des_B = rpy.CalcAngularVelocityInChildFromRpyDt(rpyDt_des)
     w_des_B = np.concatenate(
         [
             saturate(w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
@@ -228,9 +227,7 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     )
 
     # 5. Body-rate PID; D on the low-pass filtered error.
-    w_WB_B = angular_velocity_in_body_from_rpy_rates(
-        plant_state[3:6], plant_state[9:12]
-    )
+    w_WB_B = rpy.CalcAngularVelocityInChildFromRpyDt(plant_state[9:12])
     rate_error_B = w_des_B - w_WB_B
     tau_d = g.rate_derivative_filter_time_constant
     filtered_rate_error_dot = (rate_error_B - filtered_rate_error_B) / tau_d

@@ -6,8 +6,11 @@ its state is the body pose ``[x, y, z, roll, pitch, yaw]`` (Drake's
 ``RollPitchYaw``) and it outputs ``X_WB``. It integrates a commanded camera
 twist ``nu = [v, w]`` expressed in C::
 
-    p_WB_dot = R_WB R_BC v_C
-    rpy_dot  = E(rpy)^-1 R_BC w_C      (body angular velocity to RPY rates)
+    p_WB_dot = R_WC v_C                (R_WC = R_WB R_BC)
+    rpy_dot  = N(rpy) R_WC w_C         (angular velocity in W to RPY rates)
+
+with ``R_WB`` and ``N`` from Drake's ``RollPitchYaw_[T]``
+(``ToRotationMatrix``, ``CalcRpyDtFromAngularVelocityInParent``).
 
 With ``hold_roll_pitch`` the camera moves as the paper's first study has
 it (roll and pitch held, mimicking an underactuated multirotor): roll and
@@ -24,7 +27,7 @@ from pydrake.math import RigidTransform_, RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from model.frames import R_BC, rotation_rpy
+from model.frames import R_BC, scalar_type
 
 __all__ = [
     "FreeFlyingCameraState",
@@ -49,25 +52,21 @@ def free_camera_time_derivatives(state, nu_C, hold_roll_pitch: bool = False):
 
     Returns:
         ``(6,)`` ``[p_WB_dot (in W), roll_dot, pitch_dot, yaw_dot]``.
+
+    Raises:
+        RuntimeError: from Drake, for a float or ``AutoDiffXd`` pitch within
+            about 0.46 deg of gimbal lock (``cos(pitch) = 0``), unless
+            ``hold_roll_pitch``.
     """
-    roll, pitch, yaw = state[3], state[4], state[5]
-    R_WB = rotation_rpy(roll, pitch, yaw)
-    p_dot = R_WB @ (R_BC @ np.asarray(nu_C[:3]))
-    w_B = R_BC @ np.asarray(nu_C[3:6])
+    rpy = RollPitchYaw_[scalar_type(state, nu_C)](state[3:6])
+    R_WC = rpy.ToRotationMatrix().matrix() @ R_BC
+    p_dot = R_WC @ np.asarray(nu_C[:3])
     if hold_roll_pitch:
+        w_B = R_BC @ np.asarray(nu_C[3:6])
         zero = 0.0 * w_B[2]
         rpy_dot = np.array([zero, zero, w_B[2]])
     else:
-        sr, cr = np.sin(roll), np.cos(roll)
-        sp, cp = np.sin(pitch), np.cos(pitch)
-        # The inverse of w_B = E(rpy) rpy_dot; singular at cos(pitch) = 0.
-        rpy_dot = np.array(
-            [
-                w_B[0] + (sr * w_B[1] + cr * w_B[2]) * sp / cp,
-                cr * w_B[1] - sr * w_B[2],
-                (sr * w_B[1] + cr * w_B[2]) / cp,
-            ]
-        )
+        rpy_dot = rpy.CalcRpyDtFromAngularVelocityInParent(R_WC @ np.asarray(nu_C[3:6]))
     return np.concatenate([p_dot, rpy_dot])
 
 

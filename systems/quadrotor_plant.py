@@ -32,7 +32,7 @@ from pydrake.math import min as scalar_min
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from model.frames import rotation_rpy
+from model.frames import scalar_type
 
 __all__ = [
     "QuadrotorParams",
@@ -40,8 +40,7 @@ __all__ = [
     "QuadrotorPhysicalParameters",
     "QuadrotorPlant_",
     "QuadrotorPlant",
-    "angular_velocity_in_body_from_rpy_rates",
-    "rpy_rates_from_angular_velocity_in_body",
+    "inertia_matrix",
     "quadrotor_time_derivatives",
     "saturate",
 ]
@@ -144,13 +143,7 @@ class QuadrotorParams:
 
     def inertia(self):
         """The 3 x 3 inertia about the centre of mass, in B [kg m^2]."""
-        return np.array(
-            [
-                [self.inertia_xx, self.inertia_xy, self.inertia_xz],
-                [self.inertia_xy, self.inertia_yy, self.inertia_yz],
-                [self.inertia_xz, self.inertia_yz, self.inertia_zz],
-            ]
-        )
+        return inertia_matrix(self)
 
     def hover_propeller_force(self):
         """The per-rotor input that holds the drone level [input]."""
@@ -220,38 +213,19 @@ def saturate(value, lower, upper):
     return value
 
 
-def angular_velocity_in_body_from_rpy_rates(rpy, rpyDt):
-    """``w_WB_B`` from roll-pitch-yaw and their rates (Drake's convention).
+def inertia_matrix(p):
+    """The 3 x 3 inertia about the centre of mass, in B [kg m^2].
 
-    ``w_WB_B = E(roll, pitch) rpyDt`` with
-    ``E = [[1, 0, -sp], [0, cr, sr cp], [0, -sr, cr cp]]``.
+    Args:
+        p: anything with the fields ``inertia_xx`` ... ``inertia_yz``: a
+            :class:`QuadrotorParams` or a :data:`QuadrotorPhysicalParameters`
+            view (whose entries may be ``AutoDiffXd`` or ``Expression``).
     """
-    roll, pitch = rpy[0], rpy[1]
-    sr, cr = np.sin(roll), np.cos(roll)
-    sp, cp = np.sin(pitch), np.cos(pitch)
     return np.array(
         [
-            rpyDt[0] - sp * rpyDt[2],
-            cr * rpyDt[1] + sr * cp * rpyDt[2],
-            -sr * rpyDt[1] + cr * cp * rpyDt[2],
-        ]
-    )
-
-
-def rpy_rates_from_angular_velocity_in_body(rpy, w_WB_B):
-    """The inverse of :func:`angular_velocity_in_body_from_rpy_rates`.
-
-    Singular at ``cos(pitch) = 0`` (gimbal lock), as Drake's RPY.
-    """
-    roll, pitch = rpy[0], rpy[1]
-    sr, cr = np.sin(roll), np.cos(roll)
-    cp, tp = np.cos(pitch), np.tan(pitch)
-    wx, wy, wz = w_WB_B[0], w_WB_B[1], w_WB_B[2]
-    return np.array(
-        [
-            wx + sr * tp * wy + cr * tp * wz,
-            cr * wy - sr * wz,
-            (sr * wy + cr * wz) / cp,
+            [p.inertia_xx, p.inertia_xy, p.inertia_xz],
+            [p.inertia_xy, p.inertia_yy, p.inertia_yz],
+            [p.inertia_xz, p.inertia_yz, p.inertia_zz],
         ]
     )
 
@@ -286,10 +260,14 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
 
     Returns:
         ``(12,)`` ``[xyzDt, rpyDt, xyzDDt, rpyDDt]``.
+
+    Raises:
+        RuntimeError: from Drake's ``RollPitchYaw``, for a float or
+            ``AutoDiffXd`` pitch within about 0.46 deg of gimbal lock.
     """
-    s = QuadrotorState(state)
     p = QuadrotorPhysicalParameters(physical)
-    rpy = state[3:6]
+    T = scalar_type(state, u, physical, f_disturbance_W)
+    rpy = RollPitchYaw_[T](state[3:6])
     rpyDt = state[9:12]
     v_WB_W = state[6:9]
 
@@ -306,7 +284,7 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
     )
 
     # Newton: m a = m g + R_WB (F_aero_B - D v_B) + F_disturbance_W.
-    R_WB = rotation_rpy(s.roll, s.pitch, s.yaw)
+    R_WB = rpy.ToRotationMatrix().matrix()
     v_WB_B = R_WB.T @ v_WB_W
     F_drag_B = -np.array([p.drag_x, p.drag_y, p.drag_z]) * v_WB_B
     F_gravity_W = np.array([0.0, 0.0, -p.mass * params.gravity])
@@ -315,31 +293,14 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
     ) / p.mass
 
     # Euler: I alpha + w x (I w) = tau, all in B.
-    inertia = np.array(
-        [
-            [p.inertia_xx, p.inertia_xy, p.inertia_xz],
-            [p.inertia_xy, p.inertia_yy, p.inertia_yz],
-            [p.inertia_xz, p.inertia_yz, p.inertia_zz],
-        ]
-    )
-    w_WB_B = angular_velocity_in_body_from_rpy_rates(rpy, rpyDt)
+    inertia = inertia_matrix(p)
+    w_WB_B = rpy.CalcAngularVelocityInChildFromRpyDt(rpyDt)
     alpha_WB_B = _solve_symmetric_3x3(
         inertia, tau_B - np.cross(w_WB_B, inertia @ w_WB_B)
     )
-
-    # alpha_WB_B = d/dt (E rpyDt) = E rpyDDt + Edot rpyDt.
-    sr, cr = np.sin(s.roll), np.cos(s.roll)
-    sp, cp = np.sin(s.pitch), np.cos(s.pitch)
-    Edot_rpyDt = np.array(
-        [
-            -cp * s.pitchdot * s.yawdot,
-            -sr * s.rolldot * s.pitchdot
-            + (cr * cp * s.rolldot - sr * sp * s.pitchdot) * s.yawdot,
-            -cr * s.rolldot * s.pitchdot
-            - (sr * cp * s.rolldot + cr * sp * s.pitchdot) * s.yawdot,
-        ]
-    )
-    rpyDDt = rpy_rates_from_angular_velocity_in_body(rpy, alpha_WB_B - Edot_rpyDt)
+    # The parent-frame map, as Drake's QuadrotorPlant: RollPitchYaw_'s
+    # child-frame inverse maps cannot take a symbolic pitch.
+    rpyDDt = rpy.CalcRpyDDtFromRpyDtAndAngularAccelInParent(rpyDt, R_WB @ alpha_WB_B)
     return np.concatenate([state[6:12], xyzDDt, rpyDDt])
 
 

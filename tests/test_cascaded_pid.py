@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.symbolic import Expression, MakeVectorVariable
+from pydrake.symbolic import Evaluate, Expression, MakeVectorVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (
@@ -32,6 +32,7 @@ from systems.cascaded_pid import (
     CascadedPidController_,
     CascadedPidGains,
     CascadedPidState,
+    cascaded_pid_outputs,
 )
 from systems.quadrotor_plant import QuadrotorParams, QuadrotorPlant
 
@@ -100,6 +101,88 @@ def _last_time_outside(times, error, bound):
     outside = np.flatnonzero(np.abs(error) > bound)
     assert outside.size == 0 or outside[-1] + 1 < len(times), "never settles"
     return times[outside[-1] + 1] if outside.size else 0.0
+
+
+def _angular_velocity_in_body_reference(rpy, rpyDt):
+    """``w_WB_B = E(roll, pitch) rpyDt``, written out."""
+    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
+    sp, cp = np.sin(rpy[1]), np.cos(rpy[1])
+    return np.array(
+        [
+            rpyDt[0] - sp * rpyDt[2],
+            cr * rpyDt[1] + sr * cp * rpyDt[2],
+            -sr * rpyDt[1] + cr * cp * rpyDt[2],
+        ]
+    )
+
+
+def _rotation_z_reference(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _check_frame_maps(controller_state_dot, rng):
+    """The PID's body rates and heading-frame velocities, against formulas.
+
+    Two plant states that differ only in the RPY rates (or in the world
+    velocity) change the integrators' rates by ``-ki E(rpy) delta_rpyDt``
+    (or ``-ki R_WH^T delta_v_W``): the targets do not depend on them.
+    """
+    gains = CascadedPidGains()
+    ki_rate = np.array(
+        [gains.rate_ki_roll_pitch, gains.rate_ki_roll_pitch, gains.rate_ki_yaw]
+    )
+    ki_vel = np.array([gains.velocity_ki_xy, gains.velocity_ki_xy, gains.velocity_ki_z])
+    for _ in range(10):
+        state = rng.uniform(-0.5, 0.5, 12)
+        changed = state.copy()
+        changed[9:12] += rng.uniform(-1.0, 1.0, 3)
+        delta = controller_state_dot(changed) - controller_state_dot(state)
+        np.testing.assert_allclose(
+            -delta[6:9] / ki_rate,
+            _angular_velocity_in_body_reference(
+                state[3:6], changed[9:12] - state[9:12]
+            ),
+            atol=1e-12,
+        )
+        changed = state.copy()
+        changed[6:9] += rng.uniform(-1.0, 1.0, 3)
+        delta = controller_state_dot(changed) - controller_state_dot(state)
+        np.testing.assert_allclose(
+            -delta[3:6] / ki_vel,
+            _rotation_z_reference(state[5]).T @ (changed[6:9] - state[6:9]),
+            atol=1e-12,
+        )
+
+
+def test_frame_maps_equal_the_hand_written_formulas():
+    rng = np.random.default_rng(41)
+    controller_state = rng.uniform(-0.2, 0.2, 12)
+    command = np.array([0.5, -0.3, 0.2, 0.1])
+    _check_frame_maps(
+        lambda plant_state: cascaded_pid_outputs(
+            controller_state, command, plant_state, CascadedPidGains(), IRIS
+        )[1],
+        rng,
+    )
+
+
+def test_frame_maps_equal_the_hand_written_formulas_symbolically():
+    rng = np.random.default_rng(42)
+    x = MakeVectorVariable(12, "x")
+    controller_state_dot = cascaded_pid_outputs(
+        rng.uniform(-0.2, 0.2, 12),
+        np.array([0.5, -0.3, 0.2, 0.1]),
+        x,
+        CascadedPidGains(),
+        IRIS,
+    )[1]
+    _check_frame_maps(
+        lambda plant_state: Evaluate(
+            controller_state_dot, dict(zip(x, plant_state, strict=True))
+        ).ravel(),
+        rng,
+    )
 
 
 def test_ports_and_sizes():

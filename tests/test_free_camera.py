@@ -2,9 +2,14 @@
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import AutoDiffXd
+from pydrake.autodiffutils import (
+    AutoDiffXd,
+    ExtractGradient,
+    ExtractValue,
+    InitializeAutoDiff,
+)
 from pydrake.math import RigidTransform, RollPitchYaw
-from pydrake.symbolic import Expression, Variable
+from pydrake.symbolic import Evaluate, Expression, MakeVectorVariable, Variable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -20,6 +25,68 @@ from systems.free_camera import (
 
 def _skew(w):
     return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def _time_derivatives_reference(state, nu_C):
+    """``p_dot = R_WB R_BC v_C``, ``rpy_dot = E(rpy)^-1 R_BC w_C``, written out."""
+    roll, pitch = state[3], state[4]
+    p_dot = rotation_rpy(*state[3:6]) @ (R_BC @ nu_C[:3])
+    w_B = R_BC @ nu_C[3:6]
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    rpy_dot = np.array(
+        [
+            w_B[0] + (sr * w_B[1] + cr * w_B[2]) * sp / cp,
+            cr * w_B[1] - sr * w_B[2],
+            (sr * w_B[1] + cr * w_B[2]) / cp,
+        ]
+    )
+    return np.concatenate([p_dot, rpy_dot])
+
+
+def _random_pose_and_twist(rng):
+    state = np.concatenate([rng.normal(size=3), rng.uniform(-1.2, 1.2, 3)])
+    return state, rng.normal(size=6)
+
+
+def test_derivatives_equal_the_hand_written_formulas():
+    rng = np.random.default_rng(31)
+    for _ in range(50):
+        state, nu_C = _random_pose_and_twist(rng)
+        np.testing.assert_allclose(
+            free_camera_time_derivatives(state, nu_C),
+            _time_derivatives_reference(state, nu_C),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+
+
+def test_derivatives_equal_the_hand_written_formulas_in_autodiff():
+    rng = np.random.default_rng(32)
+    for _ in range(5):
+        state, nu_C = _random_pose_and_twist(rng)
+        variables = InitializeAutoDiff(np.r_[state, nu_C]).ravel()
+        ours = free_camera_time_derivatives(variables[:6], variables[6:])
+        reference = _time_derivatives_reference(variables[:6], variables[6:])
+        np.testing.assert_allclose(
+            ExtractValue(ours), ExtractValue(reference), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            ExtractGradient(ours), ExtractGradient(reference), atol=1e-12
+        )
+
+
+def test_derivatives_equal_the_hand_written_formulas_symbolically():
+    x, nu = MakeVectorVariable(6, "x"), MakeVectorVariable(6, "nu")
+    ours = free_camera_time_derivatives(x, nu)
+    reference = _time_derivatives_reference(x, nu)
+    rng = np.random.default_rng(33)
+    for _ in range(5):
+        state, nu_C = _random_pose_and_twist(rng)
+        env = dict(zip(list(x) + list(nu), np.r_[state, nu_C], strict=True))
+        np.testing.assert_allclose(
+            Evaluate(ours, env), Evaluate(reference, env), atol=1e-12
+        )
 
 
 def test_ports_and_sizes():

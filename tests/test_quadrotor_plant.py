@@ -5,19 +5,26 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.autodiffutils import AutoDiffXd
+from pydrake.autodiffutils import (
+    AutoDiffXd,
+    ExtractGradient,
+    ExtractValue,
+    InitializeAutoDiff,
+)
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.examples import QuadrotorPlant as DrakeQuadrotorPlant
 from pydrake.math import RollPitchYaw
 from pydrake.symbolic import Evaluate, Expression, MakeVectorVariable, Variable
 from pydrake.systems.primitives import Linearize
 
+from model.frames import rotation_rpy
 from systems.quadrotor_plant import (
     QuadrotorParams,
     QuadrotorPhysicalParameters,
     QuadrotorPlant,
     QuadrotorPlant_,
     QuadrotorState,
+    quadrotor_time_derivatives,
 )
 
 # pydrake silences this numpy warning on `dtype=object` (Expression) arrays
@@ -45,6 +52,141 @@ def _derivatives(plant, x, u, f_W=None):
     if f_W is not None:
         plant.GetInputPort("disturbance_force_W").FixValue(context, f_W)
     return plant.EvalTimeDerivatives(context).CopyToVector()
+
+
+def _angular_velocity_in_body_reference(rpy, rpyDt):
+    """``w_WB_B = E(roll, pitch) rpyDt``, written out."""
+    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
+    sp, cp = np.sin(rpy[1]), np.cos(rpy[1])
+    return np.array(
+        [
+            rpyDt[0] - sp * rpyDt[2],
+            cr * rpyDt[1] + sr * cp * rpyDt[2],
+            -sr * rpyDt[1] + cr * cp * rpyDt[2],
+        ]
+    )
+
+
+def _rpy_rates_reference(rpy, w_WB_B):
+    """``E(roll, pitch)^-1 w_WB_B``, written out."""
+    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
+    cp, tp = np.cos(rpy[1]), np.tan(rpy[1])
+    wx, wy, wz = w_WB_B
+    return np.array(
+        [
+            wx + sr * tp * wy + cr * tp * wz,
+            cr * wy - sr * wz,
+            (sr * wy + cr * wz) / cp,
+        ]
+    )
+
+
+def _time_derivatives_reference(state, u, params, f_W):
+    """Newton-Euler with the RPY-rate maps and E's derivative written out.
+
+    ``u`` is unsaturated here; the inertia is inverted numerically.
+    """
+    roll, pitch, yaw = state[3:6]
+    rolldot, pitchdot, yawdot = state[9:12]
+    kF, kM, L = params.force_constant, params.moment_constant, params.arm_length
+    F_B = np.array([0.0, 0.0, kF * np.sum(u)])
+    tau_B = np.array(
+        [
+            L * kF * (u[1] - u[3]),
+            L * kF * (u[2] - u[0]),
+            kM * (u[0] - u[1] + u[2] - u[3]),
+        ]
+    )
+    R_WB = rotation_rpy(roll, pitch, yaw)
+    drag = np.array([params.drag_x, params.drag_y, params.drag_z])
+    F_B = F_B - drag * (R_WB.T @ state[6:9])
+    xyzDDt = (
+        np.array([0.0, 0.0, -params.mass * params.gravity]) + R_WB @ F_B + f_W
+    ) / params.mass
+    inertia = params.inertia()
+    w_B = _angular_velocity_in_body_reference(state[3:6], state[9:12])
+    alpha_B = np.linalg.inv(inertia) @ (tau_B - np.cross(w_B, inertia @ w_B))
+    sr, cr = np.sin(roll), np.cos(roll)
+    sp, cp = np.sin(pitch), np.cos(pitch)
+    Edot_rpyDt = np.array(
+        [
+            -cp * pitchdot * yawdot,
+            -sr * rolldot * pitchdot
+            + (cr * cp * rolldot - sr * sp * pitchdot) * yawdot,
+            -cr * rolldot * pitchdot
+            - (sr * cp * rolldot + cr * sp * pitchdot) * yawdot,
+        ]
+    )
+    rpyDDt = _rpy_rates_reference(state[3:6], alpha_B - Edot_rpyDt)
+    return np.concatenate([state[6:12], xyzDDt, rpyDDt])
+
+
+# A vehicle with every term of the model active: full inertia, drag.
+FULL_PARAMS = dataclasses.replace(
+    QuadrotorParams.iris(),
+    inertia_xy=1e-3,
+    inertia_xz=-2e-3,
+    inertia_yz=3e-3,
+    drag_z=0.2,
+    min_propeller_force=-math.inf,
+    max_propeller_force=math.inf,
+)
+
+
+def _random_inputs(rng):
+    state = rng.uniform(-2.0, 2.0, 12)
+    state[4] = rng.uniform(-1.2, 1.2)  # away from gimbal lock
+    return state, rng.uniform(-1.0, 6.0, 4), rng.uniform(-1.0, 1.0, 3)
+
+
+def test_time_derivatives_equal_the_hand_written_formulas():
+    rng = np.random.default_rng(21)
+    for _ in range(50):
+        state, u, f_W = _random_inputs(rng)
+        np.testing.assert_allclose(
+            quadrotor_time_derivatives(
+                state, u, FULL_PARAMS.physical_parameters(), FULL_PARAMS, f_W
+            ),
+            _time_derivatives_reference(state, u, FULL_PARAMS, f_W),
+            rtol=1e-12,
+            atol=1e-12,
+        )
+
+
+def test_time_derivatives_equal_the_hand_written_formulas_in_autodiff():
+    rng = np.random.default_rng(22)
+    for _ in range(5):
+        state, u, f_W = _random_inputs(rng)
+        state = InitializeAutoDiff(state).ravel()
+        ours = quadrotor_time_derivatives(
+            state, u, FULL_PARAMS.physical_parameters(), FULL_PARAMS, f_W
+        )
+        reference = _time_derivatives_reference(state, u, FULL_PARAMS, f_W)
+        np.testing.assert_allclose(
+            ExtractValue(ours), ExtractValue(reference), rtol=1e-12, atol=1e-12
+        )
+        np.testing.assert_allclose(
+            ExtractGradient(ours),
+            ExtractGradient(reference),
+            rtol=1e-10,
+            atol=1e-10,
+        )
+
+
+def test_time_derivatives_equal_the_hand_written_formulas_symbolically():
+    x = MakeVectorVariable(12, "x")
+    u = MakeVectorVariable(4, "u")
+    ours = quadrotor_time_derivatives(
+        x, u, FULL_PARAMS.physical_parameters(), FULL_PARAMS, np.zeros(3)
+    )
+    reference = _time_derivatives_reference(x, u, FULL_PARAMS, np.zeros(3))
+    rng = np.random.default_rng(23)
+    for _ in range(5):
+        state, inputs, _ = _random_inputs(rng)
+        env = dict(zip(list(x) + list(u), np.r_[state, inputs], strict=True))
+        np.testing.assert_allclose(
+            Evaluate(ours, env), Evaluate(reference, env), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_ports_and_sizes():
