@@ -68,27 +68,31 @@ QuadrotorPhysicalParameters = namedview(
 class QuadrotorParams:
     """Physical constants of a "+" quadrotor (Drake's rotor layout).
 
+    The defaults are the 3DR Iris of :meth:`iris`, the paper's vehicle, for
+    which ``CascadedPidGains()`` is tuned; :meth:`drake_default` gives the
+    constants of ``pydrake.examples.QuadrotorPlant()``.
+
     Raises ``ValueError`` naming the field if a value is not finite (the
     force limits may be infinite), a mass, length, constant or principal
     inertia is not positive, the inertia is not positive definite, a drag
     is negative or the force limits are not ordered.
     """
 
-    mass: float = 0.775  # [kg]
-    inertia_xx: float = 0.0015  # about x_B through the centre of mass [kg m^2]
-    inertia_yy: float = 0.0025  # [kg m^2]
-    inertia_zz: float = 0.0035  # [kg m^2]
+    mass: float = 1.5  # [kg]
+    inertia_xx: float = 0.029125  # about x_B through the centre of mass [kg m^2]
+    inertia_yy: float = 0.029125  # [kg m^2]
+    inertia_zz: float = 0.055225  # [kg m^2]
     inertia_xy: float = 0.0  # product of inertia [kg m^2]
     inertia_xz: float = 0.0  # [kg m^2]
     inertia_yz: float = 0.0  # [kg m^2]
-    arm_length: float = 0.15  # centre of mass to each rotor [m]
+    arm_length: float = 0.255  # centre of mass to each rotor [m]
     force_constant: float = 1.0  # rotor thrust per unit input, kF [N/input]
-    moment_constant: float = 0.0245  # rotor torque per unit input, kM [N m/input]
-    drag_x: float = 0.0  # linear drag along x_B [N s/m]
-    drag_y: float = 0.0  # linear drag along y_B [N s/m]
+    moment_constant: float = 0.06  # rotor torque per unit input, kM [N m/input]
+    drag_x: float = 0.56  # linear drag along x_B [N s/m]
+    drag_y: float = 0.56  # linear drag along y_B [N s/m]
     drag_z: float = 0.0  # linear drag along z_B [N s/m]
-    min_propeller_force: float = -math.inf  # per-rotor input floor [input]
-    max_propeller_force: float = math.inf  # per-rotor input ceiling [input]
+    min_propeller_force: float = 0.0  # per-rotor input floor [input]
+    max_propeller_force: float = 7.07  # per-rotor input ceiling [input]
     gravity: float = 9.81  # [m/s^2], Drake's QuadrotorPlant value
 
     def __post_init__(self):
@@ -164,7 +168,21 @@ class QuadrotorParams:
         kF = 1, kM = 0.0245, g = 9.81 m/s^2; Drake models no drag and no
         rotor limits.
         """
-        return QuadrotorParams()
+        return QuadrotorParams(
+            mass=0.775,
+            inertia_xx=0.0015,
+            inertia_yy=0.0025,
+            inertia_zz=0.0035,
+            arm_length=0.15,
+            force_constant=1.0,
+            moment_constant=0.0245,
+            drag_x=0.0,
+            drag_y=0.0,
+            drag_z=0.0,
+            min_propeller_force=-math.inf,
+            max_propeller_force=math.inf,
+            gravity=9.81,
+        )
 
     @staticmethod
     def iris():
@@ -181,22 +199,9 @@ class QuadrotorParams:
         rotor at the hover speed sqrt(1.5 * 9.81 / (4 * 5.84e-6)) = 794
         rad/s, so 4 * 1.75e-4 * 794 = 0.56 N s/m of horizontal drag in
         B. PX4 models no vertical rotor drag. The input is the force
-        (kF = 1).
+        (kF = 1). These are the defaults of the dataclass.
         """
-        return QuadrotorParams(
-            mass=1.5,
-            inertia_xx=0.029125,
-            inertia_yy=0.029125,
-            inertia_zz=0.055225,
-            arm_length=0.255,
-            force_constant=1.0,
-            moment_constant=0.06,
-            drag_x=0.56,
-            drag_y=0.56,
-            drag_z=0.0,
-            min_propeller_force=0.0,
-            max_propeller_force=7.07,
-        )
+        return QuadrotorParams()
 
 
 def saturate(value, lower, upper):
@@ -331,13 +336,15 @@ def QuadrotorPlant_(T):
 
         Args:
             params: the :class:`QuadrotorParams`; default
-                :meth:`QuadrotorParams.drake_default`.
+                :meth:`QuadrotorParams.iris`, the vehicle the default
+                ``CascadedPidController`` is built for (Drake's own
+                plant's constants are :meth:`QuadrotorParams.drake_default`).
         """
 
         def _construct(self, params=None, converter=None):
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = (
-                QuadrotorParams.drake_default()
+                QuadrotorParams.iris()
                 if params is None
                 else dataclasses.replace(params)
             )

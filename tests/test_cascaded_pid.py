@@ -258,6 +258,32 @@ def test_scalar_conversion_and_symbolic_output():
     assert {v.get_name() for v in forces[1].GetVariables()} >= {"x(3)", "x(9)"}
 
 
+def test_default_plant_and_controller_hold_altitude():
+    # Both defaults are the Iris: wired together with a zero velocity
+    # command, the drone holds its altitude.
+    assert QuadrotorPlant().params == CascadedPidController().params == IRIS
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(QuadrotorPlant())
+    controller = builder.AddSystem(CascadedPidController())
+    builder.Connect(plant.get_state_output_port(), controller.get_state_input_port())
+    builder.Connect(
+        controller.get_propeller_force_output_port(),
+        plant.get_propeller_force_input_port(),
+    )
+    command = builder.AddSystem(ConstantVectorSource(np.zeros(4)))
+    builder.Connect(
+        command.get_output_port(), controller.get_velocity_command_input_port()
+    )
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    z0 = 10.0
+    plant_context.SetContinuousState(np.r_[0.0, 0.0, z0, np.zeros(9)])
+    simulator.AdvanceTo(5.0)
+    state = plant_context.get_continuous_state_vector().CopyToVector()
+    assert abs(state[2] - z0) < 0.05
+    np.testing.assert_allclose(state[6:9], 0.0, atol=0.01)
+
+
 def test_closed_loop_hover_is_stable():
     diagram, plant, controller, _, _ = _closed_loop(np.zeros(4))
     context = diagram.CreateDefaultContext()

@@ -215,6 +215,12 @@ def test_drake_default_matches_pydrake_constants():
     np.testing.assert_array_equal(params.inertia(), drake.inertia())
 
 
+def test_default_vehicle_is_the_iris():
+    assert QuadrotorParams() == QuadrotorParams.iris()
+    assert QuadrotorPlant().params == QuadrotorParams.iris()
+    assert QuadrotorParams.drake_default().mass == 0.775
+
+
 @pytest.mark.parametrize(
     "params",
     [
@@ -226,7 +232,12 @@ def test_drake_default_matches_pydrake_constants():
             min_propeller_force=-math.inf,
             max_propeller_force=math.inf,
         ),
-        QuadrotorParams(inertia_xy=1e-4, inertia_xz=-2e-4, inertia_yz=3e-4),
+        dataclasses.replace(
+            QuadrotorParams.drake_default(),
+            inertia_xy=1e-4,
+            inertia_xz=-2e-4,
+            inertia_yz=3e-4,
+        ),
     ],
     ids=["drake_default", "iris_undragged", "full_inertia"],
 )
@@ -338,7 +349,7 @@ def test_symbolic_first_six_derivatives_are_the_velocities():
 
 
 def test_physical_parameters_are_symbolic_in_the_context():
-    plant = QuadrotorPlant().ToSymbolic()
+    plant = QuadrotorPlant(QuadrotorParams.drake_default()).ToSymbolic()
     context = plant.CreateDefaultContext()
     mass, drag_x = Variable("m"), Variable("d_x")
     physical = QuadrotorPhysicalParameters(
@@ -403,8 +414,8 @@ def test_yaml_round_trip():
 )  # fmt: skip
 def test_bad_parameters_raise(changes, field):
     with pytest.raises(ValueError, match=field):
-        QuadrotorParams(**changes)
-    params = QuadrotorParams()
+        dataclasses.replace(QuadrotorParams.drake_default(), **changes)
+    params = QuadrotorParams.drake_default()
     for name, value in changes.items():
         setattr(params, name, value)
     with pytest.raises(ValueError, match=field):
