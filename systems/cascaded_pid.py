@@ -91,8 +91,9 @@ class CascadedPidGains:
       200 deg/s roll and pitch rate, 90 deg/s yaw rate, integral terms
       at 5 m/s^2 and 10 rad/s^2 (ArduPilot's IMAX).
 
-    Raises ``ValueError`` naming the field if a value is not finite, a
-    gain is negative, or a time constant or limit is not positive.
+    Raises:
+        ValueError: naming the field, if a value is not finite, a gain is
+            negative, or a time constant or limit is not positive.
     """
 
     velocity_shaping_time_constant_xy: float = 0.4  # [s]
@@ -119,7 +120,11 @@ class CascadedPidGains:
         self.validate()
 
     def validate(self):
-        """Raises ``ValueError`` naming the first bad field."""
+        """Checks every field (see the class docstring).
+
+        Raises:
+            ValueError: naming the first bad field.
+        """
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or not math.isfinite(value):

@@ -105,7 +105,7 @@ def FreeFlyingCamera_(T):
             self._X_WB = self.DeclareAbstractOutputPort(
                 "X_WB",
                 lambda: AbstractValue.Make(RigidTransform_[T]()),
-                self._CalcX_WB,
+                self._CalcPose,
                 prerequisites_of_calc={self.xc_ticket()},
             )
 
@@ -128,7 +128,7 @@ def FreeFlyingCamera_(T):
                 free_camera_time_derivatives(state, nu_C, self.hold_roll_pitch)
             )
 
-        def _CalcX_WB(self, context, output):
+        def _CalcPose(self, context, output):
             state = context.get_continuous_state_vector().CopyToVector()
             output.set_value(
                 RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])

@@ -30,9 +30,17 @@ class LevelCameraTwist(LeafSystem):
     def __init__(self):
         super().__init__()
         self._state = self.DeclareVectorInputPort("state", 12)
-        self.DeclareVectorOutputPort("camera_twist", 6, self._CalcTwist)
+        self._camera_twist = self.DeclareVectorOutputPort(
+            "camera_twist", 6, self._CalcCameraTwist
+        )
 
-    def _CalcTwist(self, context, output):
+    def get_state_input_port(self):
+        return self._state
+
+    def get_camera_twist_output_port(self):
+        return self._camera_twist
+
+    def _CalcCameraTwist(self, context, output):
         x = self._state.Eval(context)
         output.SetFromVector(
             np.asarray(level_camera_twist_from_state(x[5], x[6:9], x[11]), float)

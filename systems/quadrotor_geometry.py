@@ -44,12 +44,16 @@ class QuadrotorGeometry(LeafSystem):
 
     ``X_WB`` is an abstract ``RigidTransform`` (the plant's or the free
     camera's ``X_WB`` output); ``geometry_pose`` is a ``FramePoseVector``
-    for ``SceneGraph``'s source pose port.
+    for ``SceneGraph``'s source pose port. :meth:`AddToBuilder` adds and
+    wires it.
 
-    Use :meth:`AddToBuilder`. Args of the constructor:
+    Args:
         scene_graph: where the geometry is registered.
         arm_length: centre to rotor [m].
         name: the geometry source and frame name.
+
+    Raises:
+        ValueError: if ``arm_length`` is not finite and positive.
     """
 
     def __init__(
@@ -62,17 +66,23 @@ class QuadrotorGeometry(LeafSystem):
         self.frame_id = scene_graph.RegisterFrame(
             self.source_id, GeometryFrame(f"{name}_body")
         )
-        self._register_parts(scene_graph, arm_length, name)
+        self._RegisterParts(scene_graph, arm_length, name)
         self._X_WB = self.DeclareAbstractInputPort(
             "X_WB", AbstractValue.Make(RigidTransform())
         )
-        self.DeclareAbstractOutputPort(
+        self._geometry_pose = self.DeclareAbstractOutputPort(
             "geometry_pose",
             lambda: AbstractValue.Make(FramePoseVector()),
             self._CalcGeometryPose,
         )
 
-    def _register_parts(self, scene_graph, L, name):
+    def get_pose_input_port(self):
+        return self._X_WB
+
+    def get_geometry_pose_output_port(self):
+        return self._geometry_pose
+
+    def _RegisterParts(self, scene_graph, L, name):
         parts = [
             ("body", Box(0.45 * L, 0.3 * L, 0.12 * L), [0, 0, 0], _BODY_RGBA),
             ("arm_x", Box(2 * L, 0.06 * L, 0.04 * L), [0, 0, 0], _ARM_RGBA),
@@ -108,13 +118,25 @@ class QuadrotorGeometry(LeafSystem):
     def AddToBuilder(
         builder, X_WB_port, scene_graph, arm_length=0.25, name="quadrotor"
     ):
-        """Adds the geometry and wires ``X_WB_port`` -> it -> SceneGraph."""
+        """Adds the geometry and wires ``X_WB_port`` -> it -> SceneGraph.
+
+        Args:
+            builder: the ``DiagramBuilder`` that holds ``scene_graph``.
+            X_WB_port: an output port of an abstract ``RigidTransform``.
+            scene_graph: where the geometry is registered.
+            arm_length: centre to rotor [m].
+            name: the geometry source and frame name; the system is
+                ``{name}_geometry``.
+
+        Returns:
+            The added :class:`QuadrotorGeometry`.
+        """
         geometry = builder.AddNamedSystem(
             f"{name}_geometry", QuadrotorGeometry(scene_graph, arm_length, name)
         )
-        builder.Connect(X_WB_port, geometry.get_input_port(0))
+        builder.Connect(X_WB_port, geometry.get_pose_input_port())
         builder.Connect(
-            geometry.get_output_port(0),
+            geometry.get_geometry_pose_output_port(),
             scene_graph.get_source_pose_port(geometry.source_id),
         )
         return geometry

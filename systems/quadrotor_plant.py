@@ -72,10 +72,11 @@ class QuadrotorParams:
     which ``CascadedPidGains()`` is tuned; :meth:`drake_default` gives the
     constants of ``pydrake.examples.QuadrotorPlant()``.
 
-    Raises ``ValueError`` naming the field if a value is not finite (the
-    force limits may be infinite), a mass, length, constant or principal
-    inertia is not positive, the inertia is not positive definite, a drag
-    is negative or the force limits are not ordered.
+    Raises:
+        ValueError: naming the field, if a value is not finite (the force
+            limits may be infinite), a mass, length, constant or principal
+            inertia is not positive, the inertia is not positive definite,
+            a drag is negative or the force limits are not ordered.
     """
 
     mass: float = 1.5  # [kg]
@@ -99,7 +100,11 @@ class QuadrotorParams:
         self.validate()
 
     def validate(self):
-        """Raises ``ValueError`` naming the first bad field."""
+        """Checks every field (see the class docstring).
+
+        Raises:
+            ValueError: naming the first bad field.
+        """
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or math.isnan(value):
@@ -163,7 +168,8 @@ class QuadrotorParams:
     def drake_default():
         """``pydrake.examples.QuadrotorPlant()``'s constants, no saturation.
 
-        From drake ``examples/quadrotor/quadrotor_plant.cc`` (Drake 1.51):
+        From ``RobotLocomotion/drake: examples/quadrotor/quadrotor_plant.cc``
+        (Drake 1.51):
         m = 0.775 kg, L = 0.15 m, I = diag(0.0015, 0.0025, 0.0035) kg m^2,
         kF = 1, kM = 0.0245, g = 9.81 m/s^2; Drake models no drag and no
         rotor limits.
@@ -361,7 +367,7 @@ def QuadrotorPlant_(T):
             self._X_WB = self.DeclareAbstractOutputPort(
                 "X_WB",
                 lambda: AbstractValue.Make(RigidTransform_[T]()),
-                self._CalcX_WB,
+                self._CalcPose,
                 prerequisites_of_calc={self.xc_ticket()},
             )
 
@@ -404,7 +410,7 @@ def QuadrotorPlant_(T):
                 )
             )
 
-        def _CalcX_WB(self, context, output):
+        def _CalcPose(self, context, output):
             state = context.get_continuous_state_vector().CopyToVector()
             output.set_value(
                 RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])

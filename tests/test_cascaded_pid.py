@@ -195,6 +195,17 @@ def test_ports_and_sizes():
     assert controller.params == IRIS
 
 
+def test_port_accessors():
+    controller = CascadedPidController()
+    assert controller.get_velocity_command_input_port() is (
+        controller.GetInputPort("velocity_command")
+    )
+    assert controller.get_state_input_port() is controller.GetInputPort("state")
+    assert controller.get_propeller_force_output_port() is (
+        controller.GetOutputPort("propeller_force")
+    )
+
+
 def test_no_input_raises_and_hover_command_gives_hover_forces():
     controller = CascadedPidController()
     context = controller.CreateDefaultContext()

@@ -19,6 +19,7 @@ from model.frames import (
     camera_twist_to_body,
     heading_command_to_level_twist,
     level_camera_rotation_in_world,
+    level_camera_twist_from_state,
     level_to_camera_points,
     level_twist_to_heading_command,
     rotation_rpy,
@@ -28,6 +29,7 @@ from model.frames import (
     scalar_type,
 )
 from model.interaction import point_interaction_matrix
+from systems.level_camera_twist import LevelCameraTwist
 
 # A drone 10 m above the ground, looking at ground points around it.
 P_WB = np.array([1.0, -2.0, 10.0])
@@ -221,3 +223,35 @@ def test_heading_command_moves_points_as_the_interaction_matrix_says():
         np.testing.assert_allclose(
             (s_end - s_start) / dt, predicted, rtol=1e-4, atol=1e-6
         )
+
+
+def test_level_camera_twist_is_the_motion_of_the_level_frame():
+    yaw, velocity_W, yaw_rate = 0.8, np.array([0.3, -0.5, 0.2]), 0.4
+    nu_V = level_camera_twist_from_state(yaw, velocity_W, yaw_rate)
+    R_WV = level_camera_rotation_in_world(yaw)
+    np.testing.assert_allclose(nu_V[:3], R_WV.T @ velocity_W, atol=1e-15)
+    # R_WV^T dR_WV/dt = [w_V]x, by central differences.
+    h = 1e-6
+    R_dot = (
+        level_camera_rotation_in_world(yaw + h * yaw_rate)
+        - level_camera_rotation_in_world(yaw - h * yaw_rate)
+    ) / (2 * h)
+    w_skew = R_WV.T @ R_dot
+    np.testing.assert_allclose(
+        nu_V[3:], [w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]], atol=1e-9
+    )
+
+
+def test_level_camera_twist_system():
+    system = LevelCameraTwist()
+    assert system.get_state_input_port().get_name() == "state"
+    assert system.get_state_input_port().size() == 12
+    assert system.get_camera_twist_output_port().get_name() == "camera_twist"
+    assert system.get_camera_twist_output_port().size() == 6
+    context = system.CreateDefaultContext()
+    state = np.arange(12.0) / 10.0
+    system.get_state_input_port().FixValue(context, state)
+    np.testing.assert_allclose(
+        system.get_camera_twist_output_port().Eval(context),
+        level_camera_twist_from_state(state[5], state[6:9], state[11]),
+    )

@@ -204,6 +204,18 @@ def test_ports_and_sizes():
     ]  # fmt: skip
 
 
+def test_port_accessors():
+    plant = QuadrotorPlant()
+    assert plant.get_propeller_force_input_port() is plant.GetInputPort(
+        "propeller_force"
+    )
+    assert plant.get_disturbance_force_input_port() is plant.GetInputPort(
+        "disturbance_force_W"
+    )
+    assert plant.get_state_output_port() is plant.GetOutputPort("state")
+    assert plant.get_pose_output_port() is plant.GetOutputPort("X_WB")
+
+
 def test_drake_default_matches_pydrake_constants():
     params = QuadrotorParams.drake_default()
     drake = DrakeQuadrotorPlant()
