@@ -117,6 +117,14 @@ def test_derivatives_match_rigid_body_kinematics(seed):
     np.testing.assert_allclose(R_dot, R_WB @ _skew(R_BC @ nu_C[3:]), atol=1e-7)
 
 
+def test_gimbal_lock_raises_unless_roll_and_pitch_are_held():
+    state = np.array([0.0, 0.0, 10.0, 0.1, np.pi / 2 - 1e-3, 0.0])
+    nu_C = np.array([0.0, 0.0, 0.0, 0.1, 0.2, 0.3])
+    with pytest.raises(RuntimeError, match="gimbal-lock"):
+        free_camera_time_derivatives(state, nu_C)
+    assert np.all(np.isfinite(free_camera_time_derivatives(state, nu_C, True)))
+
+
 def test_system_derivatives_and_pose_output():
     camera = FreeFlyingCamera()
     context = camera.CreateDefaultContext()

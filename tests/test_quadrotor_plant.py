@@ -265,6 +265,14 @@ def test_derivatives_equal_drake_at_random_states(params):
         )
 
 
+def test_gimbal_lock_raises():
+    plant = QuadrotorPlant()
+    x = np.zeros(12)
+    x[4] = math.pi / 2 - 1e-3
+    with pytest.raises(RuntimeError, match="gimbal-lock"):
+        _derivatives(plant, x, np.full(4, 3.0))
+
+
 def test_disturbance_drag_and_saturation():
     params = QuadrotorParams.iris()
     plant = QuadrotorPlant(params)
