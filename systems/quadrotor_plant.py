@@ -32,7 +32,7 @@ from pydrake.math import min as scalar_min
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from model.frames import rotation_rpy
+from model.frames import scalar_type
 
 __all__ = [
     "QuadrotorParams",
@@ -40,8 +40,7 @@ __all__ = [
     "QuadrotorPhysicalParameters",
     "QuadrotorPlant_",
     "QuadrotorPlant",
-    "angular_velocity_in_body_from_rpy_rates",
-    "rpy_rates_from_angular_velocity_in_body",
+    "inertia_matrix",
     "quadrotor_time_derivatives",
     "saturate",
 ]
@@ -69,34 +68,43 @@ QuadrotorPhysicalParameters = namedview(
 class QuadrotorParams:
     """Physical constants of a "+" quadrotor (Drake's rotor layout).
 
-    Raises ``ValueError`` naming the field if a value is not finite (the
-    force limits may be infinite), a mass, length, constant or principal
-    inertia is not positive, the inertia is not positive definite, a drag
-    is negative or the force limits are not ordered.
+    The defaults are the 3DR Iris of :meth:`iris`, the paper's vehicle, for
+    which ``CascadedPidGains()`` is tuned; :meth:`drake_default` gives the
+    constants of ``pydrake.examples.QuadrotorPlant()``.
+
+    Raises:
+        ValueError: naming the field, if a value is not finite (the force
+            limits may be infinite), a mass, length, constant or principal
+            inertia is not positive, the inertia is not positive definite,
+            a drag is negative or the force limits are not ordered.
     """
 
-    mass: float = 0.775  # [kg]
-    inertia_xx: float = 0.0015  # about x_B through the centre of mass [kg m^2]
-    inertia_yy: float = 0.0025  # [kg m^2]
-    inertia_zz: float = 0.0035  # [kg m^2]
+    mass: float = 1.5  # [kg]
+    inertia_xx: float = 0.029125  # about x_B through the centre of mass [kg m^2]
+    inertia_yy: float = 0.029125  # [kg m^2]
+    inertia_zz: float = 0.055225  # [kg m^2]
     inertia_xy: float = 0.0  # product of inertia [kg m^2]
     inertia_xz: float = 0.0  # [kg m^2]
     inertia_yz: float = 0.0  # [kg m^2]
-    arm_length: float = 0.15  # centre of mass to each rotor [m]
+    arm_length: float = 0.255  # centre of mass to each rotor [m]
     force_constant: float = 1.0  # rotor thrust per unit input, kF [N/input]
-    moment_constant: float = 0.0245  # rotor torque per unit input, kM [N m/input]
-    drag_x: float = 0.0  # linear drag along x_B [N s/m]
-    drag_y: float = 0.0  # linear drag along y_B [N s/m]
+    moment_constant: float = 0.06  # rotor torque per unit input, kM [N m/input]
+    drag_x: float = 0.56  # linear drag along x_B [N s/m]
+    drag_y: float = 0.56  # linear drag along y_B [N s/m]
     drag_z: float = 0.0  # linear drag along z_B [N s/m]
-    min_propeller_force: float = -math.inf  # per-rotor input floor [input]
-    max_propeller_force: float = math.inf  # per-rotor input ceiling [input]
+    min_propeller_force: float = 0.0  # per-rotor input floor [input]
+    max_propeller_force: float = 7.07  # per-rotor input ceiling [input]
     gravity: float = 9.81  # [m/s^2], Drake's QuadrotorPlant value
 
     def __post_init__(self):
         self.validate()
 
     def validate(self):
-        """Raises ``ValueError`` naming the first bad field."""
+        """Checks every field (see the class docstring).
+
+        Raises:
+            ValueError: naming the first bad field.
+        """
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if not isinstance(value, int | float) or math.isnan(value):
@@ -144,13 +152,7 @@ class QuadrotorParams:
 
     def inertia(self):
         """The 3 x 3 inertia about the centre of mass, in B [kg m^2]."""
-        return np.array(
-            [
-                [self.inertia_xx, self.inertia_xy, self.inertia_xz],
-                [self.inertia_xy, self.inertia_yy, self.inertia_yz],
-                [self.inertia_xz, self.inertia_yz, self.inertia_zz],
-            ]
-        )
+        return inertia_matrix(self)
 
     def hover_propeller_force(self):
         """The per-rotor input that holds the drone level [input]."""
@@ -166,12 +168,27 @@ class QuadrotorParams:
     def drake_default():
         """``pydrake.examples.QuadrotorPlant()``'s constants, no saturation.
 
-        From drake ``examples/quadrotor/quadrotor_plant.cc`` (Drake 1.51):
+        From ``RobotLocomotion/drake: examples/quadrotor/quadrotor_plant.cc``
+        (Drake 1.51):
         m = 0.775 kg, L = 0.15 m, I = diag(0.0015, 0.0025, 0.0035) kg m^2,
         kF = 1, kM = 0.0245, g = 9.81 m/s^2; Drake models no drag and no
         rotor limits.
         """
-        return QuadrotorParams()
+        return QuadrotorParams(
+            mass=0.775,
+            inertia_xx=0.0015,
+            inertia_yy=0.0025,
+            inertia_zz=0.0035,
+            arm_length=0.15,
+            force_constant=1.0,
+            moment_constant=0.0245,
+            drag_x=0.0,
+            drag_y=0.0,
+            drag_z=0.0,
+            min_propeller_force=-math.inf,
+            max_propeller_force=math.inf,
+            gravity=9.81,
+        )
 
     @staticmethod
     def iris():
@@ -188,22 +205,9 @@ class QuadrotorParams:
         rotor at the hover speed sqrt(1.5 * 9.81 / (4 * 5.84e-6)) = 794
         rad/s, so 4 * 1.75e-4 * 794 = 0.56 N s/m of horizontal drag in
         B. PX4 models no vertical rotor drag. The input is the force
-        (kF = 1).
+        (kF = 1). These are the defaults of the dataclass.
         """
-        return QuadrotorParams(
-            mass=1.5,
-            inertia_xx=0.029125,
-            inertia_yy=0.029125,
-            inertia_zz=0.055225,
-            arm_length=0.255,
-            force_constant=1.0,
-            moment_constant=0.06,
-            drag_x=0.56,
-            drag_y=0.56,
-            drag_z=0.0,
-            min_propeller_force=0.0,
-            max_propeller_force=7.07,
-        )
+        return QuadrotorParams()
 
 
 def saturate(value, lower, upper):
@@ -220,38 +224,19 @@ def saturate(value, lower, upper):
     return value
 
 
-def angular_velocity_in_body_from_rpy_rates(rpy, rpyDt):
-    """``w_WB_B`` from roll-pitch-yaw and their rates (Drake's convention).
+def inertia_matrix(p):
+    """The 3 x 3 inertia about the centre of mass, in B [kg m^2].
 
-    ``w_WB_B = E(roll, pitch) rpyDt`` with
-    ``E = [[1, 0, -sp], [0, cr, sr cp], [0, -sr, cr cp]]``.
+    Args:
+        p: anything with the fields ``inertia_xx`` ... ``inertia_yz``: a
+            :class:`QuadrotorParams` or a :data:`QuadrotorPhysicalParameters`
+            view (whose entries may be ``AutoDiffXd`` or ``Expression``).
     """
-    roll, pitch = rpy[0], rpy[1]
-    sr, cr = np.sin(roll), np.cos(roll)
-    sp, cp = np.sin(pitch), np.cos(pitch)
     return np.array(
         [
-            rpyDt[0] - sp * rpyDt[2],
-            cr * rpyDt[1] + sr * cp * rpyDt[2],
-            -sr * rpyDt[1] + cr * cp * rpyDt[2],
-        ]
-    )
-
-
-def rpy_rates_from_angular_velocity_in_body(rpy, w_WB_B):
-    """The inverse of :func:`angular_velocity_in_body_from_rpy_rates`.
-
-    Singular at ``cos(pitch) = 0`` (gimbal lock), as Drake's RPY.
-    """
-    roll, pitch = rpy[0], rpy[1]
-    sr, cr = np.sin(roll), np.cos(roll)
-    cp, tp = np.cos(pitch), np.tan(pitch)
-    wx, wy, wz = w_WB_B[0], w_WB_B[1], w_WB_B[2]
-    return np.array(
-        [
-            wx + sr * tp * wy + cr * tp * wz,
-            cr * wy - sr * wz,
-            (sr * wy + cr * wz) / cp,
+            [p.inertia_xx, p.inertia_xy, p.inertia_xz],
+            [p.inertia_xy, p.inertia_yy, p.inertia_yz],
+            [p.inertia_xz, p.inertia_yz, p.inertia_zz],
         ]
     )
 
@@ -286,10 +271,14 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
 
     Returns:
         ``(12,)`` ``[xyzDt, rpyDt, xyzDDt, rpyDDt]``.
+
+    Raises:
+        RuntimeError: from Drake's ``RollPitchYaw``, for a float or
+            ``AutoDiffXd`` pitch within about 0.46 deg of gimbal lock.
     """
-    s = QuadrotorState(state)
     p = QuadrotorPhysicalParameters(physical)
-    rpy = state[3:6]
+    T = scalar_type(state, u, physical, f_disturbance_W)
+    rpy = RollPitchYaw_[T](state[3:6])
     rpyDt = state[9:12]
     v_WB_W = state[6:9]
 
@@ -306,7 +295,7 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
     )
 
     # Newton: m a = m g + R_WB (F_aero_B - D v_B) + F_disturbance_W.
-    R_WB = rotation_rpy(s.roll, s.pitch, s.yaw)
+    R_WB = rpy.ToRotationMatrix().matrix()
     v_WB_B = R_WB.T @ v_WB_W
     F_drag_B = -np.array([p.drag_x, p.drag_y, p.drag_z]) * v_WB_B
     F_gravity_W = np.array([0.0, 0.0, -p.mass * params.gravity])
@@ -315,31 +304,14 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
     ) / p.mass
 
     # Euler: I alpha + w x (I w) = tau, all in B.
-    inertia = np.array(
-        [
-            [p.inertia_xx, p.inertia_xy, p.inertia_xz],
-            [p.inertia_xy, p.inertia_yy, p.inertia_yz],
-            [p.inertia_xz, p.inertia_yz, p.inertia_zz],
-        ]
-    )
-    w_WB_B = angular_velocity_in_body_from_rpy_rates(rpy, rpyDt)
+    inertia = inertia_matrix(p)
+    w_WB_B = rpy.CalcAngularVelocityInChildFromRpyDt(rpyDt)
     alpha_WB_B = _solve_symmetric_3x3(
         inertia, tau_B - np.cross(w_WB_B, inertia @ w_WB_B)
     )
-
-    # alpha_WB_B = d/dt (E rpyDt) = E rpyDDt + Edot rpyDt.
-    sr, cr = np.sin(s.roll), np.cos(s.roll)
-    sp, cp = np.sin(s.pitch), np.cos(s.pitch)
-    Edot_rpyDt = np.array(
-        [
-            -cp * s.pitchdot * s.yawdot,
-            -sr * s.rolldot * s.pitchdot
-            + (cr * cp * s.rolldot - sr * sp * s.pitchdot) * s.yawdot,
-            -cr * s.rolldot * s.pitchdot
-            - (sr * cp * s.rolldot + cr * sp * s.pitchdot) * s.yawdot,
-        ]
-    )
-    rpyDDt = rpy_rates_from_angular_velocity_in_body(rpy, alpha_WB_B - Edot_rpyDt)
+    # The parent-frame map, as Drake's QuadrotorPlant: RollPitchYaw_'s
+    # child-frame inverse maps cannot take a symbolic pitch.
+    rpyDDt = rpy.CalcRpyDDtFromRpyDtAndAngularAccelInParent(rpyDt, R_WB @ alpha_WB_B)
     return np.concatenate([state[6:12], xyzDDt, rpyDDt])
 
 
@@ -370,13 +342,15 @@ def QuadrotorPlant_(T):
 
         Args:
             params: the :class:`QuadrotorParams`; default
-                :meth:`QuadrotorParams.drake_default`.
+                :meth:`QuadrotorParams.iris`, the vehicle the default
+                ``CascadedPidController`` is built for (Drake's own
+                plant's constants are :meth:`QuadrotorParams.drake_default`).
         """
 
         def _construct(self, params=None, converter=None):
             LeafSystem_[T].__init__(self, converter=converter)
             self.params = (
-                QuadrotorParams.drake_default()
+                QuadrotorParams.iris()
                 if params is None
                 else dataclasses.replace(params)
             )
@@ -393,7 +367,7 @@ def QuadrotorPlant_(T):
             self._X_WB = self.DeclareAbstractOutputPort(
                 "X_WB",
                 lambda: AbstractValue.Make(RigidTransform_[T]()),
-                self._CalcX_WB,
+                self._CalcPose,
                 prerequisites_of_calc={self.xc_ticket()},
             )
 
@@ -436,7 +410,7 @@ def QuadrotorPlant_(T):
                 )
             )
 
-        def _CalcX_WB(self, context, output):
+        def _CalcPose(self, context, output):
             state = context.get_continuous_state_vector().CopyToVector()
             output.set_value(
                 RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])

@@ -2,8 +2,14 @@
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import (
+    AutoDiffXd,
+    ExtractGradient,
+    ExtractValue,
+    InitializeAutoDiff,
+)
 from pydrake.math import RollPitchYaw
-from pydrake.symbolic import Evaluate, Variable
+from pydrake.symbolic import Evaluate, Expression, Variable
 
 from model.camera import project_points
 from model.frames import (
@@ -13,12 +19,17 @@ from model.frames import (
     camera_twist_to_body,
     heading_command_to_level_twist,
     level_camera_rotation_in_world,
+    level_camera_twist_from_state,
     level_to_camera_points,
     level_twist_to_heading_command,
     rotation_rpy,
+    rotation_x,
+    rotation_y,
     rotation_z,
+    scalar_type,
 )
 from model.interaction import point_interaction_matrix
+from systems.level_camera_twist import LevelCameraTwist
 
 # A drone 10 m above the ground, looking at ground points around it.
 P_WB = np.array([1.0, -2.0, 10.0])
@@ -57,6 +68,87 @@ def test_rotation_rpy_matches_drake():
         RollPitchYaw(rpy).ToRotationMatrix().matrix(),
         atol=1e-15,
     )
+
+
+def _rotation_x_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]], dtype=object)
+
+
+def _rotation_y_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]], dtype=object)
+
+
+def _rotation_z_reference(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=object)
+
+
+def _rotation_rpy_reference(roll, pitch, yaw):
+    return (
+        _rotation_z_reference(yaw)
+        @ _rotation_y_reference(pitch)
+        @ _rotation_x_reference(roll)
+    )
+
+
+def _rotations(rpy):
+    """Each rotation of model.frames, with its hand-written reference."""
+    roll, pitch, yaw = rpy
+    return [
+        (rotation_x(roll), _rotation_x_reference(roll)),
+        (rotation_y(pitch), _rotation_y_reference(pitch)),
+        (rotation_z(yaw), _rotation_z_reference(yaw)),
+        (rotation_rpy(roll, pitch, yaw), _rotation_rpy_reference(roll, pitch, yaw)),
+    ]
+
+
+def test_rotations_equal_the_hand_written_formulas():
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        for drake, reference in _rotations(rng.uniform(-np.pi, np.pi, 3)):
+            assert drake.dtype == float
+            np.testing.assert_allclose(drake, reference.astype(float), atol=1e-15)
+
+
+def test_rotations_equal_the_hand_written_formulas_in_autodiff():
+    rng = np.random.default_rng(12)
+    for _ in range(5):
+        rpy = InitializeAutoDiff(rng.uniform(-np.pi, np.pi, 3)).ravel()
+        for drake, reference in _rotations(rpy):
+            assert isinstance(drake[0, 0], AutoDiffXd)
+            np.testing.assert_allclose(
+                ExtractValue(drake), ExtractValue(reference), atol=1e-15
+            )
+            np.testing.assert_allclose(
+                ExtractGradient(drake.ravel()),
+                ExtractGradient(reference.ravel()),
+                atol=1e-15,
+            )
+
+
+def test_rotations_equal_the_hand_written_formulas_symbolically():
+    variables = [Variable("roll"), Variable("pitch"), Variable("yaw")]
+    rotations = _rotations(variables)
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        env = dict(zip(variables, rng.uniform(-np.pi, np.pi, 3), strict=True))
+        for drake, reference in rotations:
+            assert isinstance(drake[0, 0], Expression)
+            np.testing.assert_allclose(
+                Evaluate(drake, env),
+                Evaluate(reference, env),
+                atol=1e-15,
+            )
+
+
+def test_scalar_type():
+    assert scalar_type(0.3, np.zeros(3), 2) is float
+    assert scalar_type(np.array([0.1, AutoDiffXd(0.2, [1.0])])) is AutoDiffXd
+    assert scalar_type(0.1, Variable("a")) is Expression
+    assert scalar_type(np.array([Expression(1.0), 2.0], dtype=object)) is Expression
+    assert scalar_type(np.array([1.0, 2.0], dtype=object)) is float
 
 
 def test_level_drone_gives_the_identity():
@@ -131,3 +223,35 @@ def test_heading_command_moves_points_as_the_interaction_matrix_says():
         np.testing.assert_allclose(
             (s_end - s_start) / dt, predicted, rtol=1e-4, atol=1e-6
         )
+
+
+def test_level_camera_twist_is_the_motion_of_the_level_frame():
+    yaw, velocity_W, yaw_rate = 0.8, np.array([0.3, -0.5, 0.2]), 0.4
+    nu_V = level_camera_twist_from_state(yaw, velocity_W, yaw_rate)
+    R_WV = level_camera_rotation_in_world(yaw)
+    np.testing.assert_allclose(nu_V[:3], R_WV.T @ velocity_W, atol=1e-15)
+    # R_WV^T dR_WV/dt = [w_V]x, by central differences.
+    h = 1e-6
+    R_dot = (
+        level_camera_rotation_in_world(yaw + h * yaw_rate)
+        - level_camera_rotation_in_world(yaw - h * yaw_rate)
+    ) / (2 * h)
+    w_skew = R_WV.T @ R_dot
+    np.testing.assert_allclose(
+        nu_V[3:], [w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]], atol=1e-9
+    )
+
+
+def test_level_camera_twist_system():
+    system = LevelCameraTwist()
+    assert system.get_state_input_port().get_name() == "state"
+    assert system.get_state_input_port().size() == 12
+    assert system.get_camera_twist_output_port().get_name() == "camera_twist"
+    assert system.get_camera_twist_output_port().size() == 6
+    context = system.CreateDefaultContext()
+    state = np.arange(12.0) / 10.0
+    system.get_state_input_port().FixValue(context, state)
+    np.testing.assert_allclose(
+        system.get_camera_twist_output_port().Eval(context),
+        level_camera_twist_from_state(state[5], state[6:9], state[11]),
+    )
