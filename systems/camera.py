@@ -11,9 +11,9 @@ moves as the camera does.
 Rendering (:class:`GroundRenderer`, the pure core):
 
 1. express the contour in C, clip it to the near plane ``Z >= near``
-   (Sutherland-Hodgman, so points behind a tilted camera never fold back),
-   project it with the true intrinsics and clip it to the image (plus a
-   margin) in pixels (:func:`project_ground_polygon`);
+   (Sutherland-Hodgman, model/clipping.py, so points behind a tilted camera
+   never fold back), project it with the true intrinsics and clip it to the
+   image (plus a margin) in pixels (:func:`project_ground_polygon`);
 2. fill it with ``cv2.fillPoly`` at ``supersampling`` times the resolution
    and average down (``INTER_AREA``): an anti-aliased coverage whose edge is
    within ``0.5 / supersampling`` px of the true one;
@@ -38,6 +38,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
+from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
 from model.frames import R_BC
 
 __all__ = [
@@ -46,8 +47,6 @@ __all__ = [
     "TARGET_RGB",
     "GRASS_RGB",
     "DownwardCameraConfig",
-    "clip_polygon_to_half_space",
-    "clip_polygon_to_box",
     "project_ground_polygon",
     "GroundRenderer",
     "DownwardCamera",
@@ -126,47 +125,6 @@ class DownwardCameraConfig:
                 f"{owner}.supersampling must be an integer in [1, 8], "
                 f"got {self.supersampling!r}"
             )
-
-
-def clip_polygon_to_half_space(points, signed_distance):
-    """Sutherland-Hodgman clipping of a closed polygon to ``distance >= 0``.
-
-    Vectorised: every edge ``(i, i+1)`` contributes its start if inside and
-    its crossing if it crosses, in order.
-
-    Args:
-        points: ``(M, D)`` vertices.
-        signed_distance: ``(M,)`` distance of each vertex to the boundary,
-            positive inside (an affine function of the position).
-
-    Returns:
-        ``(K, D)`` vertices of the clipped polygon (``K`` may be 0).
-    """
-    points = np.asarray(points, dtype=float)
-    d = np.asarray(signed_distance, dtype=float)
-    if points.shape[0] == 0:
-        return points
-    inside = d >= 0
-    if np.all(inside):
-        return points
-    d_next = np.roll(d, -1)
-    points_next = np.roll(points, -1, axis=0)
-    crosses = inside != (d_next >= 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fraction = np.where(crosses, d / (d - d_next), 0.0)
-    crossing = points + fraction[:, None] * (points_next - points)
-    candidates = np.stack([points, crossing], axis=1)
-    keep = np.stack([inside, crosses], axis=1)
-    return candidates[keep]
-
-
-def clip_polygon_to_box(points, lower, upper):
-    """Clips a closed 2-D polygon to the box ``lower <= p <= upper``."""
-    points = np.asarray(points, dtype=float)
-    for axis in range(2):
-        points = clip_polygon_to_half_space(points, points[:, axis] - lower[axis])
-        points = clip_polygon_to_half_space(points, upper[axis] - points[:, axis])
-    return points
 
 
 def project_ground_polygon(

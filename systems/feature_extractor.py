@@ -73,10 +73,10 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
+from model.clipping import clip_polygon_to_box
 from model.frames import R_BC, rotation_x, rotation_y
 from model.polygon import polygon_state
 from model.status import FeatureStatus
-from systems.camera import clip_polygon_to_box
 
 __all__ = [
     "SegmentationConfig",

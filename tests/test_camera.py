@@ -9,6 +9,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
+from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
 from model.frames import R_BC
 from systems.camera import (
     SAND_RGB,
@@ -16,8 +17,6 @@ from systems.camera import (
     DownwardCamera,
     DownwardCameraConfig,
     GroundRenderer,
-    clip_polygon_to_box,
-    clip_polygon_to_half_space,
     project_ground_polygon,
 )
 from systems.contour_source import (

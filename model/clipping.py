@@ -1,0 +1,72 @@
+"""Polygon clipping: a closed polygon cut by a half-space or a box.
+
+Sutherland-Hodgman clipping, vectorised over the edges. The camera clips a
+ground contour to its near plane and to the image; the extractor clips the
+level-frame outline to a fixed window of the level camera.
+
+Float data only (the result's vertex count depends on the values).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["clip_polygon_to_half_space", "clip_polygon_to_box"]
+
+
+def clip_polygon_to_half_space(points, signed_distance):
+    """Sutherland-Hodgman clipping of a closed polygon to ``distance >= 0``.
+
+    Vectorised: every edge ``(i, i+1)`` contributes its start if inside and
+    its crossing if it crosses, in order.
+
+    Args:
+        points: ``(M, D)`` vertices.
+        signed_distance: ``(M,)`` distance of each vertex to the boundary,
+            positive inside (an affine function of the position).
+
+    Returns:
+        ``(K, D)`` vertices of the clipped polygon (``K`` may be 0).
+
+    Raises:
+        ValueError: if ``points`` is not ``(M, D)`` or ``signed_distance``
+            not ``(M,)``.
+    """
+    points = np.asarray(points, dtype=float)
+    d = np.asarray(signed_distance, dtype=float)
+    if points.ndim != 2 or d.shape != points.shape[:1]:
+        raise ValueError(
+            f"points must be (M, D) and signed_distance (M,), got shapes "
+            f"{points.shape} and {d.shape}"
+        )
+    if points.shape[0] == 0:
+        return points
+    inside = d >= 0
+    if np.all(inside):
+        return points
+    d_next = np.roll(d, -1)
+    points_next = np.roll(points, -1, axis=0)
+    crosses = inside != (d_next >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = np.where(crosses, d / (d - d_next), 0.0)
+    crossing = points + fraction[:, None] * (points_next - points)
+    candidates = np.stack([points, crossing], axis=1)
+    keep = np.stack([inside, crosses], axis=1)
+    return candidates[keep]
+
+
+def clip_polygon_to_box(points, lower, upper):
+    """Clips a closed 2-D polygon to the box ``lower <= p <= upper``.
+
+    Args:
+        points: ``(M, 2)`` vertices.
+        lower, upper: ``(2,)`` corners of the box.
+
+    Returns:
+        ``(K, 2)`` vertices of the clipped polygon (``K`` may be 0).
+    """
+    points = np.asarray(points, dtype=float)
+    for axis in range(2):
+        points = clip_polygon_to_half_space(points, points[:, axis] - lower[axis])
+        points = clip_polygon_to_half_space(points, upper[axis] - points[:, axis])
+    return points
