@@ -33,7 +33,6 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from systems.camera import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
-from systems.contour_source import CoastlineConfig, contour_at, deformable_target_preset
 from systems.feature_extractor import (
     ContourFeatureTracker,
     ExtractorConfig,
@@ -41,6 +40,7 @@ from systems.feature_extractor import (
     region_outline,
     segment_region,
 )
+from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
 
 __all__ = ["main"]
 

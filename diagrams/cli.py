@@ -8,7 +8,7 @@ from pydrake.geometry import Meshcat
 from diagrams.outputs import WriteRunOutputs
 from diagrams.scenarios import overrides_to_yaml
 from diagrams.simulation import RunScenario
-from systems.contour_source import contour_at
+from vision.contours import contour_at
 
 __all__ = [
     "add_common_arguments",

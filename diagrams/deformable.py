@@ -21,10 +21,11 @@ from pydrake.systems.primitives import LogVectorOutput
 from diagrams.ground import AddPlainGround
 from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import DeformableTargetScenario
-from systems.contour_source import EvolvingContourSource, num_contour_points
+from systems.contour_source import EvolvingContourSource
 from systems.free_camera import FreeFlyingCamera
 from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
+from vision.contours import num_contour_points
 
 __all__ = ["DeformableTargetDiagram", "MakeDeformableTargetDiagram"]
 

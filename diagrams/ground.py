@@ -23,7 +23,7 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RotationMatrix
 
-from systems.contour_source import CoastlineConfig, contour_at
+from vision.contours import CoastlineConfig, contour_at
 
 __all__ = ["AddCoastlineGround", "AddPlainGround", "write_sea_obj"]
 

@@ -21,15 +21,15 @@ from control.config import BarrierConfig, MpcConfig
 from model.camera import CameraIntrinsics
 from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
-from systems.contour_source import (
+from systems.feature_extractor import ExtractorConfig
+from systems.moments_ibvs import MomentsIbvsConfig
+from systems.quadrotor_plant import QuadrotorParams
+from vision.contours import (
     DEFORMABLE_TARGET_PRESETS,
     CoastlineConfig,
     DeformableTargetConfig,
     deformable_target_preset,
 )
-from systems.feature_extractor import ExtractorConfig
-from systems.moments_ibvs import MomentsIbvsConfig
-from systems.quadrotor_plant import QuadrotorParams
 
 __all__ = [
     "VisualizationConfig",

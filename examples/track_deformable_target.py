@@ -23,7 +23,7 @@ from pydrake.geometry import StartMeshcat
 from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.deformable import MakeDeformableTargetDiagram
 from diagrams.scenarios import DeformableTargetScenario, LoadScenario
-from systems.contour_source import DEFORMABLE_TARGET_PRESETS
+from vision.contours import DEFORMABLE_TARGET_PRESETS
 
 
 def main(argv=None):

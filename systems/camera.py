@@ -3,10 +3,10 @@
 The camera sits at the body origin, mounted by ``R_BC`` (model/frames.py):
 its image top is the drone's forward direction. The ground is the plane
 ``z = 0`` of W; the contour (a closed polygon on it, see
-``systems/contour_source.py``) bounds the *region* (the sea, or a target),
-the rest is *background* (land, or the ground around a target). Both are
-drawn in distinct colours with a texture fixed to the ground, so the image
-moves as the camera does.
+``vision/contours.py``) bounds the *region* (the sea, or a target), the
+rest is *background* (land, or the ground around a target). Both are drawn
+in distinct colours with a texture fixed to the ground, so the image moves
+as the camera does.
 
 Rendering (:class:`GroundRenderer`, the pure core):
 

@@ -19,13 +19,9 @@ from systems.camera import (
     GroundRenderer,
     project_ground_polygon,
 )
-from systems.contour_source import (
-    CoastlineConfig,
-    EvolvingContourSource,
-    contour_at,
-    num_contour_points,
-)
+from systems.contour_source import EvolvingContourSource
 from systems.free_camera import FreeFlyingCamera
+from vision.contours import CoastlineConfig, contour_at, num_contour_points
 
 
 def _area(p):

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from systems.contour_source import (
+from systems.contour_source import EvolvingContourSource
+from vision.contours import (
     DEFORMABLE_TARGET_PRESETS,
     CoastlineConfig,
     DeformableTargetConfig,
-    EvolvingContourSource,
     WaveTrain,
     contour_at,
     deformable_target_preset,

@@ -44,13 +44,7 @@ from systems.camera import (
     GroundRenderer,
     project_ground_polygon,
 )
-from systems.contour_source import (
-    CoastlineConfig,
-    EvolvingContourSource,
-    contour_at,
-    deformable_target_preset,
-    num_contour_points,
-)
+from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import (
     ContourFeatureExtractor,
     ContourFeatureTracker,
@@ -59,6 +53,12 @@ from systems.feature_extractor import (
     polygon_from_outline,
 )
 from systems.free_camera import FreeFlyingCamera
+from vision.contours import (
+    CoastlineConfig,
+    contour_at,
+    deformable_target_preset,
+    num_contour_points,
+)
 
 F = CameraIntrinsics().fx
 
