@@ -32,7 +32,6 @@ import cv2
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from systems.camera import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 from systems.feature_extractor import (
     ContourFeatureTracker,
     ExtractorConfig,
@@ -41,6 +40,7 @@ from systems.feature_extractor import (
     segment_region,
 )
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 
 __all__ = ["main"]
 

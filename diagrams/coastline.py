@@ -27,7 +27,6 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOut
 from diagrams.ground import AddCoastlineGround
 from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import CoastlineTrackingScenario
-from systems.camera import GroundRenderer
 from systems.cascaded_pid import CascadedPidController
 from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureTracker
@@ -36,6 +35,7 @@ from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 from vision.contours import contour_at, num_contour_points
+from vision.rendering import GroundRenderer
 
 __all__ = [
     "CoastlineTrackingDiagram",

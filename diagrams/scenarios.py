@@ -19,7 +19,6 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from control.config import BarrierConfig, MpcConfig
 from model.camera import CameraIntrinsics
-from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
 from systems.feature_extractor import ExtractorConfig
 from systems.moments_ibvs import MomentsIbvsConfig
@@ -30,6 +29,7 @@ from vision.contours import (
     DeformableTargetConfig,
     deformable_target_preset,
 )
+from vision.rendering import DownwardCameraConfig
 
 __all__ = [
     "VisualizationConfig",

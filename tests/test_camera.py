@@ -11,17 +11,17 @@ from pydrake.systems.sensors import ImageRgba8U
 from model.camera import CameraIntrinsics
 from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
 from model.frames import R_BC
-from systems.camera import (
+from systems.camera import DownwardCamera
+from systems.contour_source import EvolvingContourSource
+from systems.free_camera import FreeFlyingCamera
+from vision.contours import CoastlineConfig, contour_at, num_contour_points
+from vision.rendering import (
     SAND_RGB,
     SEA_RGB,
-    DownwardCamera,
     DownwardCameraConfig,
     GroundRenderer,
     project_ground_polygon,
 )
-from systems.contour_source import EvolvingContourSource
-from systems.free_camera import FreeFlyingCamera
-from vision.contours import CoastlineConfig, contour_at, num_contour_points
 
 
 def _area(p):

@@ -35,15 +35,7 @@ from model.frames import (
 )
 from model.polygon import polygon_state
 from model.status import FeatureStatus
-from systems.camera import (
-    GRASS_RGB,
-    SEA_RGB,
-    TARGET_RGB,
-    DownwardCamera,
-    DownwardCameraConfig,
-    GroundRenderer,
-    project_ground_polygon,
-)
+from systems.camera import DownwardCamera
 from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import (
     ContourFeatureExtractor,
@@ -58,6 +50,14 @@ from vision.contours import (
     contour_at,
     deformable_target_preset,
     num_contour_points,
+)
+from vision.rendering import (
+    GRASS_RGB,
+    SEA_RGB,
+    TARGET_RGB,
+    DownwardCameraConfig,
+    GroundRenderer,
+    project_ground_polygon,
 )
 
 F = CameraIntrinsics().fx

@@ -1,0 +1,280 @@
+"""The downward camera's image of the ground: a pure renderer.
+
+The camera sits at the body origin, mounted by ``R_BC`` (model/frames.py):
+its image top is the drone's forward direction. The ground is the plane
+``z = 0`` of W; the contour (a closed polygon on it, see
+``vision/contours.py``) bounds the *region* (the sea, or a target), the
+rest is *background* (land, or the ground around a target). Both are drawn
+in distinct colours with a texture fixed to the ground, so the image moves
+as the camera does.
+
+Rendering (:class:`GroundRenderer`, the pure core of
+``systems/camera.py``'s ``DownwardCamera``):
+
+1. express the contour in C, clip it to the near plane ``Z >= near``
+   (Sutherland-Hodgman, model/clipping.py, so points behind a tilted camera
+   never fold back), project it with the true intrinsics and clip it to the
+   image (plus a margin) in pixels (:func:`project_ground_polygon`);
+2. fill it with ``cv2.fillPoly`` at ``supersampling`` times the resolution
+   and average down (``INTER_AREA``): an anti-aliased coverage whose edge is
+   within ``0.5 / supersampling`` px of the true one;
+3. warp two seeded, periodic texture tiles onto the image through the
+   ground-to-image homography and blend them by the coverage;
+4. optionally blur (Gaussian, ``blur_sigma``) and add Gaussian noise seeded
+   by ``(seed, frame index)``, so a seed reproduces every frame exactly.
+
+Pixel coordinates are continuous, with pixel ``(i, j)`` covering ``[i, i+1)
+x [j, j+1)`` (as ``CameraIntrinsics.normalized_bounds``); OpenCV's integer
+coordinates are pixel centres, ``u_cv = u - 0.5``.
+"""
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+
+from model._validation import require
+from model.camera import CameraIntrinsics
+from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
+from model.frames import R_BC
+
+__all__ = [
+    "SEA_RGB",
+    "SAND_RGB",
+    "TARGET_RGB",
+    "GRASS_RGB",
+    "DownwardCameraConfig",
+    "project_ground_polygon",
+    "GroundRenderer",
+]
+
+# Colours [R, G, B] of the coastline (sea region, sand background) and of a
+# deformable target (a dark-blue slick on grass). The extractor's default
+# segmentation (blue minus red) separates both pairs.
+SEA_RGB = [30, 95, 150]
+SAND_RGB = [194, 178, 128]
+TARGET_RGB = [40, 50, 160]
+GRASS_RGB = [95, 130, 60]
+
+_ROTATION_BC = RotationMatrix(R_BC)
+
+
+def _is_rgb(value) -> bool:
+    return len(value) == 3 and all(int(v) == v and 0 <= v <= 255 for v in value)
+
+
+@dataclasses.dataclass
+class DownwardCameraConfig:
+    """The camera's optics, frame rate and rendering.
+
+    Raises ``ValueError`` naming the field for an invalid value.
+    """
+
+    intrinsics: CameraIntrinsics = dataclasses.field(
+        default_factory=CameraIntrinsics
+    )  # the true intrinsics and image size
+    frame_rate: float = 30.0  # [Hz]
+    region_rgb: list[int] = dataclasses.field(
+        default_factory=lambda: list(SEA_RGB)
+    )  # inside the contour [0-255]
+    background_rgb: list[int] = dataclasses.field(
+        default_factory=lambda: list(SAND_RGB)
+    )  # outside the contour [0-255]
+    texture_contrast: float = 0.2  # peak relative brightness change [fraction]
+    texture_scale: float = 1.0  # size of the ground texture's blobs [m]
+    noise_std: float = 0.0  # sensor noise, standard deviation [0-255 levels]
+    blur_sigma: float = 0.0  # Gaussian blur, 0 for none [px]
+    supersampling: int = 4  # fill resolution factor for anti-aliasing [-]
+    near_distance: float = 0.05  # near clipping plane along the optical axis [m]
+    seed: int = 0  # seeds the textures and the noise
+
+    def __post_init__(self):
+        owner = "DownwardCameraConfig"
+        require(
+            isinstance(self.intrinsics, CameraIntrinsics),
+            owner,
+            "intrinsics",
+            type(self.intrinsics).__name__,
+            "a CameraIntrinsics",
+        )
+        for name in ("region_rgb", "background_rgb"):
+            value = getattr(self, name)
+            require(_is_rgb(value), owner, name, value, "three integers in [0, 255]")
+        for name in ("frame_rate", "texture_scale", "near_distance"):
+            value = getattr(self, name)
+            require(math.isfinite(value) and value > 0, owner, name, value, "positive")
+        for name in ("noise_std", "blur_sigma"):
+            value = getattr(self, name)
+            require(
+                math.isfinite(value) and value >= 0, owner, name, value, "non-negative"
+            )
+        require(
+            0 <= self.texture_contrast < 1,
+            owner,
+            "texture_contrast",
+            self.texture_contrast,
+            "in [0, 1)",
+        )
+        require(
+            int(self.supersampling) == self.supersampling
+            and 1 <= self.supersampling <= 8,
+            owner,
+            "supersampling",
+            self.supersampling,
+            "an integer in [1, 8]",
+        )
+
+
+def project_ground_polygon(
+    intrinsics: CameraIntrinsics,
+    X_WC: RigidTransform,
+    p_WP,
+    near_distance=0.05,
+    margin=None,
+):
+    """The pixel polygon a camera sees of a closed polygon in W.
+
+    Args:
+        intrinsics: the camera's intrinsics.
+        X_WC: the camera's pose in W.
+        p_WP: ``(M, 3)`` polygon vertices in W [m].
+        near_distance: near clipping plane along the optical axis [m].
+        margin: if given, also clip to the image enlarged by this many
+            pixels on each side (0: exactly the image) [px].
+
+    Returns:
+        ``(K, 2)`` continuous pixel coordinates ``(u, v)`` of the visible
+        part (``K = 0`` when none is in front of the camera).
+    """
+    p_CP = X_WC.inverse().multiply(np.asarray(p_WP, dtype=float).T).T
+    p_CP = clip_polygon_to_half_space(p_CP, p_CP[:, 2] - near_distance)
+    if p_CP.shape[0] == 0:
+        return np.zeros((0, 2))
+    uv = intrinsics.normalized_to_pixel(p_CP[:, :2] / p_CP[:, 2:3])
+    if margin is not None:
+        uv = clip_polygon_to_box(
+            uv,
+            (-margin, -margin),
+            (intrinsics.width + margin, intrinsics.height + margin),
+        )
+    return uv
+
+
+def _periodic_noise_tile(rng, size: int, blob_texels: float):
+    """A ``(size, size)`` float32 tile of smooth noise in ``[-1, 1]`` that
+    repeats seamlessly (low-pass filtered in the Fourier domain)."""
+    white = rng.standard_normal((size, size))
+    frequency = np.fft.fftfreq(size)
+    f2 = frequency[:, None] ** 2 + frequency[None, :] ** 2
+    smooth = np.real(
+        np.fft.ifft2(np.fft.fft2(white) * np.exp(-2 * (np.pi * blob_texels) ** 2 * f2))
+    )
+    return (smooth / np.max(np.abs(smooth))).astype(np.float32)
+
+
+class GroundRenderer:
+    """Renders what the downward camera sees.
+
+    Args:
+        config: the :class:`DownwardCameraConfig` (copied).
+    """
+
+    # Texels across one blob of the texture, and across the repeating tile.
+    _TEXELS_PER_BLOB = 6.0
+    _TILE_TEXELS = 256
+
+    def __init__(self, config: DownwardCameraConfig | None = None):
+        self.config = dataclasses.replace(config or DownwardCameraConfig())
+        rng = np.random.default_rng([self.config.seed, 0])
+        self._tiles = np.stack(
+            [
+                _periodic_noise_tile(rng, self._TILE_TEXELS, self._TEXELS_PER_BLOB)
+                for _ in range(2)
+            ],
+            axis=-1,
+        )
+        self._texel_size = self.config.texture_scale / self._TEXELS_PER_BLOB  # [m]
+        self._contrast = np.float32(self.config.texture_contrast)
+
+    def frame_index(self, t: float) -> int:
+        """The index of the frame taken at time ``t`` [s] (seeds its noise)."""
+        return int(round(t * self.config.frame_rate))
+
+    def region_coverage(self, X_WC: RigidTransform, p_WP):
+        """The ``(h, w)`` float32 fraction of each pixel inside the polygon."""
+        intrinsics = self.config.intrinsics
+        s = self.config.supersampling
+        uv = project_ground_polygon(
+            intrinsics, X_WC, p_WP, self.config.near_distance, margin=4.0
+        )
+        mask = np.zeros((intrinsics.height * s, intrinsics.width * s), np.uint8)
+        if uv.shape[0] >= 3:
+            points = np.round((uv * s - 0.5) * 16.0).astype(np.int32)
+            cv2.fillPoly(mask, [points], 255, lineType=cv2.LINE_8, shift=4)
+        if s > 1:
+            mask = cv2.resize(
+                mask,
+                (intrinsics.width, intrinsics.height),
+                interpolation=cv2.INTER_AREA,
+            )
+        return mask.astype(np.float32) * np.float32(1.0 / 255.0)
+
+    def _texture(self, X_WC: RigidTransform):
+        """``(h, w, 2)`` texture values of the ground seen at each pixel."""
+        intrinsics = self.config.intrinsics
+        R_CW = X_WC.rotation().inverse().matrix()
+        p_CW_C = -R_CW @ X_WC.translation()
+        # Ground (X, Y, 1) -> image, and texel -> ground, and OpenCV pixel
+        # centres -> continuous pixels.
+        H_image_ground = intrinsics.camera_matrix() @ np.column_stack(
+            [R_CW[:, 0], R_CW[:, 1], p_CW_C]
+        )
+        ground_from_texel = np.diag([self._texel_size, self._texel_size, 1.0])
+        continuous_from_cv = np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1.0]])
+        H_texel_from_cv = np.linalg.solve(
+            H_image_ground @ ground_from_texel, continuous_from_cv
+        )
+        return cv2.warpPerspective(
+            self._tiles,
+            H_texel_from_cv,
+            (intrinsics.width, intrinsics.height),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_WRAP,
+        )
+
+    def render(self, X_WB: RigidTransform, p_WP, t: float = 0.0):
+        """The ``(h, w, 4)`` uint8 RGBA image at time ``t``.
+
+        Args:
+            X_WB: the body pose; the camera is at its origin, ``R_BC``.
+            p_WP: ``(M, 3)`` contour vertices on the ground in W [m].
+            t: time [s], which picks the frame's noise.
+        """
+        X_WC = RigidTransform(
+            X_WB.rotation().multiply(_ROTATION_BC), X_WB.translation()
+        )
+        coverage = self.region_coverage(X_WC, p_WP)
+        texture = self._texture(X_WC)
+        # Per channel k: background_k (1 + c T_b)(1 - a) + region_k (1 + c T_r) a.
+        background = (1.0 + self._contrast * texture[..., 1]) * (1.0 - coverage)
+        region = (1.0 + self._contrast * texture[..., 0]) * coverage
+        rgb = cv2.merge(
+            [
+                cv2.addWeighted(background, b, region, r, 0.0)
+                for b, r in zip(
+                    self.config.background_rgb, self.config.region_rgb, strict=True
+                )
+            ]
+        )
+        if self.config.blur_sigma > 0:
+            rgb = cv2.GaussianBlur(rgb, (0, 0), self.config.blur_sigma)
+        if self.config.noise_std > 0:
+            rng = np.random.default_rng([self.config.seed, 1, self.frame_index(t)])
+            rgb += np.float32(self.config.noise_std) * rng.standard_normal(
+                rgb.shape, dtype=np.float32
+            )
+        # Round and saturate to [0, 255]; alpha is opaque.
+        rgb = cv2.convertScaleAbs(cv2.max(rgb, 0.0))
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
