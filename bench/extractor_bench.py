@@ -19,7 +19,7 @@ scene, for the default configuration and for variants side by side:
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
   moment-based baseline computes.
 
-Goal (issue 4): p99 under 0.5 ms. Run: ``python bench/extractor_bench.py``.
+Goal: p99 under 0.5 ms a frame. Run: ``python bench/extractor_bench.py``.
 """
 
 import argparse
@@ -32,15 +32,11 @@ import cv2
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from systems.feature_extractor import (
-    ContourFeatureTracker,
-    ExtractorConfig,
-    SegmentationConfig,
-    region_outline,
-    segment_region,
-)
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.outline import region_outline
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.segmentation import SegmentationConfig, segment_region
+from vision.tracking import ContourFeatureTracker, ExtractorConfig
 
 __all__ = ["main"]
 

@@ -29,13 +29,13 @@ from diagrams.loop import AddMeshcat, AddSensingAndControl, ConfigureMeshcatView
 from diagrams.scenarios import CoastlineTrackingScenario
 from systems.cascaded_pid import CascadedPidController
 from systems.contour_source import EvolvingContourSource
-from systems.feature_extractor import ContourFeatureTracker
 from systems.level_camera_twist import LevelCameraTwist
 from systems.moments_ibvs import MomentsIbvs
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 from vision.contours import contour_at, num_contour_points
 from vision.rendering import GroundRenderer
+from vision.tracking import ContourFeatureTracker
 
 __all__ = [
     "CoastlineTrackingDiagram",

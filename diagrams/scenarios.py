@@ -20,7 +20,6 @@ from pydrake.systems.analysis import SimulatorConfig
 from control.config import BarrierConfig, MpcConfig
 from model.camera import CameraIntrinsics
 from systems.cascaded_pid import CascadedPidGains
-from systems.feature_extractor import ExtractorConfig
 from systems.moments_ibvs import MomentsIbvsConfig
 from systems.quadrotor_plant import QuadrotorParams
 from vision.contours import (
@@ -30,6 +29,7 @@ from vision.contours import (
     deformable_target_preset,
 )
 from vision.rendering import DownwardCameraConfig
+from vision.tracking import ExtractorConfig
 
 __all__ = [
     "VisualizationConfig",

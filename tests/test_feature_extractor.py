@@ -37,13 +37,7 @@ from model.polygon import polygon_state
 from model.status import FeatureStatus
 from systems.camera import DownwardCamera
 from systems.contour_source import EvolvingContourSource
-from systems.feature_extractor import (
-    ContourFeatureExtractor,
-    ContourFeatureTracker,
-    ExtractorConfig,
-    Outline,
-    polygon_from_outline,
-)
+from systems.feature_extractor import ContourFeatureExtractor
 from systems.free_camera import FreeFlyingCamera
 from vision.contours import (
     CoastlineConfig,
@@ -51,6 +45,7 @@ from vision.contours import (
     deformable_target_preset,
     num_contour_points,
 )
+from vision.outline import Outline
 from vision.rendering import (
     GRASS_RGB,
     SEA_RGB,
@@ -59,6 +54,8 @@ from vision.rendering import (
     GroundRenderer,
     project_ground_polygon,
 )
+from vision.resampling import polygon_from_outline
+from vision.tracking import ContourFeatureTracker, ExtractorConfig
 
 F = CameraIntrinsics().fx
 
@@ -456,3 +453,11 @@ def test_extractor_system_without_image_delay_and_bad_arguments():
     assert extractor.get_depth_output_port().Eval(context)[0] == pytest.approx(12.0)
     with pytest.raises(ValueError, match="image_delay"):
         ContourFeatureExtractor(image_delay=2)
+
+
+def test_tracker_rejects_a_bad_camera_twist():
+    tracker = ContourFeatureTracker()
+    black = np.zeros((480, 720, 4), np.uint8)
+    for bad in ([0.0] * 5, [0.0, 0.0, np.nan, 0.0, 0.0, 0.0]):
+        with pytest.raises(ValueError, match="camera_twist"):
+            tracker.process(black, camera_twist=bad)

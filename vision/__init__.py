@@ -2,10 +2,23 @@
 
 - ``contours``: the evolving ground contours (coastline, deformable
   targets) as pure functions of time;
-- ``rendering``: the downward camera's image of the ground.
+- ``rendering``: the downward camera's image of the ground;
+- ``segmentation``, ``outline``, ``resampling``: from an image to the
+  paper's ``N`` ordered vertices;
+- ``target_motion``: the target's own image motion (the paper's raw
+  estimate);
+- ``tracking``: the per-frame feature tracker that chains them.
 
 Modules here import ``model`` and libraries (numpy, OpenCV, ``pydrake``
 value types), never ``systems`` or ``diagrams``.
 """
 
-__all__ = ["contours", "rendering"]
+__all__ = [
+    "contours",
+    "outline",
+    "rendering",
+    "resampling",
+    "segmentation",
+    "target_motion",
+    "tracking",
+]

@@ -1,0 +1,94 @@
+"""The raw target-motion estimate of eq. (velocity_errors_ekf) and its memory."""
+
+import numpy as np
+import pytest
+
+from model.interaction import point_interaction_matrix
+from vision.target_motion import RawTargetMotion, image_flow, raw_target_motion
+
+RNG = np.random.default_rng(7)
+NU = np.array([0.3, -0.2, 0.1, 0.05, -0.04, 0.2])
+
+
+def _polygon(offset=(0.0, 0.0), scale=0.2, n=6):
+    angle = 2.0 * np.pi * np.arange(n) / n
+    return np.asarray(offset) + scale * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+
+
+def _mean_point_flow(s, Z, nu):
+    """Rows 1-2 of g times nu, written out: the mean of the points' flows."""
+    x, y = s[:, 0], s[:, 1]
+    vx, vy, vz, wx, wy, wz = nu
+    return np.array(
+        [
+            -vx / Z
+            + x.mean() * vz / Z
+            + (x * y).mean() * wx
+            - (1.0 + (x * x).mean()) * wy
+            + y.mean() * wz,
+            -vy / Z
+            + y.mean() * vz / Z
+            + (1.0 + (y * y).mean()) * wx
+            - (x * y).mean() * wy
+            - x.mean() * wz,
+        ]
+    )
+
+
+def test_image_flow_is_the_point_interaction_matrix_times_the_twist():
+    s = RNG.uniform(-0.8, 0.8, (5, 2))
+    flow = image_flow(s, 7.0, NU)
+    expected = [point_interaction_matrix(x, y, 7.0) @ NU for x, y in s]
+    np.testing.assert_allclose(flow, expected, rtol=1e-14, atol=1e-15)
+
+
+def test_raw_estimate_is_the_centroid_rate_minus_the_camera_flow():
+    previous = _polygon((0.1, -0.05)) + RNG.normal(0.0, 0.01, (6, 2))
+    current = previous + [0.02, 0.01] + RNG.normal(0.0, 0.002, (6, 2))
+    dt, Z0, Z1 = 1.0 / 30.0, 12.0, 12.4
+    rate = (current.mean(axis=0) - previous.mean(axis=0)) / dt
+    expected = rate - _mean_point_flow(0.5 * (current + previous), 0.5 * (Z0 + Z1), NU)
+    estimate = raw_target_motion(current, previous, dt, Z1, Z0, NU)
+    np.testing.assert_allclose(estimate, expected, rtol=1e-12, atol=1e-14)
+    # Without a twist it is the plain finite difference.
+    np.testing.assert_allclose(
+        raw_target_motion(current, previous, dt, Z1, Z0), rate, rtol=1e-14
+    )
+
+
+def test_a_static_target_under_a_moving_camera_has_no_motion_of_its_own():
+    """Points moved by the camera's flow alone: the estimate is near zero
+    (second order in the step)."""
+    previous, Z, dt = _polygon((0.05, 0.1)), 10.0, 1e-3
+    current = previous + dt * image_flow(previous, Z, NU)
+    estimate = raw_target_motion(current, previous, dt, Z, Z, NU)
+    assert np.abs(estimate).max() < 1e-3 * np.abs(image_flow(previous, Z, NU)).max()
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.1, np.nan, np.inf])
+def test_bad_interval_raises(dt):
+    with pytest.raises(ValueError, match="dt"):
+        raw_target_motion(_polygon(), _polygon(), dt, 10.0, 10.0)
+
+
+def test_memory_updates_between_consecutive_polygons_and_holds_otherwise():
+    N = 6
+    motion = RawTargetMotion(N)
+    np.testing.assert_array_equal(motion.estimate, np.zeros(2 * N))
+    first, second = _polygon(), _polygon((0.03, 0.0))
+    # The first polygon has no predecessor: zero.
+    np.testing.assert_array_equal(motion.update(first, 10.0, 0.0), np.zeros(2 * N))
+    estimate = motion.update(second, 10.0, 0.1, NU)
+    expected = raw_target_motion(second, first, 0.1, 10.0, 10.0, NU)
+    np.testing.assert_allclose(estimate, np.tile(expected, N), rtol=1e-14)
+    # Held: re-anchored, time not advancing, and after an interruption.
+    third = _polygon((0.5, 0.0))
+    assert motion.update(third, 10.0, 0.2, NU, reanchored=True) is estimate
+    assert motion.update(third, 10.0, 0.2, NU) is estimate
+    motion.interrupt()
+    assert motion.update(_polygon((0.9, 0.0)), 10.0, 0.3, NU) is estimate
+    # The pair after an interruption counts again.
+    moved = motion.update(_polygon((0.91, 0.0)), 10.0, 0.4)
+    np.testing.assert_allclose(moved[:2], [0.1, 0.0], rtol=1e-9)
+    motion.reset()
+    np.testing.assert_array_equal(motion.estimate, np.zeros(2 * N))

@@ -1,0 +1,103 @@
+"""The region's outline: from a binary mask to a closed polygon.
+
+:func:`region_outline` takes the largest outer contour of the mask
+(``cv2.findContours``, ``RETR_EXTERNAL``). Contour points are the centres
+of the region's boundary pixels, inside the true edge by half a pixel along
+the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
+|n_y|)`` mask pixels (a miter offset), which removes that bias.
+
+:class:`Outline` holds a closed outline, oriented to positive signed area,
+with its arc lengths, area and area centroid (model/polygon.py).
+"""
+
+import cv2
+import numpy as np
+
+from model.polygon import area_centroid, signed_area
+
+__all__ = ["Outline", "region_outline"]
+
+
+class Outline:
+    """A closed outline with its arc lengths, area and area centroid.
+
+    Args:
+        points: ``(K, 2)`` vertices, K >= 3, oriented to positive signed
+            area here (reversed about the first vertex if needed).
+
+    Raises:
+        ValueError: for fewer than 3 vertices, a non-finite coordinate or a
+            degenerate outline (area not above ``model.polygon.MIN_AREA``).
+    """
+
+    def __init__(self, points):
+        points = np.asarray(points, dtype=float)
+        area = float(signed_area(points))
+        if area < 0:
+            points = np.concatenate([points[:1], points[:0:-1]])
+            area = -area
+        self.points = points
+        self.closed = np.concatenate([points, points[:1]])
+        self.segment = self.closed[1:] - self.closed[:-1]
+        self.cumulative = np.concatenate(
+            [[0.0], np.cumsum(np.hypot(self.segment[:, 0], self.segment[:, 1]))]
+        )
+        self.perimeter = float(self.cumulative[-1])
+        self.area = area
+        self.centroid = area_centroid(points)
+
+    def at(self, arcs):
+        """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
+        arcs = np.mod(arcs, self.perimeter)
+        return np.stack(
+            [
+                np.interp(arcs, self.cumulative, self.closed[:, 0]),
+                np.interp(arcs, self.cumulative, self.closed[:, 1]),
+            ],
+            axis=-1,
+        )
+
+
+def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
+    """The largest region's outline, corrected to its true edge.
+
+    Args:
+        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
+        downsample: the mask's resolution divisor: outline points are
+            returned in pixels of the full image.
+        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
+            the pixel staircase so that arc lengths are those of the edge
+            (0 for none) [mask px].
+
+    Returns:
+        ``None`` if no region of 3 vertices or more is found, else
+        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
+        with positive signed area, and whether the region touches the
+        image border.
+    """
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    contour = max(contours, key=cv2.contourArea)
+    height, width = mask.shape
+    raw = contour[:, 0, :]
+    touches = bool(
+        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
+    )
+    if approximation > 0:
+        contour = cv2.approxPolyDP(contour, approximation, closed=True)
+    if contour.shape[0] < 3:
+        return None
+    points = contour[:, 0, :].astype(float) + 0.5
+    if cv2.contourArea(contour, oriented=True) < 0:
+        points = points[::-1]
+    # Miter offset of each vertex: every edge moves out by its delta(n).
+    edge = np.concatenate([points[1:], points[:1]]) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
+    delta = 0.5 * np.max(np.abs(normal), axis=1)
+    normal_in = np.concatenate([normal[-1:], normal[:-1]])
+    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
+    denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
+    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
+    return points * downsample, touches

@@ -1,0 +1,322 @@
+"""From a colour image to the paper's polygon features: one frame at a time.
+
+Pipeline (:class:`ContourFeatureTracker`, one call a frame, memory between
+frames):
+
+1. **Segment** (vision/segmentation.py) at ``1/downsample`` resolution.
+2. **Outline** (vision/outline.py): the largest outer contour, corrected to
+   the region's true edge. Status: ``LOST`` when nothing is found, the
+   region is smaller than ``min_region_area`` or covers more than
+   ``max_coverage`` of the image (its boundary is out of view); ``PARTIAL``
+   when it touches the image border (the normal case for a coastline: the
+   polygon is the outline of the region *clipped by the image*, border
+   segments included).
+3. **Normalize and level**: pixels to normalized coordinates with the
+   *extractor's* intrinsics (possibly wrong, for calibration studies), then
+   to the level frame V with the attitude (``camera_to_level_points``, the
+   paper's level-frame mapping): the outline is what a camera with zero
+   roll and pitch at the same place would see. Rays that are not in front
+   of V make the frame ``DEGENERATE``. With ``level_window_inset > 0`` the
+   outline is then clipped (model/clipping.py) to a fixed window of V inset
+   from the image borders: a region the image border cuts (a coastline's
+   sea) keeps its shape when the drone rolls and pitches, which the image
+   border alone, tilted with the camera, would not give.
+4. **Resample** (vision/resampling.py) the closed outline in V to exactly
+   ``N`` vertices about an anchor. **Reference rule.** On the first frame,
+   and whenever ``|a|`` would exceed ``max_reference_angle`` (60 degrees by
+   default), the anchor is the reference rule's (``initial_anchor``): ``a``
+   starts near 0 and ``|E1| >= |E| cos(60 deg)`` keeps ``tan(a)`` off its
+   singularity. On every other frame the anchor is the outline point
+   nearest to the previous anchor *predicted*: moved by the outline
+   centroid's displacement plus the rotation and scaling about it that the
+   camera's own twist causes (the interaction matrix over the frame
+   interval). So the vertices move continuously and ``a`` follows the
+   camera's yaw as g predicts. A target's *own* rotation is followed only
+   as far as its shape pins the nearest point (partly for lobed shapes,
+   little for smooth ovals): the tracker does not estimate it. A
+   re-anchoring is the only jump of ``a``; the frame reports it
+   (``FeatureFrame.reanchored``).
+5. **State** ``x~ = [xbar, ybar, log(area), tan(a)]`` (model/polygon.py); a
+   polygon whose area or angle denominator is degenerate is ``DEGENERATE``.
+   ``depth`` is the altitude (the paper's altimeter depth, equal for all
+   vertices; exact for level ground in V).
+6. **Target motion** (vision/target_motion.py, the paper's eq.
+   (velocity_errors_ekf)): the finite-differenced vertex mean minus the
+   motion the camera caused, with ``nu_hat`` the applied twist in V. It is
+   updated only between two consecutive frames with features and no
+   re-anchoring, held otherwise.
+
+Frames without features (``LOST``, ``DEGENERATE``) hold the last valid
+vertices, state and motion; before any, a regular N-gon of radius 0.1
+centred in the image stands in. Nothing non-finite is ever returned.
+"""
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+
+from model._validation import require
+from model.camera import CameraIntrinsics
+from model.clipping import clip_polygon_to_box
+from model.frames import camera_to_level_points
+from model.polygon import angle_terms, polygon_state
+from model.status import FeatureStatus
+from vision.outline import Outline, region_outline
+from vision.resampling import (
+    nearest_outline_point,
+    polygon_from_outline,
+    regular_polygon,
+)
+from vision.segmentation import SegmentationConfig, as_rgb_image, segment_region
+from vision.target_motion import RawTargetMotion, image_flow
+
+__all__ = ["ExtractorConfig", "FeatureFrame", "ContourFeatureTracker"]
+
+# A ray of C whose depth along V's optical axis is not above this (at unit
+# depth in C) is not in front of the level camera: the frame is degenerate.
+_MIN_LEVEL_RAY_DEPTH = 1e-3
+
+
+@dataclasses.dataclass
+class ExtractorConfig:
+    """The feature extractor's parameters.
+
+    Raises ``ValueError`` naming the field for an invalid value.
+    """
+
+    num_vertices: int = 8  # N, the polygon's vertex count
+    segmentation: SegmentationConfig = dataclasses.field(
+        default_factory=SegmentationConfig
+    )
+    min_region_area: float = 100.0  # smaller regions are lost [px^2]
+    max_coverage: float = 0.995  # a larger image fraction is lost [-]
+    max_reference_angle: float = math.pi / 3  # re-anchor beyond |a| [rad]
+    min_depth: float = 0.1  # floor of the depth output [m]
+    frame_rate: float = 30.0  # sampling rate, the camera's [Hz]
+    # Inset of the level-frame window from the image borders [normalized];
+    # 0 for none. The region is clipped to this fixed window of the level
+    # camera V, so a region the image border cuts (a coastline's sea) does
+    # not change shape with roll and pitch; the inset must exceed the image
+    # shift the tilt causes (about tan(tilt)).
+    level_window_inset: float = 0.0
+
+    def __post_init__(self):
+        owner = "ExtractorConfig"
+        require(
+            int(self.num_vertices) == self.num_vertices and self.num_vertices >= 3,
+            owner,
+            "num_vertices",
+            self.num_vertices,
+            "an integer >= 3",
+        )
+        self.num_vertices = int(self.num_vertices)
+        require(
+            isinstance(self.segmentation, SegmentationConfig),
+            owner,
+            "segmentation",
+            type(self.segmentation).__name__,
+            "a SegmentationConfig",
+        )
+        checks = {
+            "min_region_area": (self.min_region_area >= 0, "non-negative"),
+            "max_coverage": (0 < self.max_coverage <= 1, "in (0, 1]"),
+            "max_reference_angle": (
+                0 < self.max_reference_angle < math.pi / 2,
+                "in (0, pi/2)",
+            ),
+            "min_depth": (self.min_depth > 0, "positive"),
+            "frame_rate": (self.frame_rate > 0, "positive"),
+            "level_window_inset": (0 <= self.level_window_inset < 0.9, "in [0, 0.9)"),
+        }
+        for name, (ok, what) in checks.items():
+            value = getattr(self, name)
+            require(math.isfinite(value) and ok, owner, name, value, what)
+
+
+@dataclasses.dataclass
+class FeatureFrame:
+    """What the extractor reports for one frame (all finite)."""
+
+    status: FeatureStatus
+    vertices: np.ndarray  # (N, 2) level-frame normalized coordinates
+    state: np.ndarray  # (4,) [xbar, ybar, log(area), tan(a)]
+    depth: float  # [m]
+    target_motion: np.ndarray  # (2N,) ds/dt of each vertex in V [1/s]
+    reanchored: bool = False  # the reference vertices were re-chosen
+    time: float = 0.0  # when the image was taken [s]
+
+
+def _as_twist(camera_twist):
+    """The twist as a finite ``(6,)`` array, None for None, or an error."""
+    if camera_twist is None:
+        return None
+    twist = np.asarray(camera_twist, dtype=float)
+    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+        raise ValueError(f"camera_twist must be 6 finite numbers, got {camera_twist!r}")
+    return twist
+
+
+class ContourFeatureTracker:
+    """The extractor's pure core: one call a frame, memory between frames.
+
+    Args:
+        config: the :class:`ExtractorConfig` (copied).
+        intrinsics: the intrinsics the extractor *believes* (default the
+            authors' camera); the image size must match the images.
+    """
+
+    def __init__(
+        self,
+        config: ExtractorConfig | None = None,
+        intrinsics: CameraIntrinsics | None = None,
+    ):
+        self.config = dataclasses.replace(config or ExtractorConfig())
+        self.intrinsics = dataclasses.replace(intrinsics or CameraIntrinsics())
+        self._window = None
+        inset = self.config.level_window_inset
+        if inset > 0:
+            x_min, x_max, y_min, y_max = self.intrinsics.field_of_view(inset)
+            self._window = (np.array([x_min, y_min]), np.array([x_max, y_max]))
+        self._motion = RawTargetMotion(self.config.num_vertices)
+        self.reset()
+
+    def reset(self):
+        """Forgets every frame: back to the placeholder polygon, lost."""
+        vertices = regular_polygon(self.config.num_vertices)
+        self._motion.reset()
+        self.last = FeatureFrame(
+            status=FeatureStatus.LOST,
+            vertices=vertices,
+            state=polygon_state(vertices),
+            depth=1.0,
+            target_motion=self._motion.estimate,
+        )
+        self._anchor = None  # (anchor point, outline centroid) in V
+
+    def process(
+        self,
+        image,
+        roll: float = 0.0,
+        pitch: float = 0.0,
+        altitude: float = 1.0,
+        time: float = 0.0,
+        camera_twist=None,
+    ) -> FeatureFrame:
+        """Extracts the features of one frame.
+
+        Args:
+            image: ``ImageRgba8U`` or ``(h, w, 3|4)`` uint8 RGB(A) array.
+            roll, pitch: the body attitude when the image was taken [rad].
+            altitude: the camera's height above the ground [m]; a
+                non-finite value keeps the last depth.
+            time: when the image was taken [s].
+            camera_twist: ``(6,)`` twist of the level camera V applied since
+                the previous frame [m/s, rad/s]; default zero.
+
+        Returns:
+            The :class:`FeatureFrame` (also kept as ``self.last``).
+
+        Raises:
+            TypeError, ValueError: for an image of the wrong type or size.
+            ValueError: for a camera twist that is not 6 finite numbers.
+        """
+        image = as_rgb_image(image, self.intrinsics)
+        camera_twist = _as_twist(camera_twist)
+        depth = self.last.depth
+        if math.isfinite(altitude):
+            depth = max(float(altitude), self.config.min_depth)
+        status, outline = self._outline(image, roll, pitch)
+        reanchored = False
+        if status.has_features:
+            vertices, state, reanchored = self._polygon(
+                outline, time, depth, camera_twist
+            )
+            if vertices is None:
+                status = FeatureStatus.DEGENERATE
+        if not status.has_features:
+            self._motion.interrupt()
+            self.last = dataclasses.replace(
+                self.last, status=status, depth=depth, reanchored=False, time=time
+            )
+            return self.last
+        motion = self._motion.update(vertices, depth, time, camera_twist, reanchored)
+        self.last = FeatureFrame(
+            status, vertices, state, depth, motion, reanchored, time
+        )
+        return self.last
+
+    def _outline(self, image, roll, pitch):
+        """``(status, Outline in V)``; the outline is None without features."""
+        segmentation = self.config.segmentation
+        mask = segment_region(image, segmentation)
+        count = cv2.countNonZero(mask)
+        if (
+            count * segmentation.downsample**2 < self.config.min_region_area
+            or count > self.config.max_coverage * mask.size
+        ):
+            return FeatureStatus.LOST, None
+        found = region_outline(
+            mask, segmentation.downsample, segmentation.outline_tolerance
+        )
+        if found is None:
+            return FeatureStatus.LOST, None
+        outline_px, touches = found
+        s_C = self.intrinsics.pixel_to_normalized(outline_px)
+        if roll != 0.0 or pitch != 0.0:
+            try:
+                s_C = camera_to_level_points(
+                    s_C, roll, pitch, min_depth=_MIN_LEVEL_RAY_DEPTH
+                )
+            except ValueError:
+                return FeatureStatus.DEGENERATE, None
+        if self._window is not None:
+            lower, upper = self._window
+            clipped = clip_polygon_to_box(s_C, lower, upper)
+            if clipped.shape[0] < 3:
+                return FeatureStatus.LOST, None
+            touches = (
+                touches
+                or clipped.shape[0] != s_C.shape[0]
+                or not np.allclose(clipped, s_C)
+            )
+            s_C = clipped
+        try:
+            outline = Outline(s_C)
+        except ValueError:
+            return FeatureStatus.DEGENERATE, None
+        return (FeatureStatus.PARTIAL if touches else FeatureStatus.VALID), outline
+
+    def _polygon(self, outline: Outline, time, depth, camera_twist):
+        """``(vertices, state, reanchored)``, vertices None if degenerate."""
+        N = self.config.num_vertices
+        center = outline.centroid
+        anchor_arc = None
+        if self._anchor is not None:
+            point, previous_center = self._anchor
+            # The anchor moves as the centroid does, plus the rotation and
+            # scaling about it that the camera's own motion causes.
+            predicted = point + center - previous_center
+            dt = time - self.last.time
+            if camera_twist is not None and dt > 0:
+                flow = image_flow(
+                    np.stack([point, previous_center]), depth, camera_twist
+                )
+                predicted += dt * (flow[0] - flow[1])
+            anchor_arc = nearest_outline_point(outline, predicted)
+        reanchored = False
+        vertices, anchor_point = polygon_from_outline(outline, N, anchor_arc)
+        if anchor_arc is None or self._angle_too_large(vertices):
+            reanchored = anchor_arc is not None
+            vertices, anchor_point = polygon_from_outline(outline, N)
+        try:
+            state = polygon_state(vertices)
+        except ValueError:
+            return None, None, False
+        self._anchor = (anchor_point, center)
+        return vertices, state, reanchored
+
+    def _angle_too_large(self, vertices) -> bool:
+        E1, E2 = angle_terms(vertices)
+        return abs(math.atan2(E2, E1)) > self.config.max_reference_angle
