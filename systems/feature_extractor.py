@@ -7,6 +7,9 @@ inputs at the camera's frame rate, pairs each image with the pose and twist
 of the moment it was taken, and holds the tracker's frame as discrete state.
 """
 
+import math
+import numbers
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -67,7 +70,7 @@ class ContourFeatureExtractor(LeafSystem):
     ybar, log(area), tan(a)]`` are in V's normalized coordinates; ``depth``
     (1) [m]; ``status`` (1) a :class:`model.status.FeatureStatus` code;
     ``target_motion`` (2N) the paper's ``ds/dt`` estimate [1/s]. All are
-    discrete state, updated periodically at ``config.frame_rate`` (see
+    discrete state, updated periodically at ``frame_rate`` (see
     vision/tracking.py for the method and the reference-vertex rule).
 
     ``DownwardCamera`` holds the frame it rendered at the previous sample
@@ -81,9 +84,11 @@ class ContourFeatureExtractor(LeafSystem):
         intrinsics: the intrinsics the extractor believes (possibly wrong);
             the image size must match the camera's.
         image_delay: the image's age at each sample [periods], 0 or 1.
+        frame_rate: the sampling rate, the camera's frame rate [Hz].
 
     Raises:
-        ValueError: if ``image_delay`` is not 0 or 1.
+        ValueError: if ``image_delay`` is not 0 or 1, or ``frame_rate`` is
+            not positive and finite.
     """
 
     def __init__(
@@ -91,11 +96,22 @@ class ContourFeatureExtractor(LeafSystem):
         config: ExtractorConfig | None = None,
         intrinsics: CameraIntrinsics | None = None,
         image_delay: int = 1,
+        *,
+        frame_rate: float = 30.0,
     ):
         super().__init__()
         if image_delay not in (0, 1):
             raise ValueError(f"image_delay must be 0 or 1, got {image_delay!r}")
+        if not (
+            isinstance(frame_rate, numbers.Real)
+            and math.isfinite(frame_rate)
+            and frame_rate > 0
+        ):
+            raise ValueError(
+                f"frame_rate must be positive and finite [Hz], got {frame_rate!r}"
+            )
         self.image_delay = image_delay
+        self.frame_rate = float(frame_rate)
         tracker = ContourFeatureTracker(config, intrinsics)
         self.config = tracker.config
         self.intrinsics = tracker.intrinsics
@@ -124,7 +140,7 @@ class ContourFeatureExtractor(LeafSystem):
             BasicVector(_pack(tracker.last))
         )
         self.DeclarePeriodicUnrestrictedUpdateEvent(
-            1.0 / self.config.frame_rate, 0.0, self._Update
+            1.0 / self.frame_rate, 0.0, self._Update
         )
         self._outputs = {
             name: self.DeclareVectorOutputPort(

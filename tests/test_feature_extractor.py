@@ -455,6 +455,27 @@ def test_extractor_system_without_image_delay_and_bad_arguments():
         ContourFeatureExtractor(image_delay=2)
 
 
+def test_extractor_samples_at_the_frame_rate_it_is_given():
+    """The rate is the camera's, passed to the system, not a config field."""
+    assert "frame_rate" not in {f.name for f in dataclasses.fields(ExtractorConfig)}
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    X_WB = _pose((0.0, 0.0, 0.2), [0.2, 0.1, 12.0])
+    image = ImageRgba8U(720, 480)
+    image.mutable_data[:] = GroundRenderer(TARGET_CAMERA).render(X_WB, p_WP)
+    for rate, last_sample in [(10.0, 0.2), (30.0, 7.0 / 30.0)]:
+        extractor = ContourFeatureExtractor(image_delay=0, frame_rate=rate)
+        assert extractor.frame_rate == rate
+        context = extractor.CreateDefaultContext()
+        extractor.get_color_image_input_port().FixValue(context, image)
+        extractor.get_pose_input_port().FixValue(context, X_WB)
+        Simulator(extractor, context).AdvanceTo(0.25)
+        memory = context.get_abstract_state(0).get_value()
+        assert memory.tracker.last.time == pytest.approx(last_sample)
+    for bad in (0.0, -30.0, math.inf, math.nan, "30"):
+        with pytest.raises(ValueError, match="frame_rate"):
+            ContourFeatureExtractor(frame_rate=bad)
+
+
 def test_tracker_rejects_a_bad_camera_twist():
     tracker = ContourFeatureTracker()
     black = np.zeros((480, 720, 4), np.uint8)

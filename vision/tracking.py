@@ -83,6 +83,9 @@ _MIN_LEVEL_RAY_DEPTH = 1e-3
 class ExtractorConfig:
     """The feature extractor's parameters.
 
+    The sampling rate is not here: it is the camera's, given to the
+    extractor system with it.
+
     Raises ``ValueError`` naming the field for an invalid value.
     """
 
@@ -94,7 +97,6 @@ class ExtractorConfig:
     max_coverage: float = 0.995  # a larger image fraction is lost [-]
     max_reference_angle: float = math.pi / 3  # re-anchor beyond |a| [rad]
     min_depth: float = 0.1  # floor of the depth output [m]
-    frame_rate: float = 30.0  # sampling rate, the camera's [Hz]
     # Inset of the level-frame window from the image borders [normalized];
     # 0 for none. The region is clipped to this fixed window of the level
     # camera V, so a region the image border cuts (a coastline's sea) does
@@ -127,7 +129,6 @@ class ExtractorConfig:
                 "in (0, pi/2)",
             ),
             "min_depth": (self.min_depth > 0, "positive"),
-            "frame_rate": (self.frame_rate > 0, "positive"),
             "level_window_inset": (0 <= self.level_window_inset < 0.9, "in [0, 0.9)"),
         }
         for name, (ok, what) in checks.items():
