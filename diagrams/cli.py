@@ -11,7 +11,7 @@ from diagrams.outputs import WriteRunOutputs
 from diagrams.scenario_io import overrides_to_yaml
 from diagrams.scenarios import SensingAndControlConfig
 from diagrams.simulation import RunScenario, SimulationResult
-from systems.contour_source import contour_at
+from vision.contours import contour_at
 
 __all__ = [
     "add_common_arguments",

@@ -33,16 +33,13 @@ from diagrams.loop import (
     MeshcatScene,
 )
 from diagrams.scenarios import CoastlineTrackingScenario
-from systems.camera import GroundRenderer
 from systems.cascaded_pid import CascadedPidController
-from systems.contour_source import (
-    EvolvingContourSource,
-    contour_at,
-    num_contour_points,
-)
-from systems.feature_extractor import ContourFeatureTracker, FeatureFrame
+from systems.contour_source import EvolvingContourSource
 from systems.level_camera_twist import LevelCameraTwist
 from systems.quadrotor_plant import QuadrotorPlant
+from vision.contours import contour_at, num_contour_points
+from vision.rendering import GroundRenderer
+from vision.tracking import ContourFeatureTracker, FeatureFrame
 
 __all__ = [
     "CoastlineTrackingDiagram",

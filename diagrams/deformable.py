@@ -26,8 +26,9 @@ from diagrams.loop import (
     MeshcatScene,
 )
 from diagrams.scenarios import DeformableTargetScenario
-from systems.contour_source import EvolvingContourSource, num_contour_points
+from systems.contour_source import EvolvingContourSource
 from systems.free_camera import FreeFlyingCamera
+from vision.contours import num_contour_points
 
 __all__ = ["DeformableTargetDiagram", "MakeDeformableTargetDiagram"]
 

@@ -102,7 +102,10 @@ def AddSensingAndControl(
     builder.Connect(contour_port, camera.get_contour_input_port())
     builder.Connect(X_WB_port, camera.get_pose_input_port())
     extractor = builder.AddNamedSystem(
-        "feature_extractor", ContourFeatureExtractor(scenario.extractor, believed)
+        "feature_extractor",
+        ContourFeatureExtractor(
+            scenario.extractor, believed, frame_rate=scenario.camera.frame_rate
+        ),
     )
     builder.Connect(
         camera.get_color_image_output_port(), extractor.get_color_image_input_port()

@@ -28,16 +28,16 @@ from control.moments_ibvs import MomentsIbvsConfig
 from diagrams.faults import FaultsConfig
 from model._validation import require
 from model.camera import CameraIntrinsics
-from systems.camera import DownwardCameraConfig
 from systems.cascaded_pid import CascadedPidGains
-from systems.contour_source import (
+from systems.quadrotor_plant import QuadrotorParams
+from vision.contours import (
     DEFORMABLE_TARGET_PRESETS,
     CoastlineConfig,
     DeformableTargetConfig,
     deformable_target_preset,
 )
-from systems.feature_extractor import ExtractorConfig
-from systems.quadrotor_plant import QuadrotorParams
+from vision.rendering import DownwardCameraConfig
+from vision.tracking import ExtractorConfig
 
 __all__ = [
     "CLOSED_LOOP_SOLVER",

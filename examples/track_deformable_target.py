@@ -24,7 +24,7 @@ from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
 from diagrams.deformable import MakeDeformableTargetDiagram
 from diagrams.scenario_io import LoadScenario
 from diagrams.scenarios import DeformableTargetScenario
-from systems.contour_source import DEFORMABLE_TARGET_PRESETS
+from vision.contours import DEFORMABLE_TARGET_PRESETS
 
 
 def main(argv=None):
