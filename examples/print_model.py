@@ -40,9 +40,15 @@ def main(argv=None):
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--depth", type=float, default=10.0, help="depth Z [m]")
-    parser.add_argument("--vertices", type=int, default=6, help="vertex count N")
-    parser.add_argument("--seed", type=int, default=0, help="polygon seed")
+    parser.add_argument(
+        "--depth", type=float, default=10.0, help="depth Z [m] (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--vertices", type=int, default=6, help="vertex count N (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="polygon seed (default: %(default)s)"
+    )
     args = parser.parse_args(argv)
 
     np.set_printoptions(precision=4, suppress=True, linewidth=100)
@@ -52,7 +58,9 @@ def main(argv=None):
     exact = feature_interaction_matrix(s, args.depth)
     paper = paper_feature_interaction_matrix(s, args.depth)
     barrier, _ = state_barrier_and_gradient(
-        state[None], np.array([0.0, 0.0, state[2], state[3]]), StateBarrierParams()
+        state[None],
+        np.array([0.0, 0.0, state[2], state[3]]),
+        StateBarrierParams(fov_bounds=intrinsics.field_of_view()),
     )
     print(f"camera: {intrinsics}")
     print(f"vertices s (normalized), N = {args.vertices}:\n{s}")
