@@ -35,7 +35,13 @@ from model.polygon import feature_interaction_matrix, polygon_state
 from model.prediction import euler_step
 from systems.vs_nmpc import VisualServoMpc
 
-__all__ = ["DisturbanceSpec", "ClosedLoopRecord", "initial_polygon", "run_closed_loop"]
+__all__ = [
+    "DisturbanceSpec",
+    "ClosedLoopRecord",
+    "initial_polygon",
+    "run_closed_loop",
+    "run_closed_loops",
+]
 
 
 @dataclasses.dataclass
@@ -65,10 +71,19 @@ class ClosedLoopRecord:
     replay_xi: np.ndarray  # (steps,) max |xi| along each open-loop replay
     terminal_error: np.ndarray  # (steps, 4) predicted e at k + n
     solver: str  # the NMPC's solver
+    disturbance: DisturbanceSpec  # the target motion the loop met
 
 
-def initial_polygon(config: VerificationConfig, seed: int = 0):
-    """The desired polygon moved, turned and scaled (a seeded start)."""
+def initial_polygon(config: VerificationConfig, seed: int = 0) -> np.ndarray:
+    """The desired polygon moved, turned and scaled.
+
+    Args:
+        config: gives the desired polygon.
+        seed: seed of the move, turn and scale.
+
+    Returns:
+        The ``(N, 2)`` vertices [normalized].
+    """
     rng = np.random.default_rng(seed)
     angle = rng.uniform(0.1, 0.3) * rng.choice([-1, 1])
     c, s = np.cos(angle), np.sin(angle)
@@ -100,18 +115,13 @@ def run_closed_loop(
 ) -> ClosedLoopRecord:
     """Runs the NMPC of ``config.mpc`` against the disturbed image dynamics.
 
-    Parameters
-    ----------
-    config : VerificationConfig
-        The NMPC's configuration and the scene.
-    disturbance : DisturbanceSpec
-        The target motion (unknown to the controller: ``ds_dt = None``).
-    steps : int
-        Control periods.
-    start_seed : int
-        Seed of the initial polygon (:func:`initial_polygon`).
-    substeps : int
-        Euler sub-steps of the true dynamics per period.
+    Args:
+        config: the NMPC's configuration and the scene.
+        disturbance: the target motion (unknown to the controller:
+            ``ds_dt = None``).
+        steps: control periods.
+        start_seed: seed of the initial polygon (:func:`initial_polygon`).
+        substeps: Euler sub-steps of the true dynamics per period.
     """
     n = config.horizon
     mpc = VisualServoMpc(config.mpc, config.intrinsics.field_of_view())
@@ -150,6 +160,7 @@ def run_closed_loop(
         replay_xi,
         terminal,
         config.mpc.solver,
+        disturbance,
     )
 
 
@@ -165,3 +176,37 @@ def _replay(s, stats, w, config, substeps):
         errors.append(float(np.linalg.norm(x_next - stats.predicted_states[i + 1])))
         s, x = s_next, x_next
     return np.array(errors), xi_max
+
+
+def run_closed_loops(
+    config: VerificationConfig,
+    runs: int,
+    steps: int,
+    solver: str,
+    max_solve_time: float,
+    seed: int,
+) -> list[ClosedLoopRecord]:
+    """The report's closed loops: seeded starts, seeded disturbances.
+
+    Run ``k`` starts from :func:`initial_polygon` with seed ``seed + k``
+    against the default :class:`DisturbanceSpec` with the same seed.
+
+    Args:
+        config: the NMPC's configuration and the scene.
+        runs: number of closed loops.
+        steps: control periods per loop.
+        solver: the NMPC's solver for these loops ("ipopt" or "rti").
+        max_solve_time: the NMPC's wall-time cap per solve [s].
+        seed: seed of the first loop.
+    """
+    mpc = dataclasses.replace(config.mpc, solver=solver, max_solve_time=max_solve_time)
+    loop_config = dataclasses.replace(config, mpc=mpc)
+    return [
+        run_closed_loop(
+            loop_config,
+            DisturbanceSpec(seed=seed + k),
+            steps,
+            start_seed=seed + k,
+        )
+        for k in range(runs)
+    ]

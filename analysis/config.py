@@ -4,8 +4,9 @@ The paper's lemmas are stated for the OCP of eq. (initial_ocp): weights
 ``Q, R, P``, input limits, the step ``dt``, the horizon ``n``, the depth
 ``z`` and the constraint set (field of view, area bounds). The studies
 take all of these from the NMPC's own ``MpcConfig`` (nested here), so they
-check the configuration the controller actually runs, plus the scene: the
-depth and the desired polygon.
+check the configuration the controller actually runs, plus the scene (the
+depth and the desired polygon) and the vehicle whose plant and cascaded
+PID are linearised at hover.
 """
 
 import dataclasses
@@ -13,17 +14,28 @@ import dataclasses
 import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
+from model.barriers import StateBarrierParams
 from model.camera import CameraIntrinsics
 from model.polygon import polygon_state
+from systems.cascaded_pid import CascadedPidGains
+from systems.quadrotor_plant import QuadrotorParams
 
 __all__ = ["VerificationConfig", "desired_polygon"]
 
 
 def desired_polygon(N: int = 4, radius: float = 0.5, phase: float = 0.3):
-    """The desired N-gon: regular, centred, counter-clockwise [normalized].
+    """The desired N-gon: regular, centred, counter-clockwise.
 
     With ``phase = 0.3`` rad the reference vertices 0 and 1 give
     ``|x_1 + x_2 - 2 xbar|`` well away from zero for ``N >= 3``.
+
+    Args:
+        N: vertex count.
+        radius: circumradius [normalized].
+        phase: angle of the first vertex [rad].
+
+    Returns:
+        The ``(N, 2)`` vertices [normalized].
     """
     angles = phase + 2.0 * np.pi * np.arange(N) / N
     return radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -31,17 +43,23 @@ def desired_polygon(N: int = 4, radius: float = 0.5, phase: float = 0.3):
 
 @dataclasses.dataclass
 class VerificationConfig:
-    """The OCP whose claims are checked, and the scene.
+    """The OCP whose claims are checked, the scene and the vehicle.
 
-    Raises ``ValueError`` naming the field for a bad value.
+    Raises:
+        ValueError: naming the field, for a bad value.
     """
 
+    # What this configuration is; the report names it in its opening lines.
+    name: str = "the NMPC's MpcConfig defaults"
     mpc: MpcConfig = dataclasses.field(default_factory=MpcConfig)
     # The camera whose image bounds the L1 barrier's field of view.
     intrinsics: CameraIntrinsics = dataclasses.field(default_factory=CameraIntrinsics)
     depth: float = 10.0  # z, depth of the target plane [m]
     vertex_count: int = 4  # N of the desired polygon
     desired_radius: float = 0.5  # circumradius of the desired polygon [normalized]
+    # The vehicle linearised at hover with its cascaded PID.
+    vehicle: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams.iris)
+    pid: CascadedPidGains = dataclasses.field(default_factory=CascadedPidGains)
 
     def __post_init__(self):
         if not (np.isfinite(self.depth) and self.depth > 0):
@@ -59,6 +77,31 @@ class VerificationConfig:
                 f"got {self.desired_radius!r}"
             )
 
+    @staticmethod
+    def from_coastline_scenario(scenario, name: str) -> "VerificationConfig":
+        """The configuration a coastline scenario flies.
+
+        Args:
+            scenario: a ``diagrams.scenarios.CoastlineTrackingScenario``
+                (read only through its fields, so that ``analysis`` does not
+                import ``diagrams``).
+            name: what the configuration is, for the report (e.g. the
+                scenario's file name).
+
+        Returns:
+            The scenario's ``mpc``, its ``altitude`` as the depth, its
+            camera's intrinsics, its vehicle and PID gains; the desired
+            polygon keeps its defaults.
+        """
+        return VerificationConfig(
+            name=name,
+            mpc=dataclasses.replace(scenario.mpc),
+            intrinsics=dataclasses.replace(scenario.camera.intrinsics),
+            depth=float(scenario.altitude),
+            vehicle=dataclasses.replace(scenario.quadrotor),
+            pid=dataclasses.replace(scenario.pid),
+        )
+
     @property
     def dt(self) -> float:
         """The prediction step [s]."""
@@ -75,8 +118,8 @@ class VerificationConfig:
         return FREE_TWIST_COMPONENTS[self.mpc.dof]
 
     @property
-    def barriers(self):
-        """The NMPC's ``StateBarrierParams`` (margins and field of view)."""
+    def barriers(self) -> StateBarrierParams:
+        """The NMPC's barrier parameters, on the camera's field of view."""
         return self.mpc.barrier.params(self.intrinsics.field_of_view())
 
     @property
@@ -106,10 +149,10 @@ class VerificationConfig:
         """Twist limits, ``(6,)`` [m/s, rad/s]."""
         return np.asarray(self.mpc.nu_max, dtype=float)
 
-    def desired_vertices(self):
+    def desired_vertices(self) -> np.ndarray:
         """The desired polygon, ``(N, 2)`` [normalized]."""
         return desired_polygon(self.vertex_count, self.desired_radius)
 
-    def x_desired(self):
-        """x~ of the desired polygon."""
+    def x_desired(self) -> np.ndarray:
+        """x~ of the desired polygon, ``(4,)``."""
         return polygon_state(self.desired_vertices())

@@ -2,9 +2,10 @@
 
 Two walks of an expression tree (``Expression.Unapply``):
 
-- :func:`evaluate` computes an expression on numpy arrays (one value per
-  sample: the sampled lower bounds) or on :class:`~analysis.interval.Interval`
-  boxes (the certified upper bounds), with the same code;
+- :class:`CompiledExpressions` (and :func:`evaluate_matrix`) computes
+  expressions on numpy arrays (one value per sample: the sampled lower
+  bounds) or on :class:`~analysis.interval.Interval` boxes (the certified
+  upper bounds), with the same code;
 - :func:`to_rational_function` turns an expression built from ``+ - * /``
   and integer powers into a ``RationalFunction``, so that two expressions
   are compared exactly (numerator of the difference), not at points.
@@ -25,7 +26,6 @@ from analysis.interval import Interval
 
 __all__ = [
     "CompiledExpressions",
-    "evaluate",
     "evaluate_matrix",
     "to_rational_function",
     "is_zero_polynomial",
@@ -77,17 +77,13 @@ class CompiledExpressions:
     (hash-consing on the node's kind and children), so each evaluation is
     one pass over the unique nodes with numpy or interval arithmetic.
 
-    Parameters
-    ----------
-    M : array_like of Expression or float
-        The expressions. Supported: constants, variables, ``+ - * /``,
-        powers with constant exponents, ``log``, ``exp``, ``sqrt``,
-        ``abs``, ``min``, ``max``.
+    Args:
+        M: an array of Expressions or floats. Supported: constants,
+            variables, ``+ - * /``, powers with constant exponents, ``log``,
+            ``exp``, ``sqrt``, ``abs``, ``min``, ``max``.
 
-    Raises
-    ------
-    ValueError
-        For any other operation.
+    Raises:
+        ValueError: for any other operation.
     """
 
     def __init__(self, M):
@@ -122,9 +118,13 @@ class CompiledExpressions:
         return self._node((kind.name, *children))
 
     def __call__(self, env: dict[Variable, object]):
-        """Evaluates on ``env`` (variable -> float, array or ``Interval``).
+        """Evaluates on ``env``.
 
-        Returns a nested list of the shape of ``M``.
+        Args:
+            env: maps each variable to a float, an array or an ``Interval``.
+
+        Returns:
+            A nested list of the shape of ``M``.
         """
         by_id = {v.get_id(): value for v, value in env.items()}
         values = []
@@ -170,28 +170,28 @@ _OPERATIONS = {
 _OPERATIONS_BY_NAME = {kind.name: op for kind, op in _OPERATIONS.items()}
 
 
-def evaluate(e, env: dict[Variable, object]):
-    """Evaluates one expression on arrays or intervals.
-
-    ``env`` maps each variable of ``e`` to a float, a numpy array (all of
-    one shape: one sample per element) or an ``Interval``; the value has
-    the type of the inputs. See :class:`CompiledExpressions`.
-    """
-    return CompiledExpressions([e])(env)[0]
-
-
 def evaluate_matrix(M, env: dict[Variable, object]):
-    """Evaluates each entry of an array of expressions (a nested list)."""
+    """Evaluates each entry of an array of expressions.
+
+    Args:
+        M: the expressions.
+        env: as :meth:`CompiledExpressions.__call__`.
+
+    Returns:
+        A nested list of the shape of ``M``.
+    """
     return CompiledExpressions(M)(env)
 
 
 def to_rational_function(e) -> RationalFunction:
     """Converts a rational expression to a ``RationalFunction``.
 
-    Raises
-    ------
-    ValueError
-        If ``e`` has anything other than ``+ - * /`` and integer powers.
+    Args:
+        e: an ``Expression`` (or a float).
+
+    Raises:
+        ValueError: if ``e`` has anything other than ``+ - * /`` and integer
+            powers.
     """
     e = _as_expression(e)
     kind = e.get_kind()
@@ -228,7 +228,12 @@ def is_zero_polynomial(p: Polynomial, scale: float = 1.0, rtol: float = 1e-9) ->
 
     The coefficients of derived and closed-form expressions differ by
     round-off only (the model divides by ``N``, ``6`` and so on), hence
-    the tolerance relative to the size ``scale`` of the compared terms.
+    the tolerance relative to the size of the compared terms.
+
+    Args:
+        p: the polynomial.
+        scale: the size of the compared terms.
+        rtol: the relative tolerance.
     """
     coefficients = [c.Evaluate() for c in p.monomial_to_coefficient_map().values()]
     return all(abs(c) <= rtol * scale for c in coefficients)

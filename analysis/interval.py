@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Interval", "TRANSCENDENTAL_ULPS", "hull"]
+__all__ = ["Interval", "TRANSCENDENTAL_ULPS"]
 
 # Outward margin of exp and log, in ulps (glibc documents < 1 ulp).
 TRANSCENDENTAL_ULPS = 4
@@ -44,16 +44,13 @@ def _up(a, steps=1):
 class Interval:
     """Closed intervals ``[lo, hi]``, elementwise over numpy arrays.
 
-    Parameters
-    ----------
-    lo, hi : array_like
-        Lower and upper bounds, broadcast to one shape; ``lo <= hi``.
-        ``hi`` defaults to ``lo`` (a degenerate, exact interval).
+    Args:
+        lo: lower bounds, broadcast with ``hi`` to one shape.
+        hi: upper bounds, ``lo <= hi``; ``lo`` if None (a degenerate, exact
+            interval).
 
-    Raises
-    ------
-    ValueError
-        If a bound is NaN or ``lo > hi`` somewhere.
+    Raises:
+        ValueError: if a bound is NaN or ``lo > hi`` somewhere.
     """
 
     __array_priority__ = 1000  # numpy scalars defer to Interval operators
@@ -85,10 +82,6 @@ class Interval:
         return np.where(
             (self.lo <= 0) & (self.hi >= 0), 0.0, np.minimum(abs(self.lo), abs(self.hi))
         )
-
-    def contains(self, x):
-        """True where ``lo <= x <= hi``."""
-        return (self.lo <= x) & (x <= self.hi)
 
     def __repr__(self):
         return f"Interval(lo={self.lo!r}, hi={self.hi!r})"
@@ -190,17 +183,19 @@ class Interval:
         )
 
     def minimum(self, other):
-        """Elementwise ``min(x, y)``."""
+        """Elementwise ``min(x, y)``.
+
+        Args:
+            other: ``y``, an interval or numbers.
+        """
         other = self._coerce(other)
         return Interval(np.minimum(self.lo, other.lo), np.minimum(self.hi, other.hi))
 
     def maximum(self, other):
-        """Elementwise ``max(x, y)``."""
+        """Elementwise ``max(x, y)``.
+
+        Args:
+            other: ``y``, an interval or numbers.
+        """
         other = self._coerce(other)
         return Interval(np.maximum(self.lo, other.lo), np.maximum(self.hi, other.hi))
-
-
-def hull(a: Interval, b: Interval) -> Interval:
-    """The smallest interval containing both ``a`` and ``b``, elementwise."""
-    a, b = Interval._coerce(a), Interval._coerce(b)
-    return Interval(np.minimum(a.lo, b.lo), np.maximum(a.hi, b.hi))

@@ -1,18 +1,16 @@
-"""Stability checks: the plant and PID at hover, and Assumption 2.
+"""Stability: Assumption 2 with a concrete local controller, and Lemma 5.
 
-- :func:`hover_linearization`: the quadrotor plant in closed loop with the
-  cascaded PID, linearised at hover with Drake's ``Linearize``; its
-  eigenvalues and damping ratios.
-- :func:`parametric_plant_linearization`: the plant's ``A`` and ``B`` at
-  hover with mass and principal inertias as symbols (``ToSymbolic``, the
-  mass and inertia set in the Context's numeric parameter, and a symbolic
-  Jacobian).
 - :func:`check_assumption_2`: the paper's Assumption 2 made concrete with
   the classical IBVS law ``h = -lambda g_free^+ e`` on the drone's free
-  components and ``E = e'Pe``: ``E(f(x, h)) - E(x) <= -F(x, h)`` on the
-  terminal set ``|e| <= eps_0``, by sampling polygons on the model, and by
-  a sum-of-squares program on a polynomial surrogate
-  (:func:`sos_assumption_2`).
+  components and ``E = e'Pe`` (:mod:`analysis.terminal_set`):
+  ``E(f(x, h)) - E(x) <= -F(x, h)`` on the terminal set ``|e| <= eps_0``,
+  by sampling polygons on the model, and by a sum-of-squares program on a
+  polynomial surrogate (:func:`sos_assumption_2`);
+- :func:`check_iss`: Lemma 5 for ``m = 0``, J* as an ISS Lyapunov
+  function along recorded NMPC closed loops.
+
+:func:`run_assumption_2_study` and :func:`run_iss_study` give the
+report's :class:`Assumption2Finding` and :class:`IssCheck`.
 """
 
 from __future__ import annotations
@@ -21,189 +19,41 @@ import dataclasses
 
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
-from pydrake.symbolic import Expression, Jacobian, Variable
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Linearize
 
+from analysis.closed_loop import ClosedLoopRecord
 from analysis.config import VerificationConfig
-from analysis.evaluate import to_rational_function
-from model.barriers import input_barrier_and_gradient, state_barrier_and_gradient
+from analysis.lipschitz import Lemma2Finding
+from analysis.stage_cost_bounds import Lemma3Finding, lemma4_constant
+from analysis.terminal_set import (
+    TerminalSet,
+    ibvs_gain_matrix,
+    ibvs_law,
+    terminal_radius,
+)
+from model.cost import stage_costs_and_gradients
 from model.polygon import feature_interaction_matrix, polygon_state
 from model.prediction import euler_step
-from systems.cascaded_pid import CascadedPidController
-from systems.quadrotor_plant import QuadrotorParams, QuadrotorPlant
 
 __all__ = [
-    "HoverLinearization",
-    "hover_linearization",
-    "parametric_plant_linearization",
-    "ibvs_law",
-    "ibvs_gain_matrix",
+    "SOS_SCALE_FACTORS",
     "Assumption2Result",
     "check_assumption_2",
+    "SosCertificate",
     "sos_assumption_2",
+    "Assumption2Row",
+    "Assumption2Finding",
+    "run_assumption_2_study",
     "IssCheck",
     "check_iss",
-    "simplify_monomial_ratio",
+    "run_iss_study",
 ]
 
-# Plant states that the velocity-controlled loop does not feed back at
-# hover: position x, y, z and yaw (pure integrators of the velocities).
-POSITION_AND_YAW = (0, 1, 2, 5)
-
-
-@dataclasses.dataclass
-class HoverLinearization:
-    """The closed loop plant + PID linearised at hover."""
-
-    A: np.ndarray  # (24, 24): plant state (12) then PID state (12)
-    eigenvalues: np.ndarray  # of A
-    reduced_eigenvalues: np.ndarray  # of A without POSITION_AND_YAW
-    damping: np.ndarray  # -Re/|lambda| of reduced_eigenvalues
-    residual: float  # |xdot| at the linearisation point (0 at equilibrium)
-
-    @property
-    def stable(self) -> bool:
-        """All eigenvalues but the position and yaw integrators in Re < 0."""
-        return bool(np.all(self.reduced_eigenvalues.real < 0))
-
-
-def _closed_loop(plant_params, controller_params):
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", QuadrotorPlant(plant_params))
-    pid = builder.AddNamedSystem("pid", CascadedPidController(controller_params))
-    builder.Connect(
-        pid.get_propeller_force_output_port(), plant.get_propeller_force_input_port()
-    )
-    builder.Connect(plant.get_state_output_port(), pid.get_state_input_port())
-    builder.ExportInput(pid.get_velocity_command_input_port(), "velocity_command")
-    builder.ExportOutput(plant.get_state_output_port(), "state")
-    diagram = builder.Build()
-    diagram.set_name("plant_and_pid")
-    return diagram, plant, pid
-
-
-def hover_linearization(
-    params: QuadrotorParams | None = None,
-    settle_time: float = 20.0,
-    plant_params: QuadrotorParams | None = None,
-) -> HoverLinearization:
-    """Linearises plant + PID at hover, zero velocity command.
-
-    The PID's integrators at hover are found by simulating from level
-    hover with a zero command for ``settle_time`` seconds (the loop
-    settles; ``residual`` reports how well).
-
-    Parameters
-    ----------
-    params : QuadrotorParams
-        The vehicle the PID is built for (default ``iris()``).
-    settle_time : float
-        Simulated time to reach the equilibrium [s].
-    plant_params : QuadrotorParams
-        The vehicle actually flown, if not ``params`` (a mass or inertia
-        error the PID does not know about).
-    """
-    params = QuadrotorParams.iris() if params is None else params
-    plant_params = params if plant_params is None else plant_params
-    diagram, plant, _ = _closed_loop(plant_params, params)
-    context = diagram.CreateDefaultContext()
-    diagram.get_input_port(0).FixValue(context, np.zeros(4))
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    plant_context.SetContinuousState(np.r_[0.0, 0.0, 10.0, np.zeros(9)])
-    simulator = Simulator(diagram, context)
-    simulator.AdvanceTo(settle_time)
-    state = context.get_continuous_state_vector().CopyToVector()
-    residual = float(
-        np.linalg.norm(diagram.EvalTimeDerivatives(context).CopyToVector())
-    )
-    linear = Linearize(
-        diagram,
-        context,
-        input_port_index=diagram.get_input_port(0).get_index(),
-        output_port_index=diagram.get_output_port(0).get_index(),
-        equilibrium_check_tolerance=1e-6,
-    )
-    A = linear.A()
-    keep = [i for i in range(state.size) if i not in POSITION_AND_YAW]
-    reduced = np.linalg.eigvals(A[np.ix_(keep, keep)])
-    damping = -reduced.real / np.maximum(np.abs(reduced), 1e-300)
-    return HoverLinearization(A, np.linalg.eigvals(A), reduced, damping, residual)
-
-
-def parametric_plant_linearization(params: QuadrotorParams | None = None):
-    """The plant's ``A`` and ``B`` at hover with symbolic mass and inertia.
-
-    The plant is converted with ``ToSymbolic``; its Context's numeric
-    parameter gets symbols ``m``, ``Ixx``, ``Iyy``, ``Izz`` (products of
-    inertia and drag zero), the state and input are symbols, and the
-    time derivatives are differentiated symbolically, then evaluated at
-    hover: zero state, each rotor at ``m g / (4 kF)``.
-
-    Returns
-    -------
-    (A, B, symbols)
-        ``(12, 12)`` and ``(12, 4)`` arrays of Expressions and the list
-        ``[m, Ixx, Iyy, Izz]``.
-    """
-    params = QuadrotorParams.iris() if params is None else params
-    # Hover is inside the rotor limits: drop them so the symbolic model has
-    # no min/max (whose derivatives are not defined at the limits).
-    params = dataclasses.replace(
-        params, min_propeller_force=-np.inf, max_propeller_force=np.inf
-    )
-    plant = QuadrotorPlant(params).ToSymbolic()
-    context = plant.CreateDefaultContext()
-    m, Ixx, Iyy, Izz = (Variable(n) for n in ("m", "Ixx", "Iyy", "Izz"))
-    parameters = np.array([m, Ixx, Iyy, Izz] + [0.0] * 6, dtype=object)
-    plant.get_physical_parameters(context).SetFromVector(
-        np.vectorize(Expression, otypes=[object])(parameters)
-    )
-    x = np.array([Variable(f"q{i}") for i in range(12)])
-    u = np.array([Variable(f"u{i}") for i in range(4)])
-    context.SetContinuousState(np.vectorize(Expression, otypes=[object])(x))
-    plant.get_propeller_force_input_port().FixValue(
-        context, np.vectorize(Expression, otypes=[object])(u)
-    )
-    xdot = plant.EvalTimeDerivatives(context).CopyToVector()
-    hover = {xi: 0.0 for xi in x}
-    hover.update({ui: m * params.gravity / (4.0 * params.force_constant) for ui in u})
-
-    def at_hover(M):
-        return np.vectorize(
-            lambda e: simplify_monomial_ratio(e.Substitute(hover)), otypes=[object]
-        )(M)
-
-    return at_hover(Jacobian(xdot, x)), at_hover(Jacobian(xdot, u)), [m, Ixx, Iyy, Izz]
+# Factors of the exact P scale k at which the SOS program is solved again,
+# to show that k separates infeasible from feasible [-].
+SOS_SCALE_FACTORS = (0.99, 1.01)
 
 
 # ------------------------------------------------------------ Assumption 2
-
-
-def ibvs_law(s, x_tilde, config: VerificationConfig, gain: float):
-    """The local controller ``h = -lambda g_free^+ (x~ - x~_des)``.
-
-    ``g_free`` is g (exact, closed form) restricted to the drone's free
-    components ``config.free_components``; the other inputs are zero.
-    """
-    g = feature_interaction_matrix(s, config.depth)
-    free = list(config.free_components)
-    nu = np.zeros(6)
-    nu[free] = -gain * np.linalg.pinv(g[:, free]) @ (x_tilde - config.x_desired())
-    return nu
-
-
-def ibvs_gain_matrix(config: VerificationConfig, gain: float) -> np.ndarray:
-    """``K`` with ``h = K e`` at the desired polygon, ``(6, 4)``.
-
-    Rows of the components the drone does not move are zero.
-    """
-    free = list(config.free_components)
-    G = feature_interaction_matrix(config.desired_vertices(), config.depth)
-    K = np.zeros((6, 4))
-    K[free] = -gain * np.linalg.pinv(G[:, free])
-    return K
 
 
 @dataclasses.dataclass
@@ -243,13 +93,20 @@ def check_assumption_2(
 
     The next state is the model's Euler step (eq. (discrete_time_system))
     under ``h``; ``F`` is the full stage cost (quadratic terms and both
-    barriers, eq. (initial_ocp)).
+    barriers, eq. (initial_ocp), :func:`model.cost.stage_costs_and_gradients`).
+
+    Args:
+        config: the OCP.
+        gain: lambda of ``h`` [1/s].
+        eps0: the radius of ``E_N`` in ``|e|``.
+        samples: polygons to check.
+        seed: seed of the polygons.
     """
     rng = np.random.default_rng(seed)
     x_des = config.x_desired()
-    P, Q, R = np.diag(config.P), np.diag(config.Q), np.diag(config.R)
+    P = np.diag(config.P)
     nu_max = np.asarray(config.nu_max)
-    decrease, cost, errors, within = [], [], [], []
+    decrease, states, inputs, errors, within = [], [], [], [], []
     spread = 0.5
     while len(errors) < samples and spread > 1e-4:
         accepted = 0
@@ -264,10 +121,9 @@ def check_assumption_2(
             nu = ibvs_law(s, x, config, gain)
             _, x_next = euler_step(s, x, nu, config.depth, config.dt)
             e_next = x_next - x_des
-            B_x, _ = state_barrier_and_gradient(x[None, :], x_des, config.barriers)
-            B_nu, _ = input_barrier_and_gradient(nu[None, :], nu_max)
             decrease.append(e @ P @ e - e_next @ P @ e_next)
-            cost.append(e @ Q @ e + nu @ R @ nu + B_x[0] + B_nu[0])
+            states.append(x)
+            inputs.append(nu)
             errors.append(e)
             within.append(bool(np.all(np.abs(nu) < nu_max)))
             accepted += 1
@@ -275,7 +131,16 @@ def check_assumption_2(
                 break
         if accepted < samples // 4:
             spread *= 0.5
-    decrease, cost = np.array(decrease), np.array(cost)
+    cost, _, _ = stage_costs_and_gradients(
+        np.reshape(states, (-1, 4)),
+        np.reshape(inputs, (-1, 6)),
+        x_des,
+        config.Q,
+        config.R,
+        config.barriers,
+        nu_max,
+    )
+    decrease = np.array(decrease)
     margin = decrease - cost
     worst = int(np.argmin(margin))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -292,7 +157,21 @@ def check_assumption_2(
     )
 
 
-def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
+@dataclasses.dataclass
+class SosCertificate:
+    """The sum-of-squares program of :func:`sos_assumption_2`."""
+
+    feasible: bool  # the solver's verdict
+    solver: str  # its name, or "none" when the program was not posed
+    min_eig: float  # smallest eigenvalue of the quadratic form of p
+    nubar: np.ndarray  # (6,) largest |h_p| on the ball [m/s, rad/s]
+    P_scale_needed: float  # smallest k for which k P passes
+    reason: str  # why it failed ("" when feasible)
+
+
+def sos_assumption_2(
+    config: VerificationConfig, gain: float, eps0: float
+) -> SosCertificate:
     """Assumption 2 on a polynomial surrogate, as a sum-of-squares program.
 
     The surrogate (what is certified, and what is not):
@@ -311,15 +190,13 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
     the program asks that it be a sum of squares (for a homogeneous
     quadratic, non-negativity on the ball ``|e| <= eps0``, non-negativity
     everywhere and SOS coincide: the certificate is the LMI ``W >= 0``).
+    The decrease ``P - C'PC`` of the frozen closed loop ``C`` is definite
+    for ``0 < lambda dt < 2``, so the smallest passing scale of P is exact.
 
-    Returns
-    -------
-    dict
-        ``feasible`` (the solver's verdict), ``solver``, ``min_eig`` of
-        the quadratic form of ``p`` (the certificate's margin), ``nubar``,
-        ``P_scale_needed`` (the smallest k for which ``k P`` passes; the
-        decrease ``P - C'PC`` of the frozen closed loop ``C`` is definite
-        for ``0 < lambda dt < 2``).
+    Args:
+        config: the OCP.
+        gain: lambda of ``h`` [1/s].
+        eps0: the radius of the ball.
     """
     s_des = config.desired_vertices()
     K = ibvs_gain_matrix(config, gain)
@@ -327,14 +204,14 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
     nu_max = np.asarray(config.nu_max)
     nubar = eps0 * np.linalg.norm(K, axis=1)
     if np.any(nubar >= nu_max):
-        return {
-            "feasible": False,
-            "solver": "none",
-            "min_eig": -np.inf,
-            "nubar": nubar,
-            "P_scale_needed": np.inf,
-            "reason": "h leaves the input limits on the ball",
-        }
+        return SosCertificate(
+            False,
+            "none",
+            -np.inf,
+            nubar,
+            np.inf,
+            "h leaves the input limits on the ball",
+        )
     barrier_weights = 2.0 / (nu_max * (nu_max**2 - nubar**2))
     P, Q, R = np.diag(config.P), np.diag(config.Q), np.diag(config.R)
     decrease = P - closed.T @ P @ closed
@@ -355,14 +232,71 @@ def sos_assumption_2(config: VerificationConfig, gain: float, eps0: float):
     prog.AddSosConstraint(z @ (S @ W @ S) @ z)
     solver = ClarabelSolver()
     result = solver.Solve(prog)
-    return {
-        "feasible": bool(result.is_success()),
-        "solver": solver.solver_id().name(),
-        "min_eig": float(np.linalg.eigvalsh(W)[0]),
-        "nubar": nubar,
-        "P_scale_needed": scale_needed,
-        "reason": "" if result.is_success() else str(result.get_solution_result()),
-    }
+    return SosCertificate(
+        bool(result.is_success()),
+        solver.solver_id().name(),
+        float(np.linalg.eigvalsh(W)[0]),
+        nubar,
+        scale_needed,
+        "" if result.is_success() else str(result.get_solution_result()),
+    )
+
+
+@dataclasses.dataclass
+class Assumption2Row:
+    """Assumption 2 for one gain: sampled, and the SOS surrogate."""
+
+    gain: float  # lambda [1/s]
+    eps0: float  # radius of E_N for this gain
+    sampled: Assumption2Result
+    sos: SosCertificate
+    # The SOS verdict with P scaled by each SOS_SCALE_FACTORS entry times
+    # the exact scale k; None when k is infinite.
+    scaled_P_feasible: tuple[bool, ...] | None
+
+
+@dataclasses.dataclass
+class Assumption2Finding:
+    """Assumption 2 with the IBVS law, one row per gain."""
+
+    rows: list[Assumption2Row]
+    P_below_Q: bool  # P <= Q entrywise: then no local controller can work
+
+
+def _scaled_P(config: VerificationConfig, scale: float) -> VerificationConfig:
+    """``config`` with the terminal weight P multiplied by ``scale``."""
+    return dataclasses.replace(
+        config, mpc=dataclasses.replace(config.mpc, P=tuple(config.P * scale))
+    )
+
+
+def run_assumption_2_study(
+    config: VerificationConfig, gains, samples: int, seed: int
+) -> Assumption2Finding:
+    """Checks Assumption 2 for each IBVS gain, on ``E_N`` of that gain.
+
+    Args:
+        config: the OCP.
+        gains: the lambdas of ``h`` [1/s].
+        samples: polygons sampled per gain.
+        seed: seed of the polygons.
+    """
+    rows = []
+    for gain in gains:
+        radius = terminal_radius(config, gain)
+        sampled = check_assumption_2(config, gain, radius, samples, seed)
+        sos = sos_assumption_2(config, gain, radius)
+        k = sos.P_scale_needed
+        scaled = (
+            tuple(
+                sos_assumption_2(_scaled_P(config, factor * k), gain, radius).feasible
+                for factor in SOS_SCALE_FACTORS
+            )
+            if np.isfinite(k)
+            else None
+        )
+        rows.append(Assumption2Row(gain, radius, sampled, sos, scaled))
+    return Assumption2Finding(rows, bool(np.all(config.P <= config.Q)))
 
 
 # ------------------------------------------------------------ ISS (Lemma 5)
@@ -387,6 +321,14 @@ def check_iss(records, L_f, L_F, L_E, horizon, c_lower) -> IssCheck:
     with ``L_z0 = L_E L_f^{n-1} + L_F (L_f^{n-1} - 1) / (L_f - 1)``,
     ``e(k | k-1)`` the measured one-step prediction error and
     ``F_lower(x~) = c_lower |x~|^2`` as Lemma 4 prints it.
+
+    Args:
+        records: the closed loops (:class:`ClosedLoopRecord`).
+        L_f: Lemma 2's constant.
+        L_F: Lemma 3's constant.
+        L_E: Assumption 3's constant.
+        horizon: n.
+        c_lower: Lemma 4's constant.
     """
     n = horizon
     L_z0 = L_E * L_f ** (n - 1) + L_F * (L_f ** (n - 1) - 1.0) / (L_f - 1.0)
@@ -413,34 +355,27 @@ def check_iss(records, L_f, L_F, L_E, horizon, c_lower) -> IssCheck:
     )
 
 
-def simplify_monomial_ratio(e) -> Expression:
-    """Cancels a rational expression whose denominator is one monomial.
+def run_iss_study(
+    config: VerificationConfig,
+    records: list[ClosedLoopRecord],
+    lemma2: Lemma2Finding,
+    lemma3: Lemma3Finding,
+    terminal: TerminalSet,
+) -> IssCheck:
+    """Lemma 5 along the closed loops with the paper's constants.
 
-    The symbolic plant's Jacobian comes out as ``p / (Ixx^2 Iyy^2 Izz^2)``
-    with ``p`` sharing most of the denominator; this divides each term of
-    ``p`` by it and drops terms below ``1e-12`` in magnitude. Other
-    expressions are returned unchanged.
+    Args:
+        config: the OCP (horizon, Lemma 4's constant).
+        records: the closed loops.
+        lemma2: gives the paper's L_f.
+        lemma3: gives the paper's L_F on the barriers' plateau.
+        terminal: gives L_E.
     """
-    rational = to_rational_function(e)
-    denominator = rational.denominator().monomial_to_coefficient_map()
-    if len(denominator) != 1:
-        return e
-    ((monomial, coefficient),) = denominator.items()
-    d_powers = monomial.get_powers()
-    scale = coefficient.Evaluate()
-    total = Expression(0.0)
-    for term, c in rational.numerator().monomial_to_coefficient_map().items():
-        value = c.Evaluate() / scale
-        if abs(value) < 1e-12:
-            continue
-        factor = Expression(value)
-        exponents = {v.get_id(): [v, 0] for v in d_powers}
-        for v, power in term.get_powers().items():
-            exponents.setdefault(v.get_id(), [v, 0])[1] += power
-        for v, power in d_powers.items():
-            exponents[v.get_id()][1] -= power
-        for v, power in exponents.values():
-            if power != 0:
-                factor = factor * Expression(v) ** power
-        total = total + factor
-    return total
+    return check_iss(
+        records,
+        lemma2.paper_L_f,
+        lemma3.plateau.paper,
+        terminal.L_E,
+        config.horizon,
+        lemma4_constant(config),
+    )

@@ -18,6 +18,11 @@ numerator of their difference must vanish coefficient by coefficient.
 The area enters as ``log(A)`` with ``A`` the *signed* area, i.e. for
 polygons whose vertices turn from +x towards +y; ``d log|A| = dA / A``
 holds for both orientations, so g is the same for the other one.
+
+The printed row 3 (log-area) is not the derivative of log(A) (see
+docs/design.md): :func:`row3_ratio_on_samples` measures the ratio of the
+printed entries to the exact ones, ``18 A``. :func:`run_g_derivation_study`
+gives the report's :class:`GDerivationFinding`.
 """
 
 from __future__ import annotations
@@ -43,9 +48,19 @@ __all__ = [
     "derive_g",
     "compare_g",
     "exactly_equal",
+    "Row3Ratio",
     "row3_ratio_on_samples",
     "regular_polygon",
+    "RATIO_VERTEX_COUNT",
+    "RATIO_SAMPLES",
+    "GDerivationFinding",
+    "run_g_derivation_study",
 ]
+
+# The printed row 3 over the exact one is measured on this many random
+# polygons of this many vertices.
+RATIO_VERTEX_COUNT = 4
+RATIO_SAMPLES = 4
 
 
 @dataclasses.dataclass
@@ -70,9 +85,20 @@ class GComparison:
     agrees_with_paper: np.ndarray  # (4, 6) bool: the printed matrix
     derived_row3: list[str]  # derived entries g_34, g_35 (strings)
 
+    def paper_disagreeing_entries(self) -> list[str]:
+        """Names ``g_ij`` (1-based) of the printed entries that are wrong."""
+        return [f"g_{i + 1}{j + 1}" for i, j in np.argwhere(~self.agrees_with_paper)]
+
 
 def make_symbolic_polygon(N: int) -> SymbolicPolygon:
-    """Symbolic vertices ``x_1 .. x_N``, ``y_1 .. y_N`` and depth ``Z``."""
+    """Symbolic vertices ``x_1 .. x_N``, ``y_1 .. y_N`` and depth ``Z``.
+
+    Args:
+        N: vertex count.
+
+    Raises:
+        ValueError: if ``N < 3``.
+    """
     if N < 3:
         raise ValueError(f"N must be at least 3, got {N}")
     variables = np.array(
@@ -96,7 +122,11 @@ def _state_positive_orientation(s):
 
 
 def derive_g(polygon: SymbolicPolygon) -> np.ndarray:
-    """g = (d x~/d s) L by the chain rule, as a ``(4, 6)`` Expression array."""
+    """g = (d x~/d s) L by the chain rule, as a ``(4, 6)`` Expression array.
+
+    Args:
+        polygon: the symbolic vertices and depth.
+    """
     s = polygon.s
     x_tilde = _state_positive_orientation(s)
     gradient = Jacobian(x_tilde, polygon.vertex_variables.reshape(-1))
@@ -105,7 +135,12 @@ def derive_g(polygon: SymbolicPolygon) -> np.ndarray:
 
 
 def exactly_equal(a, b) -> bool:
-    """Exact equality of two rational expressions (see module docstring)."""
+    """Exact equality of two rational expressions (see module docstring).
+
+    Args:
+        a: an ``Expression`` built from ``+ - * /`` and integer powers.
+        b: another.
+    """
     ra, rb = to_rational_function(a), to_rational_function(b)
     left = ra.numerator() * rb.denominator()
     right = rb.numerator() * ra.denominator()
@@ -118,7 +153,11 @@ def exactly_equal(a, b) -> bool:
 
 
 def compare_g(N: int) -> GComparison:
-    """Derives g for an N-gon and compares it with both closed forms."""
+    """Derives g for an N-gon and compares it with both closed forms.
+
+    Args:
+        N: vertex count.
+    """
     polygon = make_symbolic_polygon(N)
     derived = derive_g(polygon)
     Z = Expression(polygon.depth)
@@ -135,8 +174,18 @@ def compare_g(N: int) -> GComparison:
     )
 
 
-def regular_polygon(N, radius=0.3, center=(0.0, 0.0), phase=0.3):
-    """A regular N-gon, counter-clockwise in image axes [normalized]."""
+def regular_polygon(N, radius=0.3, center=(0.0, 0.0), phase=0.3) -> np.ndarray:
+    """A regular N-gon, counter-clockwise in image axes.
+
+    Args:
+        N: vertex count.
+        radius: circumradius [normalized].
+        center: its centre [normalized].
+        phase: angle of the first vertex [rad].
+
+    Returns:
+        The ``(N, 2)`` vertices [normalized].
+    """
     angles = phase + 2.0 * np.pi * np.arange(N) / N
     return np.stack(
         [center[0] + radius * np.cos(angles), center[1] + radius * np.sin(angles)],
@@ -144,15 +193,27 @@ def regular_polygon(N, radius=0.3, center=(0.0, 0.0), phase=0.3):
     )
 
 
-def row3_ratio_on_samples(N: int, count: int = 5, seed: int = 0):
+@dataclasses.dataclass
+class Row3Ratio:
+    """The printed row 3 over the exact one on one polygon."""
+
+    signed_area: float  # A [normalized^2]
+    ratio_g34: float  # printed g_34 / exact g_34
+    ratio_g35: float  # printed g_35 / exact g_35
+    eighteen_area: float  # 18 A, which both ratios should equal
+
+
+def row3_ratio_on_samples(N: int, count: int = 5, seed: int = 0) -> list[Row3Ratio]:
     """The printed row 3 over the exact one on random polygons.
 
-    Returns
-    -------
-    list of dict
-        One per polygon: ``signed_area``, the ratios of ``g_34`` and
-        ``g_35`` (printed / exact) and ``18 * signed_area``, which the
-        ratios should equal (see model/polygon.py).
+    Args:
+        N: vertex count.
+        count: number of polygons.
+        seed: seed of the polygons and depths.
+
+    Returns:
+        One :class:`Row3Ratio` per polygon (see model/polygon.py for why
+        the ratio is ``18 A``).
     """
     rng = np.random.default_rng(seed)
     rows = []
@@ -165,11 +226,47 @@ def row3_ratio_on_samples(N: int, count: int = 5, seed: int = 0):
         printed = paper_feature_interaction_matrix(s, Z)
         A = signed_area(s)
         rows.append(
-            {
-                "signed_area": A,
-                "ratio_g34": printed[2, 3] / exact[2, 3],
-                "ratio_g35": printed[2, 4] / exact[2, 4],
-                "eighteen_area": 18.0 * A,
-            }
+            Row3Ratio(
+                A, printed[2, 3] / exact[2, 3], printed[2, 4] / exact[2, 4], 18.0 * A
+            )
         )
     return rows
+
+
+@dataclasses.dataclass
+class GDerivationFinding:
+    """The derived g against the closed form and the printed matrix."""
+
+    comparisons: list[GComparison]  # one per vertex count
+    ratios: list[Row3Ratio]  # printed / exact row 3 on random polygons
+    derived_g34: str  # the derived g_34 for N = 3, in full
+
+    @property
+    def closed_form_exact(self) -> bool:
+        """Every derived entry equals the closed form, for every N."""
+        return all(bool(c.agrees_with_exact.all()) for c in self.comparisons)
+
+    @property
+    def paper_disagreeing_entries(self) -> list[str]:
+        """The printed entries that are wrong for some N, sorted."""
+        return sorted(
+            {name for c in self.comparisons for name in c.paper_disagreeing_entries()}
+        )
+
+    @property
+    def row3_ratio_relative_error(self) -> float:
+        """Largest ``|ratio_g34 / (18 A) - 1|`` over the polygons."""
+        return max(abs(r.ratio_g34 / r.eighteen_area - 1.0) for r in self.ratios)
+
+
+def run_g_derivation_study(vertex_counts, seed: int) -> GDerivationFinding:
+    """Derives and compares g for each vertex count; measures row 3's ratio.
+
+    Args:
+        vertex_counts: the N to derive g for.
+        seed: seed of the ratio's polygons.
+    """
+    comparisons = [compare_g(N) for N in vertex_counts]
+    triangle = next((c for c in comparisons if c.N == 3), None) or compare_g(3)
+    ratios = row3_ratio_on_samples(RATIO_VERTEX_COUNT, RATIO_SAMPLES, seed)
+    return GDerivationFinding(comparisons, ratios, triangle.derived_row3[0])

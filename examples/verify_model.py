@@ -1,6 +1,8 @@
 """Checks the paper's claims on the model and prints the verification report.
 
-The report (also written as Markdown to OUTPUT_DIR/verification_report.md):
+The report (also written as Markdown to OUTPUT_DIR/verification_report.md,
+with the long derived expressions beside it) names the configuration it
+checks, defines every symbol it uses, then gives:
 
 1. g(x~; s) derived with pydrake.symbolic for N = 3..8 vertices and compared
    entry by entry with the closed forms and with the printed matrix;
@@ -12,15 +14,16 @@ The report (also written as Markdown to OUTPUT_DIR/verification_report.md):
    and inertia), J* along the NMPC loops against Lemma 5, and Assumption 2
    with an IBVS local controller (sampling and a sum-of-squares program).
 
-The weights and limits are the NMPC's (`MpcConfig`), optionally loaded
-from a YAML file of `VerificationConfig` fields (`mpc:`, `depth:`, ...).
+What it checks: with --scenario, a coastline scenario's NMPC (`mpc`), its
+altitude as the depth, its camera's intrinsics, its vehicle and PID; with
+--config, a YAML file of `VerificationConfig` fields (`mpc:`, `depth:`,
+...); with neither, the NMPC's `MpcConfig` defaults.
 
 Examples:
     python examples/verify_model.py --quick
+    python examples/verify_model.py --scenario scenarios/coastline_ipopt.yaml
     python examples/verify_model.py --output-dir /tmp/verify --seed 1
 """
-
-from __future__ import annotations
 
 import argparse
 import pathlib
@@ -29,7 +32,28 @@ import time
 from pydrake.common.yaml import yaml_load_typed
 
 from analysis.config import VerificationConfig
-from analysis.report import ReportOptions, build_report
+from analysis.markdown import render_markdown, side_files
+from analysis.report import ReportOptions, run_verification
+from diagrams.scenarios import CoastlineTrackingScenario, LoadScenario
+
+REPORT_NAME = "verification_report.md"
+
+
+def _configuration(args) -> VerificationConfig:
+    """The configuration the flags name."""
+    if args.scenario is not None:
+        scenario = LoadScenario(
+            filename=args.scenario, scenario_type=CoastlineTrackingScenario
+        )
+        return VerificationConfig.from_coastline_scenario(
+            scenario, f"the coastline scenario {args.scenario}"
+        )
+    if args.config is not None:
+        defaults = VerificationConfig(name=f"the VerificationConfig file {args.config}")
+        return yaml_load_typed(
+            schema=VerificationConfig, filename=str(args.config), defaults=defaults
+        )
+    return VerificationConfig()
 
 
 def main(argv=None):
@@ -39,43 +63,54 @@ def main(argv=None):
     parser.add_argument(
         "--output-dir",
         type=pathlib.Path,
-        default=pathlib.Path("verification_output"),
-        help="folder for verification_report.md (created if missing)",
+        default=pathlib.Path("output/verification"),
+        help=f"folder for {REPORT_NAME} and its side files, created if missing "
+        "(default: %(default)s)",
     )
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="a small configuration (fewer samples and runs) that takes seconds",
+        help="a small configuration (fewer samples and runs) that takes seconds "
+        "(default: off, the full study)",
     )
-    parser.add_argument("--config", type=pathlib.Path, help="VerificationConfig YAML")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every draw")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--scenario",
+        type=pathlib.Path,
+        help="a coastline scenario YAML (CoastlineTrackingScenario) to check "
+        "(default: none, the MpcConfig defaults)",
+    )
+    source.add_argument(
+        "--config",
+        type=pathlib.Path,
+        help="a VerificationConfig YAML to check "
+        "(default: none, the MpcConfig defaults)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of every draw (default: %(default)s)"
+    )
     parser.add_argument(
         "--solver",
         choices=("ipopt", "rti"),
-        help="NMPC solver of the closed loops (default: ipopt; rti with --quick)",
+        help="NMPC solver of the closed loops (default: ipopt, rti with --quick)",
     )
     args = parser.parse_args(argv)
 
-    config = (
-        yaml_load_typed(
-            schema=VerificationConfig,
-            filename=str(args.config),
-            defaults=VerificationConfig(),
-        )  # fmt: skip
-        if args.config
-        else VerificationConfig()
-    )
+    config = _configuration(args)
     options = ReportOptions.quick() if args.quick else ReportOptions()
     options.seed = args.seed
     if args.solver:
         options.nmpc_solver = args.solver
     start = time.perf_counter()
-    report, _ = build_report(config, options)
+    report = run_verification(config, options)
     elapsed = time.perf_counter() - start
-    print(report)
+    text = render_markdown(report)
+    print(text)
     args.output_dir.mkdir(parents=True, exist_ok=True)
-    path = args.output_dir / "verification_report.md"
-    path.write_text(report)
+    for name, content in side_files(report).items():
+        (args.output_dir / name).write_text(content)
+    path = args.output_dir / REPORT_NAME
+    path.write_text(text)
     print(f"Report written to {path} ({elapsed:.1f} s).")
 
 

@@ -1,4 +1,4 @@
-"""Pins the verification findings of ``analysis/`` (issue 7).
+"""Pins the verification findings of ``analysis/``.
 
 - the symbolic derivation of g agrees with the closed form for N = 3..8,
   and the paper's printed row 3 disagrees (by the factor 18 A);
@@ -6,7 +6,9 @@
   bounds are at least the sampled lower bounds on every box tried;
 - plant + PID linearised at hover is stable;
 - the SOS program brackets the P scale Assumption 2 needs;
-- ``examples/verify_model.py --quick`` runs end to end.
+- the typed report renders with its configuration, glossary and sections;
+- ``examples/verify_model.py --quick`` runs end to end, on the defaults and
+  on a scenario file.
 """
 
 import dataclasses
@@ -20,19 +22,20 @@ from pydrake.symbolic import Variable
 from analysis.config import VerificationConfig
 from analysis.disturbance import feasibility_xi_bound, lemma1_bound
 from analysis.evaluate import evaluate_matrix
-from analysis.interval import Interval
-from analysis.lipschitz import (
-    check_stage_cost_lower_bound,
-    discrete_map_lipschitz,
-    paper_L_f,
-    stage_cost_lipschitz,
-)
-from analysis.report import SECTION_TITLES, _state_boxes, _vertex_boxes
-from analysis.stability import (
+from analysis.hover import (
     POSITION_AND_YAW,
     hover_linearization,
     parametric_plant_linearization,
-    sos_assumption_2,
+)
+from analysis.interval import Interval
+from analysis.lipschitz import discrete_map_lipschitz, paper_L_f, vertex_boxes
+from analysis.markdown import DERIVED_G34_FILE, GLOSSARY, render_markdown, side_files
+from analysis.report import SECTION_TITLES, ReportOptions, run_verification
+from analysis.stability import sos_assumption_2
+from analysis.stage_cost_bounds import (
+    check_stage_cost_lower_bound,
+    stage_cost_lipschitz,
+    state_boxes,
 )
 from analysis.symbolic_g import compare_g, exactly_equal, row3_ratio_on_samples
 from systems.quadrotor_plant import QuadrotorParams
@@ -50,8 +53,8 @@ def test_symbolic_g_agrees_with_closed_form_and_not_with_printed_row3(N):
 
 def test_printed_row3_is_18_area_times_the_exact_one():
     for row in row3_ratio_on_samples(5, count=6, seed=3):
-        assert row["ratio_g34"] == pytest.approx(row["eighteen_area"], rel=1e-9)
-        assert row["ratio_g35"] == pytest.approx(row["eighteen_area"], rel=1e-9)
+        assert row.ratio_g34 == pytest.approx(row.eighteen_area, rel=1e-9)
+        assert row.ratio_g35 == pytest.approx(row.eighteen_area, rel=1e-9)
 
 
 def test_exact_comparison_detects_a_small_difference():
@@ -100,7 +103,7 @@ def test_compiled_evaluation_matches_drake():
 
 def test_lemma2_certified_upper_bound_exceeds_sampled_lower_bound_on_every_box():
     config = VerificationConfig()
-    for k, box in enumerate(_vertex_boxes(config)):
+    for k, box in enumerate(vertex_boxes(config)):
         result = discrete_map_lipschitz(box, samples=5000, seed=k, max_leaves=16)
         assert 1.0 <= result.lower <= result.upper, box.name
         assert result.paper == pytest.approx(paper_L_f(1.0, 0.5, 10.0, 0.05))
@@ -108,20 +111,20 @@ def test_lemma2_certified_upper_bound_exceeds_sampled_lower_bound_on_every_box()
 
 def test_lemma2_fails_near_the_angle_singularity():
     config = VerificationConfig()
-    singular = _vertex_boxes(config)[-1]
+    singular = vertex_boxes(config)[-1]
     result = discrete_map_lipschitz(singular, samples=5000, seed=0, max_leaves=16)
     assert result.lower > 10 * result.paper
 
 
 def test_lemma3_bounds_bracket_and_lemma4_fails_as_printed():
     config = VerificationConfig()
-    for k, box in enumerate(_state_boxes(config)):
+    for k, box in enumerate(state_boxes(config)):
         result = stage_cost_lipschitz(box, config, samples=5000, seed=k, max_leaves=64)
         assert result.lower <= result.upper, box.name
-    plateau = _state_boxes(config)[0]
+    plateau = state_boxes(config)[0]
     lemma4 = check_stage_cost_lower_bound(plateau, config, samples=2000)
-    assert lemma4["paper_margin"] < 0.0  # F(x_des, 0) = 0 < c |x_des|^2
-    assert lemma4["error_margin"] >= 0.0
+    assert lemma4.paper_margin < 0.0  # F(x_des, 0) = 0 < c |x_des|^2
+    assert lemma4.error_margin >= 0.0
 
 
 def test_hover_linearization_of_plant_and_pid_is_stable():
@@ -143,14 +146,14 @@ def test_parametric_plant_linearization_has_the_symbols():
 def test_sos_program_brackets_the_P_scale_assumption_2_needs():
     config = VerificationConfig()
     result = sos_assumption_2(config, gain=1.0, eps0=0.05)
-    assert not result["feasible"]  # P = Q cannot satisfy Assumption 2
-    k = result["P_scale_needed"]
+    assert not result.feasible  # P = Q cannot satisfy Assumption 2
+    k = result.P_scale_needed
     verdicts = []
     for factor in (0.99, 1.01):
         scaled = dataclasses.replace(
             config, mpc=dataclasses.replace(config.mpc, P=tuple(config.P * k * factor))
         )
-        verdicts.append(sos_assumption_2(scaled, 1.0, 0.05)["feasible"])
+        verdicts.append(sos_assumption_2(scaled, 1.0, 0.05).feasible)
     assert verdicts == [False, True]
 
 
@@ -162,17 +165,100 @@ def test_disturbance_bounds_formulas():
     assert bound["binding_m"] == 2
 
 
-def test_verify_model_quick_runs_end_to_end(tmp_path, capsys):
+@pytest.fixture(scope="module")
+def small_report():
+    options = ReportOptions(
+        vertex_counts=(3,),
+        lipschitz_samples=2000,
+        lipschitz_leaves=8,
+        stage_cost_leaves=8,
+        closed_loop_runs=1,
+        closed_loop_steps=5,
+        nmpc_solver="rti",
+        assumption2_samples=50,
+        ibvs_gains=(1.0,),
+    )
+    return run_verification(VerificationConfig(), options)
+
+
+def test_rendered_report_opens_with_its_configuration_and_glossary(small_report):
+    text = render_markdown(small_report)
+    lines = text.splitlines()
+    assert lines[0] == "# Verification of the paper's claims"
+    assert f"Configuration checked: {VerificationConfig().name}." in lines[:5]
+    positions = [text.index(t) for t in ("## Glossary", "## Summary", *SECTION_TITLES)]
+    assert positions == sorted(positions)
+    glossary = text.split("## Glossary")[1].split("## Summary")[0]
+    for symbol, _ in GLOSSARY:
+        assert f"- `{symbol}`: " in glossary
+    named = {name for symbol, _ in GLOSSARY for name in symbol.split(", ")}
+    for symbol in ("E1", "rho", "xi", "a_eps", "L_z0", "L_f", "L_F", "L_E", "eps_0"):
+        assert symbol in named
+    assert max(len(line) for line in lines) <= 200
+    assert not any(line.startswith(">") for line in lines)
+
+
+def test_long_expressions_go_to_side_files(small_report):
+    text = render_markdown(small_report)
+    derived = small_report.g_derivation.derived_g34
+    assert len(derived) > 200 and derived not in text
+    assert DERIVED_G34_FILE in text
+    assert side_files(small_report)[DERIVED_G34_FILE] == derived + "\n"
+
+
+def test_typed_report_gives_the_headline_figures(small_report):
+    figures = small_report.headline_figures()
+    assert figures["g_closed_form_exact"]
+    assert figures["g_paper_disagreeing_entries"] == ["g_34", "g_35"]
+    assert figures["L_f_paper"] == pytest.approx(paper_L_f(1.0, 0.5, 10.0, 0.05))
+    assert len(figures["L_f_verdicts"]) == len(vertex_boxes(VerificationConfig()))
+    for lower, upper in figures["L_f_brackets"] + figures["L_F_brackets"]:
+        assert lower <= upper
+    assert figures["lemma4_paper_margin"] < 0.0 <= figures["lemma4_error_margin"]
+    assert figures["hover_stable"] and figures["P_below_Q"]
+
+
+def _verify_model():
     spec = importlib.util.spec_from_file_location(
         "verify_model", ROOT / "examples" / "verify_model.py"
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    module.main(["--quick", "--output-dir", str(tmp_path)])
+    return module
+
+
+def test_verify_model_quick_runs_end_to_end(tmp_path, capsys):
+    _verify_model().main(["--quick", "--output-dir", str(tmp_path)])
     report = (tmp_path / "verification_report.md").read_text()
+    assert "Configuration checked: the NMPC's MpcConfig defaults." in report
     for title in SECTION_TITLES:
         assert title in report
-    for heading in ("Lemma 1", "Lemma 2", "Lemma 3", "Lemma 4", "Lemma 5",
-                    "Assumption 2", "Feasibility bound"):  # fmt: skip
+    for heading in (
+        "Lemma 1",
+        "Lemma 2",
+        "Lemma 3",
+        "Lemma 4",
+        "Lemma 5",
+        "Assumption 2",
+        "Feasibility bound",
+    ):
         assert heading in report
     assert "## 1." in capsys.readouterr().out
+
+
+def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
+    scenario = tmp_path / "coast.yaml"
+    scenario.write_text(
+        "altitude: 12.0\nmpc:\n  horizon: 8\ncamera:\n  intrinsics:\n    fx: 300.0\n"
+    )
+    output = tmp_path / "out"
+    _verify_model().main(
+        ["--quick", "--scenario", str(scenario), "--output-dir", str(output)]
+    )
+    report = (output / "verification_report.md").read_text()
+    opening = report.split("## Glossary")[0]
+    assert f"Configuration checked: the coastline scenario {scenario}." in opening
+    assert "horizon 8" in opening and "Depth 12.0 m" in opening
+    assert "field of view [-1.2, 1.2," in opening  # 360 px / 300 px
+    assert "| 8 | " in report  # Lemma 1's table runs to i = n = 8
+    assert (output / DERIVED_G34_FILE).is_file()
