@@ -192,7 +192,7 @@ def test_rendered_report_opens_with_its_configuration_and_glossary(small_report)
     for symbol, _ in GLOSSARY:
         assert f"- `{symbol}`: " in glossary
     named = {name for symbol, _ in GLOSSARY for name in symbol.split(", ")}
-    for symbol in ("E1", "rho", "xi", "a_eps", "L_z0", "L_f", "L_F", "L_E", "eps_0"):
+    for symbol in ("E1", "rho", "xi", "a_eps", "L_z0", "L_f", "L_F", "sigma_max(.)"):
         assert symbol in named
     assert max(len(line) for line in lines) <= 200
     assert not any(line.startswith(">") for line in lines)
@@ -260,5 +260,6 @@ def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
     assert f"Configuration checked: the coastline scenario {scenario}." in opening
     assert "horizon 8" in opening and "Depth 12.0 m" in opening
     assert "field of view [-1.2, 1.2," in opening  # 360 px / 300 px
-    assert "| 8 | " in report  # Lemma 1's table runs to i = n = 8
+    rows = [line.split(" | ")[0] for line in report.splitlines()]
+    assert "| 8" in rows and "| 9" not in rows  # Lemma 1's rows: i = 1 .. n = 8
     assert (output / DERIVED_G34_FILE).is_file()
