@@ -31,7 +31,7 @@ import dataclasses
 import numpy as np
 
 from analysis.config import VerificationConfig
-from model.polygon import feature_interaction_matrix, polygon_state
+from model.polygon import polygon_state
 from model.prediction import euler_step
 from systems.vs_nmpc import VisualServoMpc
 
@@ -138,7 +138,7 @@ def run_closed_loop(
         nu, stats = mpc.solve(s, config.depth, x_des)
         s_next = _true_step(s, nu, w[k], config, substeps)
         x_next = polygon_state(s_next)
-        nominal = x + feature_interaction_matrix(s, config.depth) @ nu * config.dt
+        _, nominal = euler_step(s, x, nu, config.depth, config.dt)
         xis.append(np.linalg.norm(x_next - nominal))
         one_step.append(np.linalg.norm(x_next - stats.predicted_states[1]))
         nus.append(nu)
@@ -171,7 +171,7 @@ def _replay(s, stats, w, config, substeps):
     for i, nu in enumerate(stats.plan):
         s_next = _true_step(s, nu, w[i], config, substeps)
         x_next = polygon_state(s_next)
-        nominal = x + feature_interaction_matrix(s, config.depth) @ nu * config.dt
+        _, nominal = euler_step(s, x, nu, config.depth, config.dt)
         xi_max = max(xi_max, float(np.linalg.norm(x_next - nominal)))
         errors.append(float(np.linalg.norm(x_next - stats.predicted_states[i + 1])))
         s, x = s_next, x_next

@@ -24,7 +24,7 @@ __all__ = ["VerificationConfig", "desired_polygon"]
 
 
 def desired_polygon(N: int = 4, radius: float = 0.5, phase: float = 0.3):
-    """The desired N-gon: regular, centred, counter-clockwise.
+    """A regular N-gon, centred, counter-clockwise in image axes.
 
     With ``phase = 0.3`` rad the reference vertices 0 and 1 give
     ``|x_1 + x_2 - 2 xbar|`` well away from zero for ``N >= 3``.

@@ -32,6 +32,7 @@ import dataclasses
 import numpy as np
 from pydrake.symbolic import Expression, Jacobian, Variable
 
+from analysis.config import desired_polygon
 from analysis.evaluate import is_zero_polynomial, to_rational_function
 from model.interaction import stacked_interaction_matrix
 from model.polygon import (
@@ -50,7 +51,6 @@ __all__ = [
     "exactly_equal",
     "Row3Ratio",
     "row3_ratio_on_samples",
-    "regular_polygon",
     "RATIO_VERTEX_COUNT",
     "RATIO_SAMPLES",
     "GDerivationFinding",
@@ -174,25 +174,6 @@ def compare_g(N: int) -> GComparison:
     )
 
 
-def regular_polygon(N, radius=0.3, center=(0.0, 0.0), phase=0.3) -> np.ndarray:
-    """A regular N-gon, counter-clockwise in image axes.
-
-    Args:
-        N: vertex count.
-        radius: circumradius [normalized].
-        center: its centre [normalized].
-        phase: angle of the first vertex [rad].
-
-    Returns:
-        The ``(N, 2)`` vertices [normalized].
-    """
-    angles = phase + 2.0 * np.pi * np.arange(N) / N
-    return np.stack(
-        [center[0] + radius * np.cos(angles), center[1] + radius * np.sin(angles)],
-        axis=1,
-    )
-
-
 @dataclasses.dataclass
 class Row3Ratio:
     """The printed row 3 over the exact one on one polygon."""
@@ -219,7 +200,8 @@ def row3_ratio_on_samples(N: int, count: int = 5, seed: int = 0) -> list[Row3Rat
     rows = []
     for _ in range(count):
         radius = rng.uniform(0.1, 0.6)
-        s = regular_polygon(N, radius, rng.uniform(-0.4, 0.4, 2), rng.uniform(0, 1))
+        center = rng.uniform(-0.4, 0.4, 2)
+        s = desired_polygon(N, radius, rng.uniform(0, 1)) + center
         s = s + rng.uniform(-0.2, 0.2, s.shape) * radius
         Z = rng.uniform(2.0, 20.0)
         exact = feature_interaction_matrix(s, Z)
