@@ -137,6 +137,14 @@ def AddSensingAndControl(
             extractor.get_target_motion_output_port(),
             controller.get_target_motion_input_port(),
         )
+        builder.Connect(
+            extractor.get_vertex_kinds_output_port(),
+            controller.get_vertex_kinds_input_port(),
+        )
+        builder.Connect(
+            extractor.get_vertex_tangents_output_port(),
+            controller.get_vertex_tangents_input_port(),
+        )
         desired = builder.AddNamedSystem("x_desired", ConstantVectorSource(x_desired))
         builder.Connect(
             desired.get_output_port(), controller.get_x_desired_input_port()

@@ -189,8 +189,11 @@ class SensingAndControlConfig:
     seed: int = 0
     # The true camera; its intrinsics are the one source of the image
     # geometry.
+    # The camera; flat colours by default (the loop's fast path: the
+    # extractor needs the region's pixels, not the ground's texture; set
+    # camera.texture for the textured image).
     camera: DownwardCameraConfig = dataclasses.field(
-        default_factory=DownwardCameraConfig
+        default_factory=lambda: DownwardCameraConfig(texture=False)
     )
     extractor: ExtractorConfig = dataclasses.field(default_factory=ExtractorConfig)
     # Injected faults; none by default.

@@ -32,13 +32,16 @@ class _ExtractorMemory:
 
 
 def _pack(frame: FeatureFrame):
-    """The discrete state ``[vertices, state, depth, status, target_motion]``."""
+    """The discrete state ``[vertices, state, depth, status, target_motion,
+    vertex_kinds, vertex_tangents]``."""
     return np.concatenate(
         [
             frame.vertices.reshape(-1),
             frame.state,
             [frame.depth, float(frame.status)],
             frame.target_motion,
+            frame.vertex_kinds,
+            frame.vertex_tangents.reshape(-1),
         ]
     )
 
@@ -59,6 +62,8 @@ class ContourFeatureExtractor(LeafSystem):
         - depth
         - status
         - target_motion
+        - vertex_kinds
+        - vertex_tangents
 
     ``color_image`` is an ``ImageRgba8U`` (as ``DownwardCamera``'s);
     ``X_WB`` the body pose (an abstract ``RigidTransform``): its roll and
@@ -69,7 +74,10 @@ class ContourFeatureExtractor(LeafSystem):
     ``vertices`` (2N) ``[x1, y1, x2, y2, ...]`` and ``state`` (4) ``[xbar,
     ybar, log(area), tan(a)]`` are in V's normalized coordinates; ``depth``
     (1) [m]; ``status`` (1) a :class:`model.status.FeatureStatus` code;
-    ``target_motion`` (2N) the paper's ``ds/dt`` estimate [1/s]. All are
+    ``target_motion`` (2N) the paper's ``ds/dt`` estimate [1/s];
+    ``vertex_kinds`` (N) each vertex's ``model.clipped_region.VertexKind``
+    code and ``vertex_tangents`` (2N) the contour's unit tangent at it
+    (what the NMPC's motion map of a window-cut polygon needs). All are
     discrete state, updated periodically at ``frame_rate`` (see
     vision/tracking.py for the method and the reference-vertex rule).
 
@@ -135,6 +143,8 @@ class ContourFeatureExtractor(LeafSystem):
             "depth": slice(2 * N + 4, 2 * N + 5),
             "status": slice(2 * N + 5, 2 * N + 6),
             "target_motion": slice(2 * N + 6, 4 * N + 6),
+            "vertex_kinds": slice(4 * N + 6, 5 * N + 6),
+            "vertex_tangents": slice(5 * N + 6, 7 * N + 6),
         }
         self._features_index = self.DeclareDiscreteState(
             BasicVector(_pack(tracker.last))
@@ -183,6 +193,14 @@ class ContourFeatureExtractor(LeafSystem):
     def get_target_motion_output_port(self):
         """The ``target_motion`` output port (2N) [1/s]."""
         return self._outputs["target_motion"]
+
+    def get_vertex_kinds_output_port(self):
+        """The ``vertex_kinds`` output port (N), ``VertexKind`` codes."""
+        return self._outputs["vertex_kinds"]
+
+    def get_vertex_tangents_output_port(self):
+        """The ``vertex_tangents`` output port (2N), unit tangents."""
+        return self._outputs["vertex_tangents"]
 
     def _MakeCalc(self, piece):
         def calc(context, output):

@@ -10,6 +10,7 @@ import numpy as np
 
 from control.config import MpcConfig
 from control.mpc import VisualServoMpc
+from model.clipped_region import VertexKind, vertex_motion_map
 from systems.held_twist import HeldTwistController
 
 __all__ = ["VisualServoMpcSystem"]
@@ -28,6 +29,8 @@ class VisualServoMpcSystem(HeldTwistController):
         - status (optional)
         - x_desired
         - target_motion (optional)
+        - vertex_kinds (optional)
+        - vertex_tangents (optional)
         output_ports:
         - camera_twist
         - heading_command
@@ -43,6 +46,9 @@ class VisualServoMpcSystem(HeldTwistController):
             non-finite data) give the hover twist.
         x_desired: ``4`` desired x~.
         target_motion: ``2N`` ds_dt [1/s]; if unconnected, zero.
+        vertex_kinds, vertex_tangents: ``N`` ``VertexKind`` codes and ``2N``
+            unit tangents of a window-cut polygon; if unconnected (or all
+            MATERIAL), every vertex is a material point (the paper's g).
         camera_twist, heading_command, stats: see
             :class:`systems.held_twist.HeldTwistController`.
 
@@ -77,6 +83,8 @@ class VisualServoMpcSystem(HeldTwistController):
         self._status = self.DeclareVectorInputPort("status", 1)
         self._x_desired = self.DeclareVectorInputPort("x_desired", 4)
         self._target_motion = self.DeclareVectorInputPort("target_motion", N2)
+        self._vertex_kinds = self.DeclareVectorInputPort("vertex_kinds", N2 // 2)
+        self._vertex_tangents = self.DeclareVectorInputPort("vertex_tangents", N2)
         self.DeclareHeldOutputs()
 
     @property
@@ -102,6 +110,27 @@ class VisualServoMpcSystem(HeldTwistController):
     def get_target_motion_input_port(self):
         return self._target_motion
 
+    def get_vertex_kinds_input_port(self):
+        return self._vertex_kinds
+
+    def get_vertex_tangents_input_port(self):
+        return self._vertex_tangents
+
+    def _MotionMap(self, context):
+        """The vertex motion map of the inputs, or None (material points);
+        ValueError for codes that are not kinds."""
+        if not self._vertex_kinds.HasValue(context):
+            return None
+        kinds = self._vertex_kinds.Eval(context)
+        if not np.any(kinds != VertexKind.MATERIAL):
+            return None
+        tangents = (
+            self._vertex_tangents.Eval(context)
+            if self._vertex_tangents.HasValue(context)
+            else np.zeros(kinds.size * 2)
+        )
+        return vertex_motion_map(kinds, tangents.reshape(-1, 2))
+
     def _ResetController(self):
         self._mpc.reset()
 
@@ -123,9 +152,20 @@ class VisualServoMpcSystem(HeldTwistController):
             and depth > 0
             and all(np.all(np.isfinite(a)) for a in data)
         )
+        motion_map = None
+        if usable:
+            try:
+                motion_map = self._MotionMap(context)
+            except ValueError:  # not kinds: no usable features
+                usable = False
         if usable:
             nu, stats = self._mpc.solve(
-                vertices, depth, x_desired, ds_dt, x_tilde=x_tilde
+                vertices,
+                depth,
+                x_desired,
+                ds_dt,
+                x_tilde=x_tilde,
+                motion_map=motion_map,
             )
         else:
             nu, stats = self._mpc.lost_target()

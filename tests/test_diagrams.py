@@ -12,6 +12,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Integrator, LogVect
 
 from diagrams.coastline import (
     DesiredCoastlineFeatures,
+    DesiredCoastlineFrame,
     InitialCoastlineState,
     MakeCoastlineTrackingDiagram,
 )
@@ -100,7 +101,20 @@ def test_desired_and_initial_coastline_state(coastline_run):
     scenario, built, _ = coastline_run
     desired = DesiredCoastlineFeatures(scenario)
     np.testing.assert_allclose(built.x_desired, desired)
-    # The sea is on the image's left; the straight waterline is aligned.
+    # The window polygon (corners, crossings, arc samples): the sea is on the
+    # image's left, the vertex mean on the waterline's row middle, and the
+    # reference vertices on the straight waterline (x = 0) above the middle.
+    frame = DesiredCoastlineFrame(scenario)
+    assert desired[0] < -0.25 and abs(desired[1]) < 1e-6
+    np.testing.assert_allclose(frame.vertices[:2, 0], 0.0, atol=1e-3)
+    assert np.all(frame.vertices[:2, 1] < 0) and desired[3] < 0
+    # The paper's polygon (the clipped outline resampled as a whole): the
+    # straight waterline is aligned.
+    whole = dataclasses.replace(
+        scenario,
+        extractor=dataclasses.replace(scenario.extractor, window_polygon=False),
+    )
+    desired = DesiredCoastlineFeatures(whole)
     assert desired[0] < -0.3 and abs(desired[1]) < 1e-6 and abs(desired[3]) < 1e-6
     state = InitialCoastlineState(scenario)
     assert state[2] == scenario.altitude

@@ -15,13 +15,21 @@ Rendering (:class:`GroundRenderer`, the pure core of
    (Sutherland-Hodgman, model/clipping.py, so points behind a tilted camera
    never fold back), project it with the true intrinsics and clip it to the
    image (plus a margin) in pixels (:func:`project_ground_polygon`);
-2. fill it with ``cv2.fillPoly`` at ``supersampling`` times the resolution
-   and average down (``INTER_AREA``): an anti-aliased coverage whose edge is
-   within ``0.5 / supersampling`` px of the true one;
-3. warp two seeded, periodic texture tiles onto the image through the
-   ground-to-image homography and blend them by the coverage;
+2. fill it with ``cv2.fillPoly`` at ``supersampling^2`` sub-pixel offsets
+   and add the fills: an anti-aliased coverage whose edge is within about
+   ``0.5 / supersampling`` px of the true one;
+3. with ``texture`` on, warp two seeded, periodic texture tiles onto the
+   image through the ground-to-image homography and blend them by the
+   coverage; with it off (the closed loops' fast path), blend the two flat
+   colours by the coverage, in 8-bit arithmetic;
 4. optionally blur (Gaussian, ``blur_sigma``) and add Gaussian noise seeded
-   by ``(seed, frame index)``, so a seed reproduces every frame exactly.
+   by ``(seed, frame index)``, so a seed reproduces every frame exactly
+   (the fast path takes each frame's noise at a seeded offset in one
+   precomputed noise field).
+
+The extractor needs the region's pixels, not a photograph: the fast path
+gives it the same features (tests/test_camera.py compares the two) at a
+fraction of the cost (bench/loop_bench.py).
 
 Pixel coordinates are continuous, with pixel ``(i, j)`` covering ``[i, i+1)
 x [j, j+1)`` (as ``CameraIntrinsics.normalized_bounds``); OpenCV's integer
@@ -87,6 +95,9 @@ class DownwardCameraConfig:
     noise_std: float = 0.0  # sensor noise, standard deviation [0-255 levels]
     blur_sigma: float = 0.0  # Gaussian blur, 0 for none [px]
     supersampling: int = 4  # fill resolution factor for anti-aliasing [-]
+    # The ground's texture (True), or flat region and background colours
+    # (False: the fast path, for the control loop).
+    texture: bool = True
     near_distance: float = 0.05  # near clipping plane along the optical axis [m]
     seed: int = 0  # seeds the textures and the noise
 
@@ -116,6 +127,9 @@ class DownwardCameraConfig:
             "texture_contrast",
             self.texture_contrast,
             "in [0, 1)",
+        )
+        require(
+            isinstance(self.texture, bool), owner, "texture", self.texture, "a bool"
         )
         require(
             int(self.supersampling) == self.supersampling
@@ -162,6 +176,21 @@ def project_ground_polygon(
     return uv
 
 
+def _inset_polygon(points, distance: float):
+    """The closed polygon with every edge moved inwards by ``distance``
+    (a miter offset; the turn at each vertex is capped at 120 degrees)."""
+    edge = np.roll(points, -1, axis=0) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    turn = np.sign(
+        np.sum(points[:, 0] * np.roll(points[:, 1], -1))
+        - np.sum(np.roll(points[:, 0], -1) * points[:, 1])
+    )
+    normal = turn * np.stack([-edge[:, 1], edge[:, 0]], axis=1) / length[:, None]
+    previous = np.roll(normal, 1, axis=0)
+    scale = distance / np.maximum(1.0 + np.sum(normal * previous, axis=1), 0.5)
+    return points + scale[:, None] * (normal + previous)
+
+
 def _periodic_noise_tile(rng, size: int, blob_texels: float):
     """A ``(size, size)`` float32 tile of smooth noise in ``[-1, 1]`` that
     repeats seamlessly (low-pass filtered in the Fourier domain)."""
@@ -184,9 +213,19 @@ class GroundRenderer:
     # Texels across one blob of the texture, and across the repeating tile.
     _TEXELS_PER_BLOB = 6.0
     _TILE_TEXELS = 256
+    # Margin of the fast path's noise field around the image [px].
+    _NOISE_MARGIN = 64
 
     def __init__(self, config: DownwardCameraConfig | None = None):
         self.config = dataclasses.replace(config or DownwardCameraConfig())
+        intrinsics = self.config.intrinsics
+        self._noise_field = None
+        if not self.config.texture and self.config.noise_std > 0:
+            m = self._NOISE_MARGIN
+            noise = self.config.noise_std * np.random.default_rng(
+                [self.config.seed, 2]
+            ).standard_normal((intrinsics.height + m, intrinsics.width + m, 3))
+            self._noise_field = np.round(noise).astype(np.int16)
         rng = np.random.default_rng([self.config.seed, 0])
         self._tiles = np.stack(
             [
@@ -204,22 +243,38 @@ class GroundRenderer:
 
     def region_coverage(self, X_WC: RigidTransform, p_WP):
         """The ``(h, w)`` float32 fraction of each pixel inside the polygon."""
+        return self._coverage(X_WC, p_WP).astype(np.float32) * np.float32(1.0 / 255.0)
+
+    def _coverage(self, X_WC: RigidTransform, p_WP):
+        """The coverage as ``(h, w)`` uint8, 255 for a pixel inside.
+
+        ``supersampling`` ``s`` takes ``s x s`` samples a pixel: the polygon
+        filled at the image's resolution ``s^2`` times, each shifted by a
+        sub-pixel offset, and the fills added (each sample weighs 16/256).
+        A fill sets every pixel the boundary touches, so each is inset by
+        half a pixel first.
+        """
         intrinsics = self.config.intrinsics
         s = self.config.supersampling
         uv = project_ground_polygon(
             intrinsics, X_WC, p_WP, self.config.near_distance, margin=4.0
         )
-        mask = np.zeros((intrinsics.height * s, intrinsics.width * s), np.uint8)
-        if uv.shape[0] >= 3:
-            points = np.round((uv * s - 0.5) * 16.0).astype(np.int32)
-            cv2.fillPoly(mask, [points], 255, lineType=cv2.LINE_8, shift=4)
-        if s > 1:
-            mask = cv2.resize(
-                mask,
-                (intrinsics.width, intrinsics.height),
-                interpolation=cv2.INTER_AREA,
-            )
-        return mask.astype(np.float32) * np.float32(1.0 / 255.0)
+        shape = (intrinsics.height, intrinsics.width)
+        coverage = np.zeros(shape, np.uint8)
+        if uv.shape[0] < 3:
+            return coverage
+        # OpenCV's integer pixel coordinates are the pixels' centres.
+        inset = _inset_polygon(uv, 0.5) - 0.5
+        weight = 256 // (s * s)
+        sample = np.empty(shape, np.uint8)
+        offsets = (np.arange(s) + 0.5) / s - 0.5
+        for dx in offsets:
+            for dy in offsets:
+                sample[:] = 0
+                points = np.round((inset + [dx, dy]) * 16.0).astype(np.int32)
+                cv2.fillPoly(sample, [points], weight, lineType=cv2.LINE_8, shift=4)
+                cv2.add(coverage, sample, dst=coverage)
+        return coverage
 
     def _texture(self, X_WC: RigidTransform):
         """``(h, w, 2)`` texture values of the ground seen at each pixel."""
@@ -255,6 +310,8 @@ class GroundRenderer:
         X_WC = RigidTransform(
             X_WB.rotation().multiply(_ROTATION_BC), X_WB.translation()
         )
+        if not self.config.texture:
+            return self._render_flat(X_WC, p_WP, t)
         coverage = self.region_coverage(X_WC, p_WP)
         texture = self._texture(X_WC)
         # Per channel k: background_k (1 + c T_b)(1 - a) + region_k (1 + c T_r) a.
@@ -277,4 +334,29 @@ class GroundRenderer:
             )
         # Round and saturate to [0, 255]; alpha is opaque.
         rgb = cv2.convertScaleAbs(cv2.max(rgb, 0.0))
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
+
+    def _render_flat(self, X_WC: RigidTransform, p_WP, t: float):
+        """The fast path: flat colours blended by the coverage, 8-bit."""
+        coverage = self._coverage(X_WC, p_WP)
+        rgb = cv2.merge(
+            [
+                cv2.addWeighted(coverage, (r - b) / 255.0, coverage, 0.0, float(b))
+                for b, r in zip(
+                    self.config.background_rgb, self.config.region_rgb, strict=True
+                )
+            ]
+        )
+        if self.config.blur_sigma > 0:
+            rgb = cv2.GaussianBlur(rgb, (0, 0), self.config.blur_sigma)
+        if self._noise_field is not None:
+            height, width = coverage.shape
+            dy, dx = np.random.default_rng(
+                [self.config.seed, 1, self.frame_index(t)]
+            ).integers(0, self._NOISE_MARGIN + 1, size=2)
+            noisy = (
+                rgb.astype(np.int16)
+                + self._noise_field[dy : dy + height, dx : dx + width]
+            )
+            rgb = np.clip(noisy, 0, 255).astype(np.uint8)
         return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)

@@ -20,7 +20,13 @@ import numpy as np
 
 from model.interaction import stacked_interaction_matrix
 
-__all__ = ["image_flow", "raw_target_motion", "RawTargetMotion"]
+__all__ = [
+    "image_flow",
+    "raw_target_motion",
+    "centroid_response",
+    "uniform_material_motion",
+    "RawTargetMotion",
+]
 
 
 def image_flow(s, Z, nu):
@@ -40,12 +46,20 @@ def image_flow(s, Z, nu):
 
 
 def raw_target_motion(
-    vertices, previous_vertices, dt, depth, previous_depth, camera_twist=None
+    vertices,
+    previous_vertices,
+    dt,
+    depth,
+    previous_depth,
+    camera_twist=None,
+    motion_map=None,
 ):
     """Eq. (velocity_errors_ekf): the centroid's rate minus ``L_hat nu_hat``.
 
     ``L_hat nu_hat`` is the mean image velocity the camera's twist gives
-    the vertices at the midpoint of the two polygons and depths.
+    the vertices at the midpoint of the two polygons and depths; for a
+    polygon the window cuts, the velocity of its vertices
+    (``model.clipped_region``: ``K L nu``).
 
     Args:
         vertices: ``(N, 2)`` vertices at ``t`` [normalized].
@@ -55,6 +69,7 @@ def raw_target_motion(
             [m], positive.
         camera_twist: ``(6,)`` the camera's twist over the interval [m/s,
             rad/s]; None for none removed.
+        motion_map: the ``(2N, 2N)`` vertex motion map, or None.
 
     Returns:
         ``(2,)`` the centroid's own image velocity [1/s].
@@ -75,7 +90,29 @@ def raw_target_motion(
         0.5 * (depth + previous_depth),
         camera_twist,
     )
+    if motion_map is not None:
+        flow = (np.asarray(motion_map, dtype=float) @ flow.reshape(-1)).reshape(N, 2)
     return rate - np.mean(flow, axis=0)
+
+
+def centroid_response(motion_map, num_vertices: int):
+    """``M``: the ``(2, 2)`` centroid velocity that a uniform material
+    velocity ``m`` of the contour gives the polygon, ``mean(K tile(m))``
+    (the identity without a motion map)."""
+    if motion_map is None:
+        return np.eye(2)
+    K = np.asarray(motion_map, dtype=float)
+    return K.reshape(num_vertices, 2, num_vertices, 2).sum(axis=2).mean(axis=0)
+
+
+def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
+    """The ``(2N,)`` per-vertex ``ds/dt``: the uniform material velocity of
+    the contour that moves the centroid at ``centroid_velocity``, in the
+    least-squares sense (a direction that does not move the centroid, such
+    as along a coast the window cuts, gets none)."""
+    M = centroid_response(motion_map, num_vertices)
+    m = np.linalg.lstsq(M, np.asarray(centroid_velocity, float), rcond=1e-3)[0]
+    return np.tile(m, num_vertices)
 
 
 class RawTargetMotion:
@@ -103,7 +140,15 @@ class RawTargetMotion:
         """A frame without features: the next polygon starts a new pair."""
         self._previous = None
 
-    def update(self, vertices, depth, time, camera_twist=None, reanchored=False):
+    def update(
+        self,
+        vertices,
+        depth,
+        time,
+        camera_twist=None,
+        reanchored=False,
+        motion_map=None,
+    ):
         """Takes the polygon of a new frame.
 
         Args:
@@ -113,6 +158,8 @@ class RawTargetMotion:
             camera_twist: ``(6,)`` the camera's twist since the previous
                 frame [m/s, rad/s]; None for none removed.
             reanchored: the reference vertices were re-chosen on this frame.
+            motion_map: the ``(2N, 2N)`` vertex motion map of a polygon the
+                window cuts, or None.
 
         Returns:
             ``(2N,)`` the estimate ``ds/dt``, the centroid's motion for every
@@ -127,7 +174,8 @@ class RawTargetMotion:
                 depth,
                 previous[1],
                 camera_twist,
+                motion_map,
             )
-            self.estimate = np.tile(rate, self.num_vertices)
+            self.estimate = uniform_material_motion(rate, motion_map, self.num_vertices)
         self._previous = (vertices, depth, time)
         return self.estimate

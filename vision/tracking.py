@@ -59,6 +59,7 @@ import numpy as np
 
 from model._validation import require
 from model.camera import CameraIntrinsics
+from model.clipped_region import VertexKind, vertex_motion_map
 from model.clipping import clip_polygon_to_box
 from model.frames import camera_to_level_points
 from model.polygon import angle_terms, polygon_state
@@ -71,6 +72,7 @@ from vision.resampling import (
 )
 from vision.segmentation import SegmentationConfig, as_rgb_image, segment_region
 from vision.target_motion import RawTargetMotion, image_flow
+from vision.window_polygon import window_polygon
 
 __all__ = ["ExtractorConfig", "FeatureFrame", "ContourFeatureTracker"]
 
@@ -103,6 +105,12 @@ class ExtractorConfig:
     # not change shape with roll and pitch; the inset must exceed the image
     # shift the tilt causes (about tan(tilt)).
     level_window_inset: float = 0.0
+    # With a level window: build the polygon of a region the window cuts
+    # from its corners, crossings and arc samples (vision/window_polygon.py),
+    # each vertex with its kind for model/clipped_region.py. False:
+    # resample the clipped outline as a whole, every vertex taken for a
+    # material point (the paper's model).
+    window_polygon: bool = True
 
     def __post_init__(self):
         owner = "ExtractorConfig"
@@ -131,6 +139,13 @@ class ExtractorConfig:
             "min_depth": (self.min_depth > 0, "positive"),
             "level_window_inset": (0 <= self.level_window_inset < 0.9, "in [0, 0.9)"),
         }
+        require(
+            isinstance(self.window_polygon, bool),
+            owner,
+            "window_polygon",
+            self.window_polygon,
+            "true or false",
+        )
         for name, (ok, what) in checks.items():
             value = getattr(self, name)
             require(math.isfinite(value) and ok, owner, name, value, what)
@@ -147,6 +162,26 @@ class FeatureFrame:
     target_motion: np.ndarray  # (2N,) ds/dt of each vertex in V [1/s]
     reanchored: bool = False  # the reference vertices were re-chosen
     time: float = 0.0  # when the image was taken [s]
+    # (N,) model.clipped_region.VertexKind of each vertex (all MATERIAL
+    # but for a window-cut polygon), and (N, 2) the contour's unit tangent
+    # at the crossings and arc samples (zero elsewhere).
+    vertex_kinds: np.ndarray | None = None
+    vertex_tangents: np.ndarray | None = None
+
+    def __post_init__(self):
+        N = self.vertices.shape[0]
+        if self.vertex_kinds is None:
+            self.vertex_kinds = np.zeros(N, dtype=int)
+        if self.vertex_tangents is None:
+            self.vertex_tangents = np.zeros((N, 2))
+
+    @property
+    def motion_map(self) -> np.ndarray | None:
+        """The vertex motion map ``K`` (``model.clipped_region``), or None
+        when every vertex is a material point."""
+        if not np.any(self.vertex_kinds != VertexKind.MATERIAL):
+            return None
+        return vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
 
 def _as_twist(camera_twist):
@@ -228,12 +263,18 @@ class ContourFeatureTracker:
         depth = self.last.depth
         if math.isfinite(altitude):
             depth = max(float(altitude), self.config.min_depth)
-        status, outline = self._outline(image, roll, pitch)
+        status, outline, cut = self._outline(image, roll, pitch)
         reanchored = False
+        kinds = tangents = None
         if status.has_features:
-            vertices, state, reanchored = self._polygon(
-                outline, time, depth, camera_twist
-            )
+            if cut and self.config.window_polygon:
+                vertices, state, kinds, tangents, reanchored = self._window_polygon(
+                    outline
+                )
+            else:
+                vertices, state, reanchored = self._polygon(
+                    outline, time, depth, camera_twist
+                )
             if vertices is None:
                 status = FeatureStatus.DEGENERATE
         if not status.has_features:
@@ -242,14 +283,26 @@ class ContourFeatureTracker:
                 self.last, status=status, depth=depth, reanchored=False, time=time
             )
             return self.last
-        motion = self._motion.update(vertices, depth, time, camera_twist, reanchored)
-        self.last = FeatureFrame(
-            status, vertices, state, depth, motion, reanchored, time
+        frame = FeatureFrame(
+            status,
+            vertices,
+            state,
+            depth,
+            self.last.target_motion,
+            reanchored,
+            time,
+            kinds,
+            tangents,
         )
+        frame.target_motion = self._motion.update(
+            vertices, depth, time, camera_twist, reanchored, frame.motion_map
+        )
+        self.last = frame
         return self.last
 
     def _outline(self, image, roll, pitch):
-        """``(status, Outline in V)``; the outline is None without features."""
+        """``(status, Outline in V, cut)``: the outline is None without
+        features; ``cut`` says the level window cut it."""
         segmentation = self.config.segmentation
         mask = segment_region(image, segmentation)
         count = cv2.countNonZero(mask)
@@ -257,12 +310,12 @@ class ContourFeatureTracker:
             count * segmentation.downsample**2 < self.config.min_region_area
             or count > self.config.max_coverage * mask.size
         ):
-            return FeatureStatus.LOST, None
+            return FeatureStatus.LOST, None, False
         found = region_outline(
             mask, segmentation.downsample, segmentation.outline_tolerance
         )
         if found is None:
-            return FeatureStatus.LOST, None
+            return FeatureStatus.LOST, None, False
         outline_px, touches = found
         s_C = self.intrinsics.pixel_to_normalized(outline_px)
         if roll != 0.0 or pitch != 0.0:
@@ -271,23 +324,39 @@ class ContourFeatureTracker:
                     s_C, roll, pitch, min_depth=_MIN_LEVEL_RAY_DEPTH
                 )
             except ValueError:
-                return FeatureStatus.DEGENERATE, None
+                return FeatureStatus.DEGENERATE, None, False
+        cut = False
         if self._window is not None:
             lower, upper = self._window
             clipped = clip_polygon_to_box(s_C, lower, upper)
             if clipped.shape[0] < 3:
-                return FeatureStatus.LOST, None
-            touches = (
-                touches
-                or clipped.shape[0] != s_C.shape[0]
-                or not np.allclose(clipped, s_C)
-            )
+                return FeatureStatus.LOST, None, False
+            cut = clipped.shape[0] != s_C.shape[0] or not np.allclose(clipped, s_C)
+            touches = touches or cut
             s_C = clipped
         try:
             outline = Outline(s_C)
         except ValueError:
-            return FeatureStatus.DEGENERATE, None
-        return (FeatureStatus.PARTIAL if touches else FeatureStatus.VALID), outline
+            return FeatureStatus.DEGENERATE, None, False
+        status = FeatureStatus.PARTIAL if touches else FeatureStatus.VALID
+        return status, outline, cut
+
+    def _window_polygon(self, outline: Outline):
+        """``(vertices, state, kinds, tangents, reanchored)`` of a region the
+        window cuts; vertices None if it has no such polygon. The polygon
+        is re-anchored whenever its kinds differ from the last frame's."""
+        lower, upper = self._window
+        found = window_polygon(outline.points, lower, upper, self.config.num_vertices)
+        if found is None:
+            return None, None, None, None, False
+        try:
+            state = polygon_state(found.vertices)
+        except ValueError:
+            return None, None, None, None, False
+        # The anchor of a resampled outline no longer applies.
+        self._anchor = None
+        reanchored = not np.array_equal(found.kinds, self.last.vertex_kinds)
+        return found.vertices, state, found.kinds, found.tangents, reanchored
 
     def _polygon(self, outline: Outline, time, depth, camera_twist):
         """``(vertices, state, reanchored)``, vertices None if degenerate."""
