@@ -1,10 +1,23 @@
 """The raw target-motion estimate of eq. (velocity_errors_ekf) and its memory."""
 
+import dataclasses
+
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 
+from diagrams.scenarios import CoastlineTrackingScenario
+from model.frames import level_camera_twist_from_state
 from model.interaction import point_interaction_matrix
-from vision.target_motion import RawTargetMotion, image_flow, raw_target_motion
+from vision.contours import DeformableTargetConfig, contour_at
+from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.target_motion import (
+    RawTargetMotion,
+    TargetMotionConfig,
+    image_flow,
+    raw_target_motion,
+)
+from vision.tracking import ContourFeatureTracker
 
 RNG = np.random.default_rng(7)
 NU = np.array([0.3, -0.2, 0.1, 0.05, -0.04, 0.2])
@@ -92,3 +105,106 @@ def test_memory_updates_between_consecutive_polygons_and_holds_otherwise():
     np.testing.assert_allclose(moved[:2], [0.1, 0.0], rtol=1e-9)
     motion.reset()
     np.testing.assert_array_equal(motion.estimate, np.zeros(2 * N))
+
+
+# ------------------------------------------------------------- the filter
+
+TARGET_CAMERA = DownwardCameraConfig(
+    region_rgb=TARGET_RGB,
+    background_rgb=GRASS_RGB,
+    noise_std=3.0,
+    blur_sigma=0.7,
+    texture=False,
+)
+
+
+def _filtered_target_run(center_and_velocity, duration, Z=12.0):
+    """Estimates of a target moving on the ground under a still camera,
+    and the true image velocity of its centroid [1/s]."""
+    tracker = ContourFeatureTracker()
+    renderer = GroundRenderer(TARGET_CAMERA)
+    shape = DeformableTargetConfig(
+        radius=3.0, harmonic_amplitudes=[0.1, 0.05], deformation_rate=0.2
+    )
+    X_WB = RigidTransform([0.0, 0.0, Z])
+    estimates, truths = [], []
+    for k in range(int(duration * 30)):
+        t = k / 30
+        center, velocity = center_and_velocity(t)
+        p_WP, _ = contour_at(dataclasses.replace(shape, center_W=list(center)), t)
+        frame = tracker.process(
+            renderer.render(X_WB, p_WP, t), altitude=Z, time=t, camera_twist=np.zeros(6)
+        )
+        estimates.append(frame.target_motion[:2])
+        # With zero yaw, image x is -y_W and image y is -x_W.
+        truths.append(np.array([-velocity[1], -velocity[0]]) / Z)
+    return np.array(estimates), np.array(truths)
+
+
+def test_filter_recovers_a_constant_target_motion_under_pixel_noise():
+    estimates, truths = _filtered_target_run(
+        lambda t: ((0.3 * t, 0.2 * t), (0.3, 0.2)), duration=8.0
+    )
+    late = slice(len(estimates) // 2, None)
+    error = np.linalg.norm(estimates[late].mean(axis=0) - truths[late].mean(axis=0))
+    assert error < 0.1 * np.linalg.norm(truths[-1])
+
+
+def test_filter_recovers_a_sinusoidal_target_motion_under_pixel_noise():
+    w = 2 * np.pi / 8.0
+    estimates, truths = _filtered_target_run(
+        lambda t: ((0.8 * np.sin(w * t), 0.0), (0.8 * w * np.cos(w * t), 0.0)),
+        duration=16.0,
+    )
+    late = slice(len(estimates) // 2, None)
+    rms = np.sqrt(np.mean(np.sum((estimates[late] - truths[late]) ** 2, axis=1)))
+    assert rms < 0.1 * 0.8 * w / 12.0
+
+
+def test_filter_sees_no_motion_of_a_still_coast_flown_along():
+    """Flying along a straight, calm coast at 1.5 m/s (its twist given):
+    the window-cut sea region does not move, and the filter says so, where
+    the paper's raw estimate with the point model reads vy / Z."""
+    scenario = CoastlineTrackingScenario()
+    coast = dataclasses.replace(
+        scenario.coastline, waves=[], tide_amplitude=0.0, shape_amplitude=0.0
+    )
+    p_WP, _ = contour_at(coast, 0.0)
+    camera = dataclasses.replace(
+        scenario.camera, noise_std=25.0, blur_sigma=0.8, texture=True
+    )
+    twist = np.asarray(level_camera_twist_from_state(0.0, [1.5, 0.0, 0.0], 0.0))
+    paper = dataclasses.replace(
+        scenario.extractor,
+        window_polygon=False,
+        target_motion=TargetMotionConfig(estimator="raw"),
+    )
+    means = []
+    for extractor in (scenario.extractor, paper):
+        tracker = ContourFeatureTracker(extractor, scenario.believed_intrinsics())
+        renderer = GroundRenderer(camera)
+        estimates = []
+        for k in range(120):
+            t = k / 30
+            X_WB = RigidTransform([-60.0 + 1.5 * t, 0.0, 15.0])
+            frame = tracker.process(
+                renderer.render(X_WB, p_WP, t),
+                altitude=15.0,
+                time=t,
+                camera_twist=twist,
+            )
+            estimates.append(frame.target_motion[:2])
+        means.append(np.mean(estimates[30:], axis=0))
+    assert np.all(np.abs(means[0]) < 0.003)
+    assert means[1][1] == pytest.approx(-1.5 / 15.0, abs=0.01)
+
+
+def test_bad_target_motion_config_is_named():
+    for field, value in (
+        ("estimator", "kalman"),
+        ("position_noise", 0.0),
+        ("acceleration_noise", -1.0),
+        ("correlation_time", float("inf")),
+    ):
+        with pytest.raises(ValueError, match=field):
+            TargetMotionConfig(**{field: value})

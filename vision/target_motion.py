@@ -1,4 +1,4 @@
-"""The target's own image motion: the paper's raw estimate.
+"""The target's own image motion: the paper's raw estimate, and a filter.
 
 The paper's eq. (velocity_errors_ekf) estimates the target-motion term
 ``ds/dt`` of the feature dynamics as the finite-differenced vertex mean
@@ -11,13 +11,21 @@ with ``L_hat`` the mean of the vertices' interaction matrices
 The same centroid motion is given to every vertex, as the paper does.
 
 :func:`raw_target_motion` is the formula; :class:`RawTargetMotion` holds
-the previous polygon between frames. The paper itself suggests a proper
-estimator in place of the raw difference: one belongs beside these, with
-the same ``reset`` / ``interrupt`` / ``update`` interface.
+the previous polygon between frames. The paper itself suggests "an
+advanced target motion estimation module" in place of the raw difference:
+:class:`FilteredTargetMotion` is a Kalman filter of the contour's own
+motion from the centroid's positions, with the motion the camera caused
+(through the vertex motion map of a window-cut polygon) as a known input.
+Both have the same ``reset`` / ``interrupt`` / ``update`` interface, and
+:class:`TargetMotionConfig` picks one.
 """
+
+import dataclasses
+import math
 
 import numpy as np
 
+from model._validation import require
 from model.interaction import stacked_interaction_matrix
 
 __all__ = [
@@ -26,6 +34,10 @@ __all__ = [
     "centroid_response",
     "uniform_material_motion",
     "RawTargetMotion",
+    "TargetMotionConfig",
+    "FilteredTargetMotion",
+    "NoTargetMotion",
+    "make_target_motion",
 ]
 
 
@@ -111,7 +123,7 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
     least-squares sense (a direction that does not move the centroid, such
     as along a coast the window cuts, gets none)."""
     M = centroid_response(motion_map, num_vertices)
-    m = np.linalg.lstsq(M, np.asarray(centroid_velocity, float), rcond=1e-3)[0]
+    m = np.linalg.lstsq(M, np.asarray(centroid_velocity, float), rcond=0.1)[0]
     return np.tile(m, num_vertices)
 
 
@@ -179,3 +191,184 @@ class RawTargetMotion:
             self.estimate = uniform_material_motion(rate, motion_map, self.num_vertices)
         self._previous = (vertices, depth, time)
         return self.estimate
+
+
+ESTIMATORS = ("filtered", "raw", "none")
+
+
+@dataclasses.dataclass
+class TargetMotionConfig:
+    """Which estimate of the target's own motion the extractor reports,
+    and the filter's noise model.
+
+    Raises ``ValueError`` naming the field for an invalid value.
+    """
+
+    # "filtered" (FilteredTargetMotion), "raw" (the paper's eq.
+    # velocity_errors_ekf) or "none" (zero).
+    estimator: str = "filtered"
+    # Standard deviation of the measured vertex mean [normalized].
+    position_noise: float = 0.002
+    # Spectral density of the centroid's motion the model does not explain
+    # (outline changes, model error) [normalized^2/s].
+    model_noise: float = 1e-4
+    # Spectral density of the target motion's rate of change (the
+    # acceleration's random walk) [normalized^2/s^5].
+    acceleration_noise: float = 0.02
+    # Time constant with which the motion estimate forgets (a Gauss-Markov
+    # velocity and acceleration), so that what is never observed stays
+    # bounded [s].
+    correlation_time: float = 20.0
+
+    def __post_init__(self):
+        owner = "TargetMotionConfig"
+        require(
+            self.estimator in ESTIMATORS,
+            owner,
+            "estimator",
+            self.estimator,
+            f"one of {ESTIMATORS}",
+        )
+        for name in (
+            "position_noise",
+            "model_noise",
+            "acceleration_noise",
+            "correlation_time",
+        ):
+            value = getattr(self, name)
+            require(
+                isinstance(value, int | float) and math.isfinite(value) and value > 0,
+                owner,
+                name,
+                value,
+                "positive and finite",
+            )
+
+
+class FilteredTargetMotion:
+    """A Kalman filter of the target's own image motion.
+
+    The filter runs on the image-plane velocity of the paper's eq.
+    (velocity_errors_ekf): the state is the vertex mean ``p`` (2), the
+    centroid's own velocity ``d`` (2: what the target's motion, not the
+    camera's, does to it) and its rate ``r`` (2). Between frames, over
+    ``dt``::
+
+        p' = p + dt (c + d) + dt^2 / 2 r,   d' = d + dt r,   r' = r,
+
+    with ``c`` the centroid's velocity the camera's twist causes (the mean
+    of ``K L(s) nu``, ``K`` the vertex motion map of a window-cut polygon);
+    ``d`` and ``r`` forget with the correlation time. The measurement is the
+    vertex mean. The estimate handed on is the contour's uniform material
+    velocity that moves the centroid at ``d``
+    (:func:`uniform_material_motion`). A frame without features, or a
+    polygon whose reference vertices were re-chosen, restarts ``p`` at the
+    next measurement and keeps ``d`` and ``r``.
+
+    Args:
+        num_vertices: ``N``.
+        config: the noise model.
+    """
+
+    def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
+        self.num_vertices = int(num_vertices)
+        self.config = dataclasses.replace(config or TargetMotionConfig())
+        self.reset()
+
+    def reset(self):
+        """Forgets everything; the estimate is zero."""
+        self._x = np.zeros(6)
+        self._P = np.zeros((6, 6))
+        self._P[2:, 2:] = np.eye(4)
+        self._previous = None  # (vertices, depth, time, motion map)
+        self.estimate = np.zeros(2 * self.num_vertices)
+
+    @property
+    def centroid_velocity(self) -> np.ndarray:
+        """The filtered ``d``, the centroid's own velocity [1/s]."""
+        return self._x[2:4].copy()
+
+    def interrupt(self):
+        """A frame without features: the next polygon restarts ``p``."""
+        self._previous = None
+
+    def _restart_position(self, mean):
+        self._x[:2] = mean
+        self._P[:2, :] = 0.0
+        self._P[:, :2] = 0.0
+        self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
+
+    def update(
+        self,
+        vertices,
+        depth,
+        time,
+        camera_twist=None,
+        reanchored=False,
+        motion_map=None,
+    ):
+        """Takes the polygon of a new frame; arguments as
+        :meth:`RawTargetMotion.update`.
+
+        Returns:
+            ``(2N,)`` the estimate ``ds/dt``: the contour's uniform material
+            velocity for every vertex [1/s].
+        """
+        vertices = np.asarray(vertices, dtype=float)
+        mean = vertices.mean(axis=0)
+        previous = self._previous
+        self._previous = (vertices, depth, time, motion_map)
+        if previous is None or reanchored or not time > previous[2]:
+            self._restart_position(mean)
+            return self.estimate
+        config = self.config
+        dt = time - previous[2]
+        N = self.num_vertices
+        # The camera's part, at the previous polygon.
+        c = np.zeros(2)
+        if camera_twist is not None:
+            flow = image_flow(previous[0], previous[1], camera_twist).reshape(-1)
+            if previous[3] is not None:
+                flow = np.asarray(previous[3]) @ flow
+            c = flow.reshape(N, 2).mean(axis=0)
+        decay = math.exp(-dt / config.correlation_time)
+        F = np.eye(6)
+        F[:2, 2:4] = dt * np.eye(2)
+        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
+        F[2:4, 2:4] *= decay
+        F[2:4, 4:6] = dt * decay * np.eye(2)
+        F[4:6, 4:6] *= decay
+        q = config.acceleration_noise
+        Q = np.zeros((6, 6))
+        Q[:2, :2] = config.model_noise * dt * np.eye(2)
+        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
+        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
+        Q[4:6, 4:6] = q * dt * np.eye(2)
+        x = F @ self._x
+        x[:2] += dt * c
+        P = F @ self._P @ F.T + Q
+        # Measurement of the vertex mean.
+        S = P[:2, :2] + config.position_noise**2 * np.eye(2)
+        gain = np.linalg.solve(S, P[:2, :]).T
+        x = x + gain @ (mean - x[:2])
+        P = P - gain @ P[:2, :]
+        self._x, self._P = x, 0.5 * (P + P.T)
+        self.estimate = uniform_material_motion(self._x[2:4], motion_map, N)
+        return self.estimate
+
+
+class NoTargetMotion(RawTargetMotion):
+    """No estimate: the target's own motion is taken as zero."""
+
+    def update(self, *args, **kwargs):
+        """Ignores the polygon; returns the zero estimate."""
+        return self.estimate
+
+
+def make_target_motion(num_vertices: int, config: TargetMotionConfig):
+    """The estimator that ``config.estimator`` names."""
+    if config.estimator == "filtered":
+        return FilteredTargetMotion(num_vertices, config)
+    if config.estimator == "raw":
+        return RawTargetMotion(num_vertices)
+    return NoTargetMotion(num_vertices)

@@ -40,11 +40,12 @@ frames):
    polygon whose area or angle denominator is degenerate is ``DEGENERATE``.
    ``depth`` is the altitude (the paper's altimeter depth, equal for all
    vertices; exact for level ground in V).
-6. **Target motion** (vision/target_motion.py, the paper's eq.
-   (velocity_errors_ekf)): the finite-differenced vertex mean minus the
-   motion the camera caused, with ``nu_hat`` the applied twist in V. It is
-   updated only between two consecutive frames with features and no
-   re-anchoring, held otherwise.
+6. **Target motion** (vision/target_motion.py): by default a Kalman
+   filter of the contour's own motion from the vertex mean, with the
+   motion the camera caused (the applied twist ``nu_hat`` in V, through the
+   motion map of a window-cut polygon) as a known input; or the paper's raw
+   eq. (velocity_errors_ekf) (``target_motion.estimator: raw``). The
+   estimate is the contour's uniform material velocity at every vertex.
 
 Frames without features (``LOST``, ``DEGENERATE``) hold the last valid
 vertices, state and motion; before any, a regular N-gon of radius 0.1
@@ -71,7 +72,7 @@ from vision.resampling import (
     regular_polygon,
 )
 from vision.segmentation import SegmentationConfig, as_rgb_image, segment_region
-from vision.target_motion import RawTargetMotion, image_flow
+from vision.target_motion import TargetMotionConfig, image_flow, make_target_motion
 from vision.window_polygon import window_polygon
 
 __all__ = ["ExtractorConfig", "FeatureFrame", "ContourFeatureTracker"]
@@ -111,6 +112,10 @@ class ExtractorConfig:
     # resample the clipped outline as a whole, every vertex taken for a
     # material point (the paper's model).
     window_polygon: bool = True
+    # The estimate of the target's own motion (vision/target_motion.py).
+    target_motion: TargetMotionConfig = dataclasses.field(
+        default_factory=TargetMotionConfig
+    )
 
     def __post_init__(self):
         owner = "ExtractorConfig"
@@ -139,6 +144,13 @@ class ExtractorConfig:
             "min_depth": (self.min_depth > 0, "positive"),
             "level_window_inset": (0 <= self.level_window_inset < 0.9, "in [0, 0.9)"),
         }
+        require(
+            isinstance(self.target_motion, TargetMotionConfig),
+            owner,
+            "target_motion",
+            type(self.target_motion).__name__,
+            "a TargetMotionConfig",
+        )
         require(
             isinstance(self.window_polygon, bool),
             owner,
@@ -215,7 +227,9 @@ class ContourFeatureTracker:
         if inset > 0:
             x_min, x_max, y_min, y_max = self.intrinsics.field_of_view(inset)
             self._window = (np.array([x_min, y_min]), np.array([x_max, y_max]))
-        self._motion = RawTargetMotion(self.config.num_vertices)
+        self._motion = make_target_motion(
+            self.config.num_vertices, self.config.target_motion
+        )
         self.reset()
 
     def reset(self):
