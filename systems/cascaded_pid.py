@@ -29,8 +29,9 @@ import math
 
 import numpy as np
 from pydrake.common.containers import namedview
+from pydrake.common.value import AbstractValue
 from pydrake.math import RollPitchYaw_
-from pydrake.systems.framework import LeafSystem_
+from pydrake.systems.framework import LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from model.frames import rotation_z, scalar_type
@@ -169,6 +170,114 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
     Returns:
         ``(propeller_force (4,), controller_state_dot (12,))``.
     """
+    if scalar_type(controller_state, command, plant_state) is float:
+        return _float_cascaded_pid_outputs(
+            controller_state, command, plant_state, gains, params
+        )
+    return _generic_cascaded_pid_outputs(
+        controller_state, command, plant_state, gains, params
+    )
+
+
+def _clip(value, lower, upper):
+    return min(max(value, lower), upper)
+
+
+def _float_cascaded_pid_outputs(controller_state, command, plant_state, g, params):
+    """:func:`cascaded_pid_outputs` for float data, in scalar Python (the
+    closed loop's hot path; equal to the generic form to rounding,
+    tests/test_cascaded_pid.py). The body rates are ``E(roll, pitch)
+    rpyDt``, as Drake's ``RollPitchYaw`` maps them."""
+    cs = [float(v) for v in controller_state]
+    cmd = [float(v) for v in command]
+    _, _, _, roll, pitch, yaw, vx, vy, vz, rd, pd, yd = (float(v) for v in plant_state)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    tau_shape = (
+        g.velocity_shaping_time_constant_xy,
+        g.velocity_shaping_time_constant_xy,
+        g.velocity_shaping_time_constant_z,
+    )
+    kp_vel = (g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z)
+    ki_vel = (g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z)
+    drag = (params.drag_x, params.drag_y, params.drag_z)
+    v_H = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
+    a_ref, i_vel_dot, a_des = [], [], []
+    for k in range(3):
+        v_ref, i_vel = cs[k], cs[3 + k]
+        a_ref.append((cmd[k] - v_ref) / tau_shape[k])
+        error = v_ref - v_H[k]
+        a_des.append(
+            a_ref[k] + drag[k] / params.mass * v_ref + kp_vel[k] * error + i_vel
+        )
+        limit = g.velocity_integral_limit
+        i_vel_dot.append(
+            ki_vel[k] * error
+            - _ANTI_WINDUP_RATE * (i_vel - _clip(i_vel, -limit, limit))
+        )
+    f0, f1, f2 = a_des[0], a_des[1], a_des[2] + params.gravity
+    pitch_des = _clip(math.atan2(f0, f2), -g.max_tilt, g.max_tilt)
+    roll_des = _clip(
+        math.atan2(-f1, math.sqrt(f0 * f0 + f2 * f2)), -g.max_tilt, g.max_tilt
+    )
+    cos_tilt = _clip(cr * cp, math.cos(g.max_tilt) ** 2, 1.0)
+    thrust = params.mass * f2 / cos_tilt
+    r_des = g.attitude_kp * (roll_des - roll)
+    p_des = g.attitude_kp * (pitch_des - pitch)
+    y_des = _clip(cmd[3], -g.max_yaw_rate, g.max_yaw_rate)
+    w_des = (
+        _clip(r_des - y_des * sp, -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
+        _clip(
+            p_des * cr + y_des * sr * cp,
+            -g.max_roll_pitch_rate,
+            g.max_roll_pitch_rate,
+        ),
+        _clip(-p_des * sr + y_des * cr * cp, -g.max_yaw_rate, g.max_yaw_rate),
+    )
+    w_B = (rd - yd * sp, pd * cr + yd * sr * cp, -pd * sr + yd * cr * cp)
+    kp_rate = (g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw)
+    ki_rate = (g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw)
+    kd_rate = (g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw)
+    tau_d = g.rate_derivative_filter_time_constant
+    limit = g.rate_integral_limit
+    filtered_dot, i_rate_dot, alpha = [], [], []
+    for k in range(3):
+        error = w_des[k] - w_B[k]
+        i_rate, filtered = cs[6 + k], cs[9 + k]
+        filtered_dot.append((error - filtered) / tau_d)
+        alpha.append(kp_rate[k] * error + i_rate + kd_rate[k] * filtered_dot[k])
+        i_rate_dot.append(
+            ki_rate[k] * error
+            - _ANTI_WINDUP_RATE * (i_rate - _clip(i_rate, -limit, limit))
+        )
+    p = params
+    tau = (
+        p.inertia_xx * alpha[0] + p.inertia_xy * alpha[1] + p.inertia_xz * alpha[2],
+        p.inertia_xy * alpha[0] + p.inertia_yy * alpha[1] + p.inertia_yz * alpha[2],
+        p.inertia_xz * alpha[0] + p.inertia_yz * alpha[1] + p.inertia_zz * alpha[2],
+    )
+    kF, kM, L = p.force_constant, p.moment_constant, p.arm_length
+    collective = thrust / (4.0 * kF)
+    roll_part = tau[0] / (2.0 * L * kF)
+    pitch_part = tau[1] / (2.0 * L * kF)
+    yaw_part = tau[2] / (4.0 * kM)
+    lower, upper = p.min_propeller_force, p.max_propeller_force
+    u = np.array(
+        [
+            _clip(collective - pitch_part + yaw_part, lower, upper),
+            _clip(collective + roll_part - yaw_part, lower, upper),
+            _clip(collective + pitch_part + yaw_part, lower, upper),
+            _clip(collective - roll_part - yaw_part, lower, upper),
+        ]
+    )
+    return u, np.array([*a_ref, *i_vel_dot, *i_rate_dot, *filtered_dot])
+
+
+def _generic_cascaded_pid_outputs(
+    controller_state, command, plant_state, gains, params
+):
+    """:func:`cascaded_pid_outputs` for any scalar type."""
     x = QuadrotorState(plant_state)
     g = gains
     rpy = RollPitchYaw_[scalar_type(controller_state, command, plant_state)](
@@ -308,8 +417,24 @@ def CascadedPidController_(T):
             self.DeclareContinuousState(12)
             self._velocity_command = self.DeclareVectorInputPort("velocity_command", 4)
             self._state = self.DeclareVectorInputPort("state", 12)
+            # The output and the derivatives share one evaluation a context.
+            self._outputs = self.DeclareCacheEntry(
+                "propeller force and state derivative",
+                ValueProducer(
+                    allocate=lambda: AbstractValue.Make((np.zeros(4), np.zeros(12))),
+                    calc=self._CalcOutputs,
+                ),
+                {
+                    self.xc_ticket(),
+                    self._velocity_command.ticket(),
+                    self._state.ticket(),
+                },
+            )
             self._propeller_force = self.DeclareVectorOutputPort(
-                "propeller_force", 4, self._CalcPropellerForce
+                "propeller_force",
+                4,
+                self._CalcPropellerForce,
+                prerequisites_of_calc={self._outputs.ticket()},
             )
 
         def _construct_copy(self, other, converter=None):
@@ -324,20 +449,24 @@ def CascadedPidController_(T):
         def get_propeller_force_output_port(self):
             return self._propeller_force
 
-        def _Evaluate(self, context):
-            return cascaded_pid_outputs(
-                context.get_continuous_state_vector().CopyToVector(),
-                self._velocity_command.Eval(context),
-                self._state.Eval(context),
-                self.gains,
-                self.params,
+        def _CalcOutputs(self, context, value):
+            value.set_value(
+                cascaded_pid_outputs(
+                    context.get_continuous_state_vector().CopyToVector(),
+                    self._velocity_command.Eval(context),
+                    self._state.Eval(context),
+                    self.gains,
+                    self.params,
+                )
             )
 
         def _CalcPropellerForce(self, context, output):
-            output.SetFromVector(self._Evaluate(context)[0])
+            output.SetFromVector(self._outputs.Eval(context)[0])
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            derivatives.get_mutable_vector().SetFromVector(self._Evaluate(context)[1])
+            derivatives.get_mutable_vector().SetFromVector(
+                self._outputs.Eval(context)[1]
+            )
 
     return Impl
 

@@ -217,6 +217,8 @@ def saturate(value, lower, upper):
     symbolic expressions carry no ``min``/``max`` with infinities.
     """
     value = np.asarray(value)
+    if value.dtype != object:
+        return np.clip(value, lower, upper)
     if lower > -math.inf:
         value = np.array([scalar_max(v, lower) for v in value])
     if upper < math.inf:
@@ -257,8 +259,18 @@ def _solve_symmetric_3x3(M, b):
     return adjugate @ b / determinant
 
 
+# Below this |cos(pitch)| the float path defers to Drake's RollPitchYaw,
+# which raises near gimbal lock (about 0.46 degrees).
+_GIMBAL_LOCK_COS = 0.01
+
+
 def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
     """Newton-Euler time derivative of the quadrotor state.
+
+    For float data the arithmetic is :func:`_float_time_derivatives`'s
+    (scalar Python, the closed loop's hot path; equal to this function's
+    generic form to rounding, tests/test_quadrotor_plant.py); otherwise,
+    and near gimbal lock, the generic form below.
 
     Args:
         state: ``(12,)`` in :class:`QuadrotorState` layout.
@@ -276,8 +288,74 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
         RuntimeError: from Drake's ``RollPitchYaw``, for a float or
             ``AutoDiffXd`` pitch within about 0.46 deg of gimbal lock.
     """
-    p = QuadrotorPhysicalParameters(physical)
     T = scalar_type(state, u, physical, f_disturbance_W)
+    if T is float and abs(math.cos(float(state[4]))) > _GIMBAL_LOCK_COS:
+        return _float_time_derivatives(state, u, physical, params, f_disturbance_W)
+    return _generic_time_derivatives(state, u, physical, params, f_disturbance_W, T)
+
+
+def _float_time_derivatives(state, u, physical, params, f_disturbance_W):
+    """:func:`quadrotor_time_derivatives` for float data, in scalar Python:
+    ``R_WB`` of ``Rz(yaw) Ry(pitch) Rx(roll)``, the body rates
+    ``w_B = E(roll, pitch) rpyDt`` and ``rpyDDt = E^-1 (alpha_B - Edot
+    rpyDt)``, as Drake's ``RollPitchYaw`` maps."""
+    (_, _, _, r, p, y, xd, yd, zd, rd, pd, ydt) = (float(v) for v in state)
+    m, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, dx, dy, dz = (float(v) for v in physical)
+    u0, u1, u2, u3 = (float(v) for v in u)
+    fx, fy, fz = (float(v) for v in f_disturbance_W)
+    cr, sr = math.cos(r), math.sin(r)
+    cp, sp = math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
+    R = (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+    kF, kM, L = params.force_constant, params.moment_constant, params.arm_length
+    thrust = kF * (u0 + u1 + u2 + u3)
+    tau = (L * kF * (u1 - u3), L * kF * (u2 - u0), kM * (u0 - u1 + u2 - u3))
+    # Newton, with the drag in B.
+    vb = [R[0][i] * xd + R[1][i] * yd + R[2][i] * zd for i in range(3)]
+    fb = (-dx * vb[0], -dy * vb[1], thrust - dz * vb[2])
+    acc = [
+        (R[i][0] * fb[0] + R[i][1] * fb[1] + R[i][2] * fb[2] + f) / m
+        for i, f in enumerate((fx, fy, fz))
+    ]
+    acc[2] -= params.gravity
+    # Euler: I alpha = tau - w x (I w).
+    w = (rd - ydt * sp, pd * cr + ydt * sr * cp, -pd * sr + ydt * cr * cp)
+    Iw = (
+        Ixx * w[0] + Ixy * w[1] + Ixz * w[2],
+        Ixy * w[0] + Iyy * w[1] + Iyz * w[2],
+        Ixz * w[0] + Iyz * w[1] + Izz * w[2],
+    )
+    b = (
+        tau[0] - (w[1] * Iw[2] - w[2] * Iw[1]),
+        tau[1] - (w[2] * Iw[0] - w[0] * Iw[2]),
+        tau[2] - (w[0] * Iw[1] - w[1] * Iw[0]),
+    )
+    a00, a01, a02 = Iyy * Izz - Iyz * Iyz, Ixz * Iyz - Ixy * Izz, Ixy * Iyz - Ixz * Iyy
+    a11, a12 = Ixx * Izz - Ixz * Ixz, Ixy * Ixz - Ixx * Iyz
+    a22 = Ixx * Iyy - Ixy * Ixy
+    det = Ixx * a00 + Ixy * a01 + Ixz * a02
+    alpha = (
+        (a00 * b[0] + a01 * b[1] + a02 * b[2]) / det,
+        (a01 * b[0] + a11 * b[1] + a12 * b[2]) / det,
+        (a02 * b[0] + a12 * b[1] + a22 * b[2]) / det,
+    )
+    # rpyDDt = E^-1 (alpha - Edot rpyDt).
+    c0 = alpha[0] + cp * pd * ydt
+    c1 = alpha[1] + sr * rd * pd - (cr * cp * rd - sr * sp * pd) * ydt
+    c2 = alpha[2] + cr * rd * pd + (sr * cp * rd + cr * sp * pd) * ydt
+    pdd = cr * c1 - sr * c2
+    ydd = (sr * c1 + cr * c2) / cp
+    rdd = c0 + sp * ydd
+    return np.array([xd, yd, zd, rd, pd, ydt, *acc, rdd, pdd, ydd])
+
+
+def _generic_time_derivatives(state, u, physical, params, f_disturbance_W, T):
+    """:func:`quadrotor_time_derivatives` for any scalar type ``T``."""
+    p = QuadrotorPhysicalParameters(physical)
     rpy = RollPitchYaw_[T](state[3:6])
     rpyDt = state[9:12]
     v_WB_W = state[6:9]

@@ -390,3 +390,30 @@ def test_bad_plant_parameters_raise():
     params.mass = -1.5
     with pytest.raises(ValueError, match="mass"):
         CascadedPidController(params)
+
+
+def test_float_fast_path_equals_the_generic_controller():
+    """The closed loop's scalar-Python path against the generic one, at
+    random controller and plant states (saturations included), to
+    rounding."""
+    from systems.cascaded_pid import (
+        _float_cascaded_pid_outputs,
+        _generic_cascaded_pid_outputs,
+    )
+
+    rng = np.random.default_rng(8)
+    params = QuadrotorParams(inertia_xy=0.001, inertia_xz=-0.0005, drag_x=0.3)
+    gains = CascadedPidGains()
+    for _ in range(300):
+        controller_state = rng.normal(0.0, 3.0, 12)
+        command = rng.normal(0.0, 2.0, 4)
+        plant_state = rng.normal(0.0, 1.0, 12)
+        plant_state[3:5] = rng.uniform(-1.2, 1.2, 2)
+        fast = _float_cascaded_pid_outputs(
+            controller_state, command, plant_state, gains, params
+        )
+        generic = _generic_cascaded_pid_outputs(
+            controller_state, command, plant_state, gains, params
+        )
+        for a, b in zip(fast, generic, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

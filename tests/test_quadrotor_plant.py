@@ -440,3 +440,32 @@ def test_bad_parameters_raise(changes, field):
         setattr(params, name, value)
     with pytest.raises(ValueError, match=field):
         QuadrotorPlant(params)
+
+
+def test_float_fast_path_equals_the_generic_derivatives():
+    """The closed loop's scalar-Python path against the generic one
+    (Drake's RollPitchYaw maps), at random states with full inertia, drag
+    and wind, to rounding."""
+    from systems.quadrotor_plant import (
+        _float_time_derivatives,
+        _generic_time_derivatives,
+    )
+
+    rng = np.random.default_rng(7)
+    params = QuadrotorParams(
+        inertia_xy=0.001,
+        inertia_xz=-0.0005,
+        inertia_yz=0.0003,
+        drag_x=0.3,
+        drag_y=0.2,
+        drag_z=0.1,
+    )
+    physical = np.asarray(params.physical_parameters())
+    for _ in range(200):
+        state = rng.normal(0.0, 1.0, 12)
+        state[3:5] = rng.uniform(-1.3, 1.3, 2)
+        u = rng.uniform(0.0, 7.0, 4)
+        wind = rng.normal(0.0, 2.0, 3)
+        fast = _float_time_derivatives(state, u, physical, params, wind)
+        generic = _generic_time_derivatives(state, u, physical, params, wind, float)
+        np.testing.assert_allclose(fast, generic, rtol=1e-12, atol=1e-12)
