@@ -55,8 +55,10 @@ class VerificationConfig:
     # The camera whose image bounds the L1 barrier's field of view.
     intrinsics: CameraIntrinsics = dataclasses.field(default_factory=CameraIntrinsics)
     # Inset of the barrier's field of view from the image borders (the
-    # extractor's level window) [normalized].
-    field_of_view_inset: float = 0.0
+    # extractor's level window), [x, y] [normalized].
+    field_of_view_inset: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0]
+    )
     depth: float = 10.0  # z, depth of the target plane [m]
     vertex_count: int = 4  # N of the desired polygon
     desired_radius: float = 0.5  # circumradius of the desired polygon [normalized]
@@ -101,7 +103,7 @@ class VerificationConfig:
             name=name,
             mpc=dataclasses.replace(scenario.mpc),
             intrinsics=scenario.believed_intrinsics(),
-            field_of_view_inset=float(scenario.extractor.level_window_inset),
+            field_of_view_inset=list(scenario.extractor.level_window_inset),
             depth=float(scenario.altitude),
             vehicle=dataclasses.replace(scenario.quadrotor),
             pid=dataclasses.replace(scenario.pid),

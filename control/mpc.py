@@ -87,6 +87,17 @@ class PredictiveController:
         self._ocp.evaluations = 0
         return self._hover("lost_target", time.perf_counter(), None)
 
+    def hold(self, status: str = "degenerate"):
+        """No usable features this step, the target not lost (a degenerate
+        frame): the shifted previous plan while fallbacks are allowed, then
+        hover.
+
+        Returns:
+            ``(nu (6,), MpcStats)`` with the given status.
+        """
+        self._ocp.evaluations = 0
+        return self._failure(status, time.perf_counter(), None, 0.0, 0.0)
+
     def _step(self, data, start):
         """One control step on checked data whose ``state`` is set."""
         ocp = self._ocp

@@ -54,9 +54,14 @@ __all__ = [
 # against, and ``--set mpc.solver=ipopt`` selects it.
 CLOSED_LOOP_SOLVER = "rti"
 
-# Inset of the extractor's level-frame window for the coastline
-# [normalized]: a tilt of 14 degrees moves the view by about 0.25.
-COASTLINE_WINDOW_INSET = 0.25
+# Inset of the extractor's level-frame window for the coastline, [x, y]
+# [normalized]. A tilt moves the image's edges the most: its side edge, at
+# x = 1.43 (55 degrees off axis), moves by tan(55) - tan(55 - roll), its top
+# edge, at y = 0.95 (44 degrees), by tan(44) - tan(44 - pitch). With [0.5,
+# 0.3] the window stays in view up to 12 degrees of roll and 10 of pitch
+# (beyond, the extractor reports the frame DEGENERATE), and the sea region
+# in it stays taller than wide.
+COASTLINE_WINDOW_INSET = [0.5, 0.3]
 
 # The parts of Drake's VisualizationConfig the diagrams cannot honour: they
 # have no MultibodyPlant (contacts, inertia) and register illustration
@@ -256,20 +261,20 @@ class SensingAndControlConfig:
 
 
 def _coastline_extractor():
-    return ExtractorConfig(level_window_inset=COASTLINE_WINDOW_INSET)
+    return ExtractorConfig(level_window_inset=list(COASTLINE_WINDOW_INSET))
 
 
 def _coastline_mpc():
     # The sea region in view is large: the area bounds bracket half the
-    # level window (1.7 normalized^2 at the authors' camera) with room on
-    # both sides; the field of view of the barrier is the level window
-    # (SensingAndControlConfig.controller_field_of_view). The NMPC runs on
-    # the level camera with the drone's 4 DoF.
+    # level window (1.2 normalized^2 of its 2.4 at the authors' camera)
+    # with room on both sides; the field of view of the barrier is the level
+    # window (SensingAndControlConfig.controller_field_of_view). The NMPC
+    # runs on the level camera with the drone's 4 DoF.
     return MpcConfig(
         barrier=BarrierConfig(
-            gamma=[0.3, 0.2],
-            area_bounds=[0.2, 3.2],
-            delta=0.3,
+            gamma=[0.25, 0.15],
+            area_bounds=[0.15, 2.25],
+            delta=0.25,
         ),
         nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5],
         solver=CLOSED_LOOP_SOLVER,

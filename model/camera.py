@@ -97,27 +97,30 @@ class CameraIntrinsics:
             (self.height - self.cy) / self.fy,
         )
 
-    def field_of_view(self, inset: float = 0.0):
+    def field_of_view(self, inset=0.0):
         """The image, or a window inset from its borders, in normalized
         coordinates.
 
         Args:
             inset: distance of the window's edges inside the image borders
-                [normalized], ``0 <= inset`` and small enough to leave a
-                window.
+                [normalized]: one value, or ``[x, y]`` for the side and the
+                top and bottom edges; ``0 <= inset`` and small enough to leave
+                a window.
 
         Returns:
             ``[x_min, x_max, y_min, y_max]`` as a list of floats.
         """
         x_min, x_max, y_min, y_max = self.normalized_bounds()
-        if not (math.isfinite(inset) and inset >= 0):
+        pair = np.broadcast_to(np.asarray(inset, dtype=float), (2,))
+        if not (np.all(np.isfinite(pair)) and np.all(pair >= 0)):
             raise ValueError(f"inset must be finite and non-negative, got {inset!r}")
-        if not (x_min + inset < x_max - inset and y_min + inset < y_max - inset):
+        dx, dy = float(pair[0]), float(pair[1])
+        if not (x_min + dx < x_max - dx and y_min + dy < y_max - dy):
             raise ValueError(
                 f"inset {inset!r} leaves no window of the "
                 f"{self.width} x {self.height} px image"
             )
-        return [x_min + inset, x_max - inset, y_min + inset, y_max - inset]
+        return [x_min + dx, x_max - dx, y_min + dy, y_max - dy]
 
     def camera_matrix(self):
         """The 3 x 3 matrix K of OpenCV's convention."""

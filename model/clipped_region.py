@@ -3,7 +3,7 @@
 The paper's g treats every vertex as a physical point moving by its point
 interaction matrix. For a region the (level) window cuts, as the
 coastline's sea, that is false (docs/design.md, "The clipped sea region"):
-the polygon's vertices are of five kinds (:class:`VertexKind`):
+the polygon's vertices are of six kinds (:class:`VertexKind`):
 
 - ``MATERIAL``: a point of the region's contour, moved by the point flow
   ``w = L(s) nu + ds_dt`` (every vertex of a fully visible target);
@@ -13,13 +13,16 @@ the polygon's vertices are of five kinds (:class:`VertexKind`):
   moved along the contour's tangent ``t`` until it lies along the edge,
   ``v = w + mu t`` with ``mu = -w_y / t_y`` (``EDGE_X``) or
   ``mu = -w_x / t_x`` (``EDGE_Y``);
-- ``ARC``: a sample of a contour arc between two crossings, equally
-  spaced in arc length. It moves with the contour across it and slides
-  along it as the arc's ends do, ``v = w + ((1 - f) mu_a + f mu_b) t``,
-  with ``a``, ``b`` the crossings before and after it in the polygon's
-  order and ``f`` its fraction of the way from ``a`` to ``b`` (by index,
-  the samples being equally spaced). For a straight arc this is exactly
-  the interpolation of the ends' velocities;
+- ``ARC_ROW`` / ``ARC_COLUMN``: a sample of a contour arc between two
+  crossings ``a`` and ``b`` (the crossings before and after it in the
+  polygon's order), where the contour meets the row (the column) at the
+  fraction ``f`` of the way from ``a``'s row to ``b``'s
+  (vision/window_polygon.py; ``f`` by index, the samples being equally
+  spaced). Like a crossing, it slides along the contour, ``v = w + mu t``,
+  now so that its row follows ``(1 - f) v_a,y + f v_b,y`` (its column
+  ``(1 - f) v_a,x + f v_b,x``). Between two crossings of horizontal edges
+  the rows are fixed, and the sample moves exactly as an ``EDGE_X``
+  crossing of a virtual edge;
 - ``CORNER``: a corner of the window inside the region; it does not move.
 
 All of it is linear in the material velocities: ``v = K w``, with the
@@ -32,6 +35,7 @@ scalar-generic in ``s`` as the rest of ``model/``. With every vertex
 """
 
 import enum
+import math
 
 import numpy as np
 
@@ -58,13 +62,15 @@ class VertexKind(enum.IntEnum):
     """How a polygon vertex moves (see the module docstring)."""
 
     MATERIAL = 0
-    ARC = 1
+    ARC_ROW = 1
     EDGE_X = 2
     EDGE_Y = 3
     CORNER = 4
+    ARC_COLUMN = 5
 
 
 _CROSSINGS = (VertexKind.EDGE_X, VertexKind.EDGE_Y)
+_ARCS = (VertexKind.ARC_ROW, VertexKind.ARC_COLUMN)
 
 
 def _check_kinds(kinds, tangents):
@@ -83,16 +89,11 @@ def _check_kinds(kinds, tangents):
     return kinds, tangents
 
 
-def _slide_rows(kind, tangent):
-    """``m`` with ``mu = m . w`` for a crossing of the given kind."""
-    t_x, t_y = tangent
-    if kind == VertexKind.EDGE_X:
-        denominator = t_y if abs(t_y) >= MIN_CROSSING_SINE else MIN_CROSSING_SINE
-        denominator = np.copysign(denominator, t_y)
-        return np.array([0.0, -1.0 / denominator])
-    denominator = t_x if abs(t_x) >= MIN_CROSSING_SINE else MIN_CROSSING_SINE
-    denominator = np.copysign(denominator, t_x)
-    return np.array([-1.0 / denominator, 0.0])
+def _capped(component):
+    """A tangent component, kept at least ``MIN_CROSSING_SINE`` from zero."""
+    if abs(component) >= MIN_CROSSING_SINE:
+        return component
+    return math.copysign(MIN_CROSSING_SINE, component)
 
 
 def vertex_motion_map(kinds, tangents):
@@ -101,12 +102,12 @@ def vertex_motion_map(kinds, tangents):
     Args:
         kinds: ``(N,)`` :class:`VertexKind` codes.
         tangents: ``(N, 2)`` unit tangents of the contour, oriented along
-            the polygon's order, at the ``ARC`` and crossing vertices (other
+            the polygon's order, at the arc samples and the crossings (other
             rows are not used).
 
     Returns:
-        ``K`` (float). An ``ARC`` vertex with no crossing before or after it
-        moves as a ``MATERIAL`` one.
+        ``K`` (float). An arc sample with no crossing before or after it
+        moves as a ``MATERIAL`` vertex.
 
     Raises:
         ValueError: for codes that are not kinds or non-finite tangents.
@@ -114,27 +115,29 @@ def vertex_motion_map(kinds, tangents):
     kinds, tangents = _check_kinds(kinds, tangents)
     N = kinds.size
     K = np.zeros((2 * N, 2 * N))
-    slides = {}
     for i, kind in enumerate(kinds):
-        rows = slice(2 * i, 2 * i + 2)
         if kind == VertexKind.CORNER:
             continue
+        rows = slice(2 * i, 2 * i + 2)
         K[rows, rows] = np.eye(2)
         if kind in _CROSSINGS:
-            m = _slide_rows(kind, tangents[i])
-            slides[i] = m
-            K[rows, rows] += np.outer(tangents[i], m)
-    if not slides:
+            # v = w + mu t with the component across the edge held at zero.
+            axis = 1 if kind == VertexKind.EDGE_X else 0
+            K[rows, 2 * i + axis] -= tangents[i] / _capped(tangents[i, axis])
+    crossings = [int(i) for i in np.flatnonzero(np.isin(kinds, _CROSSINGS))]
+    if not crossings:
         return K
-    crossings = sorted(slides)
-    for k in np.flatnonzero(kinds == VertexKind.ARC):
+    for k in np.flatnonzero(np.isin(kinds, _ARCS)):
+        axis = 1 if kinds[k] == VertexKind.ARC_ROW else 0
         before = max((c for c in crossings if c < k), default=crossings[-1])
         after = min((c for c in crossings if c > k), default=crossings[0])
         span = (after - before) % N or N
         f = ((k - before) % N) / span
-        rows = slice(2 * k, 2 * k + 2)
+        # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
+        slide = tangents[k] / _capped(tangents[k, axis])
+        K[2 * k : 2 * k + 2, 2 * k + axis] -= slide
         for c, weight in ((before, 1.0 - f), (after, f)):
-            K[rows, 2 * c : 2 * c + 2] += weight * np.outer(tangents[k], slides[c])
+            K[2 * k : 2 * k + 2] += weight * np.outer(slide, K[2 * c + axis])
     return K
 
 

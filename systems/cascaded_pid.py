@@ -6,9 +6,10 @@ NMPC's velocity, mapped to the heading frame H
 by ``model.frames.level_twist_to_heading_command``, is tracked by cascaded
 loops, as ArduCopter's ``AC_PosControl`` and ``AC_AttitudeControl``:
 
-1. the command is shaped by a first-order reference model (ArduPilot's
-   input shaping), giving a reference velocity ``v_ref_H`` and its
-   acceleration ``a_ref_H``;
+1. the command is shaped by a first-order reference model whose
+   acceleration is limited (ArduPilot's input shaping and PSC_ACC*_MAX),
+   giving a reference velocity ``v_ref_H`` and its acceleration
+   ``a_ref_H``;
 2. velocity PI in H plus feed-forward ``a_ref_H`` and the plant's drag at
    ``v_ref_H`` -> desired acceleration ``a_des_H``;
 3. ``a_des_H`` -> desired roll, pitch (limited to ``max_tilt``) and
@@ -99,6 +100,10 @@ class CascadedPidGains:
 
     velocity_shaping_time_constant_xy: float = 0.4  # [s]
     velocity_shaping_time_constant_z: float = 0.3  # [s]
+    # Limits of the shaped reference's acceleration, horizontal (each axis)
+    # and vertical (ArduPilot's PSC_ACCXY_MAX, PSC_ACCZ_MAX) [m/s^2].
+    max_acceleration_xy: float = 2.5
+    max_acceleration_z: float = 3.5
     velocity_kp_xy: float = 3.0  # [1/s]
     velocity_ki_xy: float = 2.0  # [1/s^2]
     velocity_kp_z: float = 5.0  # [1/s]
@@ -201,12 +206,13 @@ def _float_cascaded_pid_outputs(controller_state, command, plant_state, g, param
     )
     kp_vel = (g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z)
     ki_vel = (g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z)
+    a_max = (g.max_acceleration_xy, g.max_acceleration_xy, g.max_acceleration_z)
     drag = (params.drag_x, params.drag_y, params.drag_z)
     v_H = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
     a_ref, i_vel_dot, a_des = [], [], []
     for k in range(3):
         v_ref, i_vel = cs[k], cs[3 + k]
-        a_ref.append((cmd[k] - v_ref) / tau_shape[k])
+        a_ref.append(_clip((cmd[k] - v_ref) / tau_shape[k], -a_max[k], a_max[k]))
         error = v_ref - v_H[k]
         a_des.append(
             a_ref[k] + drag[k] / params.mass * v_ref + kp_vel[k] * error + i_vel
@@ -296,7 +302,15 @@ def _generic_cascaded_pid_outputs(
             g.velocity_shaping_time_constant_z,
         ]
     )
-    a_ref_H = (np.asarray(command[0:3]) - v_ref_H) / tau_shape
+    a_max = (g.max_acceleration_xy, g.max_acceleration_xy, g.max_acceleration_z)
+    a_ref_H = np.array(
+        [
+            saturate([a], -limit, limit)[0]
+            for a, limit in zip(
+                (np.asarray(command[0:3]) - v_ref_H) / tau_shape, a_max, strict=True
+            )
+        ]
+    )
 
     # 2. Velocity PI + feed-forward in H (yaw-only rotation of W).
     R_WH = rotation_z(x.yaw)

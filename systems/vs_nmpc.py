@@ -11,6 +11,7 @@ import numpy as np
 from control.config import MpcConfig
 from control.mpc import VisualServoMpc
 from model.clipped_region import VertexKind, vertex_motion_map
+from model.status import FeatureStatus
 from systems.held_twist import HeldTwistController
 
 __all__ = ["VisualServoMpcSystem"]
@@ -42,8 +43,9 @@ class VisualServoMpcSystem(HeldTwistController):
         state: ``4`` measured x~; if unconnected, computed from vertices.
         depth: ``1`` common depth Z [m].
         status: ``1`` a :class:`model.status.FeatureStatus` code; if
-            unconnected, VALID. LOST or DEGENERATE (or any unknown code, or
-            non-finite data) give the hover twist.
+            unconnected, VALID. DEGENERATE holds the shifted previous plan
+            while fallbacks are allowed, then hovers; LOST (or any unknown
+            code, or non-finite data) gives the hover twist.
         x_desired: ``4`` desired x~.
         target_motion: ``2N`` ds_dt [1/s]; if unconnected, zero.
         vertex_kinds, vertex_tangents: ``N`` ``VertexKind`` codes and ``2N``
@@ -167,6 +169,14 @@ class VisualServoMpcSystem(HeldTwistController):
                 x_tilde=x_tilde,
                 motion_map=motion_map,
             )
+        elif self._Degenerate(context):
+            nu, stats = self._mpc.hold()
         else:
             nu, stats = self._mpc.lost_target()
         return nu, stats.to_vector()
+
+    def _Degenerate(self, context) -> bool:
+        return (
+            self._status.HasValue(context)
+            and float(self._status.Eval(context)[0]) == FeatureStatus.DEGENERATE
+        )

@@ -259,8 +259,8 @@ def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
     opening = report.split("## Glossary")[0]
     assert f"Configuration checked: the coastline scenario {scenario}." in opening
     assert "horizon 8" in opening and "Depth 12.0 m" in opening
-    # The level window: 360 px / 300 px, less the coastline's 0.25 inset.
-    assert "field of view [-0.95, 0.95," in opening
+    # The level window: 360 px / 300 px, less the coastline's 0.5 inset.
+    assert "field of view [-0.7, 0.7," in opening
     rows = [line.split(" | ")[0] for line in report.splitlines()]
     assert "| 8" in rows and "| 9" not in rows  # Lemma 1's rows: i = 1 .. n = 8
     assert (output / DERIVED_G34_FILE).is_file()

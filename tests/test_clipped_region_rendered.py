@@ -26,7 +26,7 @@ COAST_CAMERA = DownwardCameraConfig(noise_std=0.0, blur_sigma=0.0)
 TARGET_CAMERA = DownwardCameraConfig(
     region_rgb=TARGET_RGB, background_rgb=GRASS_RGB, noise_std=0.0, blur_sigma=0.0
 )
-COAST_EXTRACTOR = ExtractorConfig(level_window_inset=COASTLINE_WINDOW_INSET)
+COAST_EXTRACTOR = ExtractorConfig(level_window_inset=list(COASTLINE_WINDOW_INSET))
 
 
 def _unit(i):

@@ -105,7 +105,7 @@ def test_desired_and_initial_coastline_state(coastline_run):
     # image's left, the vertex mean on the waterline's row middle, and the
     # reference vertices on the straight waterline (x = 0) above the middle.
     frame = DesiredCoastlineFrame(scenario)
-    assert desired[0] < -0.25 and abs(desired[1]) < 1e-6
+    assert desired[0] < -0.15 and abs(desired[1]) < 1e-6
     np.testing.assert_allclose(frame.vertices[:2, 0], 0.0, atol=1e-3)
     assert np.all(frame.vertices[:2, 1] < 0) and desired[3] < 0
     # The paper's polygon (the clipped outline resampled as a whole): the
@@ -115,7 +115,7 @@ def test_desired_and_initial_coastline_state(coastline_run):
         extractor=dataclasses.replace(scenario.extractor, window_polygon=False),
     )
     desired = DesiredCoastlineFeatures(whole)
-    assert desired[0] < -0.3 and abs(desired[1]) < 1e-6 and abs(desired[3]) < 1e-6
+    assert desired[0] < -0.15 and abs(desired[1]) < 1e-6 and abs(desired[3]) < 1e-6
     state = InitialCoastlineState(scenario)
     assert state[2] == scenario.altitude
     assert state[5] == pytest.approx(scenario.initial_yaw_error)
@@ -309,7 +309,7 @@ def test_every_controller_runs_at_the_prediction_step(controller):
         (
             # A long focal length: 0.5 leaves no window of the narrow view.
             "camera:\n  intrinsics: {fx: 600.0, fy: 600.0}\n"
-            "extractor:\n  level_window_inset: 0.5\n",
+            "extractor:\n  level_window_inset: [0.5, 0.5]\n",
             "extractor.level_window_inset",
         ),
     ],
@@ -327,8 +327,8 @@ def test_both_scenarios_share_the_sensing_and_control_fields():
         assert issubclass(scenario_type, SensingAndControlConfig)
         assert shared <= {f.name for f in dataclasses.fields(scenario_type)}
     # Subclasses change defaults, not the fields: the coastline's window.
-    assert CoastlineTrackingScenario().extractor.level_window_inset > 0
-    assert DeformableTargetScenario().extractor.level_window_inset == 0
+    assert min(CoastlineTrackingScenario().extractor.level_window_inset) > 0
+    assert max(DeformableTargetScenario().extractor.level_window_inset) == 0
 
 
 SCENARIO_FILES = sorted(

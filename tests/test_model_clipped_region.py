@@ -35,9 +35,9 @@ def _window_polygon():
     crossing up to the top one, then two window corners."""
     kinds = [
         VertexKind.EDGE_X,  # bottom crossing
-        VertexKind.ARC,
-        VertexKind.ARC,
-        VertexKind.ARC,
+        VertexKind.ARC_ROW,
+        VertexKind.ARC_ROW,
+        VertexKind.ARC_ROW,
         VertexKind.EDGE_X,  # top crossing
         VertexKind.CORNER,
         VertexKind.CORNER,
@@ -80,10 +80,11 @@ def test_crossings_slide_along_their_edge_and_corners_stay(rng):
         np.testing.assert_array_equal(v[5:], 0.0)
 
 
-def test_arc_samples_of_a_straight_arc_interpolate_its_ends():
+def test_row_samples_of_a_straight_arc_interpolate_its_ends():
     """Under an affine flow (a level camera, wx = wy = 0) a straight arc
-    stays straight: its equally spaced samples move as the interpolation of
-    its ends' velocities, whatever the material motion along it."""
+    stays straight: its samples at equally spaced rows move as the
+    interpolation of its ends' velocities, whatever the material motion
+    along it."""
     s, kinds, tangents = _window_polygon()
     K = vertex_motion_map(kinds, tangents)
     for nu in np.eye(6)[[0, 1, 2, 5]]:
@@ -155,3 +156,27 @@ def test_step_with_a_motion_map_and_its_jacobians(rng, g_form):
     np.testing.assert_allclose(
         x + np.cumsum(increments, axis=0), np.array(states)[1:], atol=1e-12
     )
+
+
+def test_row_samples_follow_the_rows_between_their_crossings(rng):
+    """An arc from a horizontal edge's crossing to a vertical edge's: the
+    samples' rows follow the interpolation of the crossings' rows, and
+    they slide along the contour's tangent from the material motion."""
+    row, corner = VertexKind.ARC_ROW, VertexKind.CORNER
+    kinds = np.array([VertexKind.EDGE_X, row, row, VertexKind.EDGE_Y, corner, corner])
+    s = np.array(
+        [[0.2, 0.6], [0.35, 0.3], [0.55, 0.0], [0.9, -0.3], [0.9, 0.6], [0.9, 0.6]]
+    )
+    tangents = np.zeros((6, 2))
+    directions = ([0.4, -1.0], [0.6, -1.0], [1.0, -0.8], [1.0, -0.6])
+    tangents[:4] = [_unit(d) for d in directions]
+    K = vertex_motion_map(kinds, tangents)
+    for _ in range(5):
+        nu = rng.normal(0, 1, 6)
+        v = clipped_vertex_velocities(s, Z, nu, K)
+        w = clipped_vertex_velocities(s, Z, nu, np.eye(12))
+        assert abs(v[0, 1]) < 1e-12 and abs(v[3, 0]) < 1e-12
+        for k, f in ((1, 1 / 3), (2, 2 / 3)):
+            assert v[k, 1] == pytest.approx((1 - f) * v[0, 1] + f * v[3, 1], abs=1e-12)
+            d = v[k] - w[k]
+            assert abs(d[0] * tangents[k, 1] - d[1] * tangents[k, 0]) < 1e-12

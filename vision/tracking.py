@@ -16,7 +16,7 @@ frames):
    to the level frame V with the attitude (``camera_to_level_points``, the
    paper's level-frame mapping): the outline is what a camera with zero
    roll and pitch at the same place would see. Rays that are not in front
-   of V make the frame ``DEGENERATE``. With ``level_window_inset > 0`` the
+   of V make the frame ``DEGENERATE``. With a ``level_window_inset`` the
    outline is then clipped (model/clipping.py) to a fixed window of V inset
    from the image borders: a region the image border cuts (a coastline's
    sea) keeps its shape when the drone rolls and pitches, which the image
@@ -100,12 +100,15 @@ class ExtractorConfig:
     max_coverage: float = 0.995  # a larger image fraction is lost [-]
     max_reference_angle: float = math.pi / 3  # re-anchor beyond |a| [rad]
     min_depth: float = 0.1  # floor of the depth output [m]
-    # Inset of the level-frame window from the image borders [normalized];
-    # 0 for none. The region is clipped to this fixed window of the level
-    # camera V, so a region the image border cuts (a coastline's sea) does
-    # not change shape with roll and pitch; the inset must exceed the image
-    # shift the tilt causes (about tan(tilt)).
-    level_window_inset: float = 0.0
+    # Inset of the level-frame window from the image borders, [x, y] (the
+    # side edges, the top and bottom edges) [normalized]; zeros for none.
+    # The region is clipped to this fixed window of the level camera V, so
+    # a region the image border cuts (a coastline's sea) does not change
+    # shape with roll and pitch; the inset must exceed the shift of the
+    # image's edges the tilt causes, or the frame is DEGENERATE.
+    level_window_inset: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 0.0]
+    )
     # With a level window: build the polygon of a region the window cuts
     # from its corners, crossings and arc samples (vision/window_polygon.py),
     # each vertex with its kind for model/clipped_region.py. False:
@@ -142,8 +145,19 @@ class ExtractorConfig:
                 "in (0, pi/2)",
             ),
             "min_depth": (self.min_depth > 0, "positive"),
-            "level_window_inset": (0 <= self.level_window_inset < 0.9, "in [0, 0.9)"),
         }
+        inset = self.level_window_inset
+        require(
+            len(inset) == 2
+            and all(
+                isinstance(v, int | float) and math.isfinite(v) and 0 <= v < 0.9
+                for v in inset
+            ),
+            owner,
+            "level_window_inset",
+            inset,
+            "[x, y], each in [0, 0.9)",
+        )
         require(
             isinstance(self.target_motion, TargetMotionConfig),
             owner,
@@ -224,7 +238,7 @@ class ContourFeatureTracker:
         self.intrinsics = dataclasses.replace(intrinsics or CameraIntrinsics())
         self._window = None
         inset = self.config.level_window_inset
-        if inset > 0:
+        if max(inset) > 0:
             x_min, x_max, y_min, y_max = self.intrinsics.field_of_view(inset)
             self._window = (np.array([x_min, y_min]), np.array([x_max, y_max]))
         self._motion = make_target_motion(
@@ -342,6 +356,10 @@ class ContourFeatureTracker:
         cut = False
         if self._window is not None:
             lower, upper = self._window
+            if (roll != 0.0 or pitch != 0.0) and not self._window_in_view(roll, pitch):
+                # The tilted image no longer covers the window: its border
+                # would be taken for the region's.
+                return FeatureStatus.DEGENERATE, None, False
             clipped = clip_polygon_to_box(s_C, lower, upper)
             if clipped.shape[0] < 3:
                 return FeatureStatus.LOST, None, False
@@ -354,6 +372,31 @@ class ContourFeatureTracker:
             return FeatureStatus.DEGENERATE, None, False
         status = FeatureStatus.PARTIAL if touches else FeatureStatus.VALID
         return status, outline, cut
+
+    def _window_in_view(self, roll: float, pitch: float) -> bool:
+        """True when the image, seen from the level camera at this attitude,
+        covers the whole level window."""
+        x_min, x_max, y_min, y_max = self.intrinsics.normalized_bounds()
+        corners = np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max]])
+        corners = np.vstack([corners, [[x_min, y_max]]])
+        try:
+            footprint = camera_to_level_points(
+                corners, roll, pitch, min_depth=_MIN_LEVEL_RAY_DEPTH
+            )
+        except ValueError:
+            return False
+        lower, upper = self._window
+        window = np.array(
+            [lower, [upper[0], lower[1]], upper, [lower[0], upper[1]]], dtype=float
+        )
+        # Inside a convex quadrilateral: on the same side of every edge.
+        edges = np.roll(footprint, -1, axis=0) - footprint
+        for point in window:
+            offsets = point - footprint
+            cross = edges[:, 0] * offsets[:, 1] - edges[:, 1] * offsets[:, 0]
+            if not (np.all(cross > 0) or np.all(cross < 0)):
+                return False
+        return True
 
     def _window_polygon(self, outline: Outline):
         """``(vertices, state, kinds, tangents, reanchored)`` of a region the

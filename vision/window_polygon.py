@@ -5,12 +5,17 @@ polygon is built so that each vertex's motion is known
 (``model.clipped_region``): the window's corners inside the region
 (``CORNER``), the points where the contour crosses the window's edges
 (``EDGE_X`` on a horizontal edge, ``EDGE_Y`` on a vertical one) and, on
-each contour arc between two crossings, samples equally spaced in arc
-length (``ARC``). The vertex budget left, ``N`` minus the corners and
-crossings, is shared among the arcs in proportion to their lengths
-(largest remainders). Every crossing and sample carries the contour's
-unit tangent there, oriented along the polygon's order, measured as the
-secant over ``tangent_length`` of arc on each side.
+each contour arc between two crossings, samples where the arc meets rows
+(``ARC_ROW``) or columns (``ARC_COLUMN``) equally spaced between its
+crossings': rows for an arc that runs more up the image than across it.
+For a coast that crosses the window from top to bottom these are the
+waterline's points at fixed rows: neither the coast's along-shore shape
+nor the outline's pixel staircase slides them, and each moves exactly as
+a crossing of that row does. The vertex budget left, ``N`` minus the
+corners and crossings, is shared among the arcs in proportion to their
+lengths (largest remainders). Every crossing and sample carries the
+contour's unit tangent there, oriented along the polygon's order,
+measured as the secant over ``tangent_length`` of arc on each side.
 
 The reference vertices (the polygon's first two, which define
 ``tan(a)``) are the first two samples of the longest arc in the
@@ -39,7 +44,7 @@ class WindowPolygon:
 
     vertices: np.ndarray  # (N, 2) normalized, positive signed area
     kinds: np.ndarray  # (N,) VertexKind codes
-    tangents: np.ndarray  # (N, 2) unit contour tangents (ARC, EDGE_*), else 0
+    tangents: np.ndarray  # (N, 2) unit contour tangents (ARC_*, EDGE_*), else 0
 
 
 def _at(polyline, cumulative, arcs):
@@ -50,6 +55,24 @@ def _at(polyline, cumulative, arcs):
         ],
         axis=-1,
     )
+
+
+def _line_samples(polyline, cumulative, count, axis):
+    """Arc lengths where the polyline first reaches ``count`` values of its
+    coordinate ``axis`` equally spaced between its ends' (exclusive)."""
+    start, end = polyline[0, axis], polyline[-1, axis]
+    values = polyline[:, axis]
+    arcs = []
+    for f in np.arange(1, count + 1) / (count + 1):
+        target = start + f * (end - start)
+        past = (values - target) * np.sign(end - start) >= 0
+        i = int(np.argmax(past))
+        if i == 0:
+            arcs.append(cumulative[-1] * f)
+            continue
+        w = (target - values[i - 1]) / (values[i] - values[i - 1])
+        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
+    return np.array(arcs)
 
 
 def _tangents(polyline, cumulative, arcs, half_width):
@@ -152,12 +175,20 @@ def window_polygon(
             if i in starts:
                 n = starts[i]
                 line, cumulative = polylines[n]
-                arcs_at = cumulative[-1] * np.arange(counts[n] + 1) / (counts[n] + 1)
+                chord = np.abs(line[-1] - line[0])
+                axis, sample_kind = (
+                    (1, VertexKind.ARC_ROW)
+                    if chord[1] >= chord[0]
+                    else (0, VertexKind.ARC_COLUMN)
+                )
+                arcs_at = np.concatenate(
+                    [[0.0], _line_samples(line, cumulative, counts[n], axis)]
+                )
                 t = _tangents(line, cumulative, arcs_at, tangent_length)
                 if n == main:
                     reference = len(vertices) + 1
                 vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
-                kinds.extend([kind] + [VertexKind.ARC] * counts[n])
+                kinds.extend([kind] + [sample_kind] * counts[n])
                 tangents.extend(t)
             else:
                 line, cumulative = polylines[ends[i]]
