@@ -201,6 +201,10 @@ class MpcConfig:
     # barriers) when the state or every warm start is outside it, instead
     # of the shifted-plan / hover fallback.
     recovery: bool = False
+    # The autopilot's lag between the commanded twist and the one the
+    # vehicle makes, modelled as first order [s]; 0 for the paper's
+    # kinematic camera (the twist made at once).
+    actuation_time_constant: float = 0.0
 
     def __post_init__(self):
         for name in ("horizon", "max_iterations", "rti_iterations"):
@@ -228,6 +232,12 @@ class MpcConfig:
         _check_weights("R", self.R, self.dof)
         if len(self.R_delta):
             _check_weights("R_delta", self.R_delta, self.dof)
+        value = self.actuation_time_constant
+        if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+            raise ValueError(
+                "MpcConfig.actuation_time_constant must be finite and "
+                f"non-negative, got {value!r}"
+            )
         if not isinstance(self.recovery, bool):
             raise ValueError(
                 f"MpcConfig.recovery must be true or false, got {self.recovery!r}"

@@ -295,6 +295,8 @@ class VisualServoMpc(PredictiveController):
         *,
         x_tilde=None,
         motion_map=None,
+        measured_twist=None,
+        feed_forward=None,
     ):
         """One control step: solves the OCP and returns the first twist.
 
@@ -308,6 +310,12 @@ class VisualServoMpc(PredictiveController):
                 ``polygon_state(vertices)``.
             motion_map: the ``(2N, 2N)`` vertex motion map of a polygon the
                 window cuts (``model.clipped_region``), or None.
+            measured_twist: ``(6,)`` the twist the camera makes now [m/s,
+                rad/s], the start of the actuation lag; None for the twist
+                applied last.
+            feed_forward: ``(6,)`` a twist added to the command downstream
+                (the coastline's forward flight) [m/s, rad/s], which the
+                prediction includes; None for none.
 
         Returns:
             ``(nu (6,), MpcStats)``: the twist [m/s, rad/s], finite and
@@ -327,4 +335,18 @@ class VisualServoMpc(PredictiveController):
                 data.state = polygon_state(data.vertices)
             except ValueError:  # the vertices are valid: a degenerate polygon
                 return self._hover("degenerate", start, None)
+        if measured_twist is not None:
+            twist = np.asarray(measured_twist, dtype=float)
+            if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+                raise ValueError(
+                    f"measured_twist must be 6 finite numbers, got {measured_twist!r}"
+                )
+            data.measured_twist = twist[self._ocp.free]
+        if feed_forward is not None:
+            twist = np.asarray(feed_forward, dtype=float)
+            if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+                raise ValueError(
+                    f"feed_forward must be 6 finite numbers, got {feed_forward!r}"
+                )
+            data.feed_forward = twist
         return self._step(data, start)

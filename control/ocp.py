@@ -56,6 +56,12 @@ class OcpData:
     previous_twist: np.ndarray | None = None
     # True for the relaxed OCP of a recovery: no state barriers.
     relaxed: bool = False
+    # (dof,) the twist the vehicle makes now, for the actuation lag; None
+    # for the twist applied last.
+    measured_twist: np.ndarray | None = None
+    # (6,) a twist added to every command downstream (the coastline's
+    # forward flight), which the prediction includes; None for none.
+    feed_forward: np.ndarray | None = None
 
 
 @dataclasses.dataclass
@@ -96,6 +102,17 @@ class VisualServoOcp:
             per_step = 1.0 / config.dt if config.weighting == "per_time" else 1.0
             self._R_delta = self._R_delta * per_step
         self._delta_hessian = self._change_hessian()
+        # The actuation lag: the twist made follows the command through a
+        # first-order lag, made = T U + decay made_0 (identity without one).
+        n = config.horizon
+        if config.actuation_time_constant > 0:
+            alpha = -math.expm1(-config.dt / config.actuation_time_constant)
+            k = np.arange(n)
+            lag = alpha * (1.0 - alpha) ** (k[:, None] - k[None, :])
+            self._lag = np.tril(lag)
+            self._lag_decay = (1.0 - alpha) ** (k + 1)
+        else:
+            self._lag, self._lag_decay = None, None
         # Limits of the free components, (dof,) [m/s, rad/s].
         self.nu_max = np.asarray(config.nu_max, dtype=float)[self.free]
         self.evaluations = 0
@@ -192,12 +209,27 @@ class VisualServoOcp:
         """The ``(n, 6)`` twists of a plan of free components."""
         return U @ self._selection.T
 
+    def made(self, U, data: OcpData):
+        """The ``(n, dof)`` twists the vehicle makes under the commands
+        ``U``: through the actuation lag from the measured twist, or ``U``
+        itself without a lag."""
+        if self._lag is None:
+            return U
+        start = data.measured_twist
+        if start is None:
+            start = data.previous_twist
+        if start is None:
+            start = np.zeros(self.dof)
+        return self._lag @ U + self._lag_decay[:, None] * start
+
     # ------------------------------------------------------------ the cost
 
     def _trajectory(self, U, data: OcpData, jacobians=True):
         """Rollout of ``U``: the step Jacobians (or None) and the states;
         raises ValueError if the polygon degenerates."""
-        nus = self.full(U)
+        nus = self.full(self.made(U, data))
+        if data.feed_forward is not None:
+            nus = nus + data.feed_forward
         dt = self.config.dt
         g_form = self.config.g_form
         K = data.motion_map
@@ -293,7 +325,10 @@ class VisualServoOcp:
         grad_nu = np.einsum("kri,kr->ki", jac.ds_dnu, lambda_s[1:]) + np.einsum(
             "kri,kr->ki", jac.dx_dnu, lambda_x
         )
-        return J, grad_nu @ self._selection + dJ_dU
+        grad_made = grad_nu @ self._selection
+        if self._lag is not None:
+            grad_made = self._lag.T @ grad_made
+        return J, grad_made + dJ_dU
 
     def gauss_newton(self, U, data: OcpData):
         """J_n, its gradient and a Gauss-Newton Hessian, by forward
@@ -324,6 +359,11 @@ class VisualServoOcp:
             Jx[k + 1, :, columns] += B_x[k]
             Phi = jac.ds_ds[k] @ Phi
             Phi[:, columns] += B_s[k]
+        if self._lag is not None:
+            # d x~ / dU = d x~ / d(made) d(made) / dU.
+            Jx = np.einsum(
+                "rakm,kj->rajm", Jx.reshape(n + 1, 4, n, m), self._lag
+            ).reshape(n + 1, 4, n * m)
         w = self._stage_weight
         W = np.zeros((n + 1, 4, 4))
         W[:, np.arange(4), np.arange(4)] = 2.0 * w * self._Q

@@ -33,10 +33,12 @@ from diagrams.loop import (
     MeshcatScene,
 )
 from diagrams.scenarios import CoastlineTrackingScenario
+from model.frames import heading_command_to_level_twist
 from systems.cascaded_pid import CascadedPidController
 from systems.contour_source import EvolvingContourSource
 from systems.level_camera_twist import LevelCameraTwist
 from systems.quadrotor_plant import QuadrotorPlant
+from systems.vs_nmpc import VisualServoMpcSystem
 from vision.contours import contour_at, num_contour_points
 from vision.rendering import GroundRenderer
 from vision.tracking import ContourFeatureTracker, FeatureFrame
@@ -56,12 +58,21 @@ class CoastlineTrackingDiagram(ClosedLoopDiagram):
     is the plant's."""
 
     plant: QuadrotorPlant
+    pid: CascadedPidController
+    # The autopilot's shaped velocity reference at the start, in H [m/s].
+    initial_reference_H: np.ndarray
 
     def CreateInitialContext(self):
-        """A diagram context with the plant at :attr:`initial_state`."""
+        """A diagram context with the plant at :attr:`initial_state` and the
+        autopilot's reference at :attr:`initial_reference_H` (its
+        integrators at zero)."""
         context = self.diagram.CreateDefaultContext()
         plant_context = self.plant.GetMyMutableContextFromRoot(context)
         plant_context.SetContinuousState(self.initial_state)
+        pid_state = np.zeros(12)
+        pid_state[:3] = self.initial_reference_H
+        pid_context = self.pid.GetMyMutableContextFromRoot(context)
+        pid_context.SetContinuousState(pid_state)
         return context
 
 
@@ -115,7 +126,9 @@ def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
 def InitialCoastlineState(scenario: CoastlineTrackingScenario) -> np.ndarray:
     """The plant's initial state: over the shore at ``initial_along_shore``,
     ``initial_lateral_error`` landward of the desired view, yawed by
-    ``initial_yaw_error`` from the shore's mean direction, at rest."""
+    ``initial_yaw_error`` from the shore's mean direction, level, flying
+    forward at ``forward_speed`` (the run starts in flight, as the paper's
+    do)."""
     coastline = _seeded_coastline(scenario)
     points, _ = contour_at(coastline, 0.0)
     waterline = points[: coastline.num_waterline_points, :2]
@@ -134,6 +147,9 @@ def InitialCoastlineState(scenario: CoastlineTrackingScenario) -> np.ndarray:
     state = np.zeros(12)
     state[:3] = [p[0], p[1], scenario.altitude]
     state[5] = coastline.direction + scenario.initial_yaw_error
+    state[6:8] = scenario.forward_speed * np.array(
+        [math.cos(state[5]), math.sin(state[5])]
+    )
     return state
 
 
@@ -198,6 +214,20 @@ def MakeCoastlineTrackingDiagram(
     builder.Connect(
         measured.get_output_port(), loop.extractor.get_camera_twist_input_port()
     )
+    if isinstance(loop.controller, VisualServoMpcSystem):
+        # The NMPC predicts with the twist the camera makes: its command,
+        # lagged, plus the forward flight.
+        builder.Connect(
+            measured.get_output_port(), loop.controller.get_measured_twist_input_port()
+        )
+        feed_forward_V = builder.AddNamedSystem(
+            "feed_forward_V",
+            ConstantVectorSource(heading_command_to_level_twist(feed_forward_H)),
+        )
+        builder.Connect(
+            feed_forward_V.get_output_port(),
+            loop.controller.get_feed_forward_input_port(),
+        )
 
     initial_state = InitialCoastlineState(scenario)
     start = initial_state[:3]
@@ -229,4 +259,6 @@ def MakeCoastlineTrackingDiagram(
         recorder=loop.recorder,
         visualizer=visualizer,
         plant=plant,
+        pid=pid,
+        initial_reference_H=np.array([scenario.forward_speed, 0.0, 0.0]),
     )

@@ -32,6 +32,8 @@ class VisualServoMpcSystem(HeldTwistController):
         - target_motion (optional)
         - vertex_kinds (optional)
         - vertex_tangents (optional)
+        - measured_twist (optional)
+        - feed_forward (optional)
         output_ports:
         - camera_twist
         - heading_command
@@ -51,6 +53,12 @@ class VisualServoMpcSystem(HeldTwistController):
         vertex_kinds, vertex_tangents: ``N`` ``VertexKind`` codes and ``2N``
             unit tangents of a window-cut polygon; if unconnected (or all
             MATERIAL), every vertex is a material point (the paper's g).
+        measured_twist: ``6`` the twist the (level) camera makes now [m/s,
+            rad/s], where the actuation lag starts; if unconnected, the
+            twist applied last.
+        feed_forward: ``6`` a twist added to the output downstream (the
+            coastline's forward flight, in the camera frame) [m/s, rad/s],
+            which the prediction includes; if unconnected, none.
         camera_twist, heading_command, stats: see
             :class:`systems.held_twist.HeldTwistController`.
 
@@ -87,6 +95,8 @@ class VisualServoMpcSystem(HeldTwistController):
         self._target_motion = self.DeclareVectorInputPort("target_motion", N2)
         self._vertex_kinds = self.DeclareVectorInputPort("vertex_kinds", N2 // 2)
         self._vertex_tangents = self.DeclareVectorInputPort("vertex_tangents", N2)
+        self._measured_twist = self.DeclareVectorInputPort("measured_twist", 6)
+        self._feed_forward = self.DeclareVectorInputPort("feed_forward", 6)
         self.DeclareHeldOutputs()
 
     @property
@@ -118,6 +128,12 @@ class VisualServoMpcSystem(HeldTwistController):
     def get_vertex_tangents_input_port(self):
         return self._vertex_tangents
 
+    def get_measured_twist_input_port(self):
+        return self._measured_twist
+
+    def get_feed_forward_input_port(self):
+        return self._feed_forward
+
     def _MotionMap(self, context):
         """The vertex motion map of the inputs, or None (material points);
         ValueError for codes that are not kinds."""
@@ -147,8 +163,12 @@ class VisualServoMpcSystem(HeldTwistController):
             if self._target_motion.HasValue(context)
             else None
         )
+        measured, feed_forward = (
+            port.Eval(context) if port.HasValue(context) else None
+            for port in (self._measured_twist, self._feed_forward)
+        )
         data = [vertices, x_desired, [depth]]
-        data += [a for a in (x_tilde, ds_dt) if a is not None]
+        data += [a for a in (x_tilde, ds_dt, measured, feed_forward) if a is not None]
         usable = (
             self.StatusHasFeatures(self._status, context)
             and depth > 0
@@ -168,6 +188,8 @@ class VisualServoMpcSystem(HeldTwistController):
                 ds_dt,
                 x_tilde=x_tilde,
                 motion_map=motion_map,
+                measured_twist=measured,
+                feed_forward=feed_forward,
             )
         elif self._Degenerate(context):
             nu, stats = self._mpc.hold()
