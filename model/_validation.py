@@ -1,14 +1,38 @@
 """Input checks shared by the model's functions.
 
-Numeric checks (finiteness, signs) apply to float data only: symbolic and
-autodiff arrays are checked for shape, and their values are the caller's.
+Numeric checks (finiteness, signs, magnitudes) apply to float data only:
+symbolic and autodiff arrays are checked for shape, and their values are
+the caller's. An object array of plain numbers is numeric data and is
+checked as such; complex numbers, strings and booleans are refused.
 """
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
-__all__ = ["as_points", "check_depth", "is_numeric", "require"]
+__all__ = [
+    "MAX_NORMALIZED_COORDINATE",
+    "DEPTH_RANGE",
+    "as_points",
+    "check_depth",
+    "is_numeric",
+    "require",
+]
+
+# The largest |coordinate| of an image point [normalized]: a ray 1e6 times
+# further sideways than forward (within 6e-5 degrees of 90), beyond any
+# camera's view. The bound keeps every polynomial of the model (degree 4 in
+# the image moments) far from overflow.
+MAX_NORMALIZED_COORDINATE = 1e6
+
+# The depths the model accepts [m]: 1 um to 1000 km. Outside, 1/Z and its
+# products with the coordinates leave the range of useful floats.
+DEPTH_RANGE = (1e-6, 1e6)
+
+# Array kinds of real numbers: float, signed and unsigned integers.
+_REAL_KINDS = "fiu"
 
 
 def is_numeric(a) -> bool:
@@ -16,9 +40,34 @@ def is_numeric(a) -> bool:
     return np.asarray(a).dtype != object
 
 
+def _as_real_array(a, name: str):
+    """``a`` as an array: float for numbers, object for symbolic or
+    autodiff values; ``TypeError`` naming ``name`` for anything else."""
+    a = np.asarray(a)
+    if a.dtype == object:
+        if all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in a.flat):
+            return a.astype(float)
+        for v in a.flat:
+            if isinstance(v, bool | complex | str | bytes) or v is None:
+                raise TypeError(
+                    f"{name} must hold real numbers, got {type(v).__name__} {v!r}"
+                )
+        return a
+    if a.dtype.kind not in _REAL_KINDS:
+        raise TypeError(f"{name} must hold real numbers, got dtype {a.dtype}")
+    return a.astype(float, copy=False)
+
+
 def as_points(s, name: str = "s", min_count: int = 1):
-    """Returns ``s`` as an ``(N, 2)`` array, or raises ``ValueError``."""
-    s = np.asarray(s)
+    """Returns ``s`` as an ``(N, 2)`` array, or raises.
+
+    Raises:
+        TypeError: for complex, string or boolean values.
+        ValueError: for another shape, fewer than ``min_count`` points, a
+            non-finite coordinate or one beyond
+            :data:`MAX_NORMALIZED_COORDINATE`.
+    """
+    s = _as_real_array(s, name)
     if s.ndim != 2 or s.shape[1] != 2:
         raise ValueError(
             f"{name} must be an (N, 2) array of image points, got shape {s.shape}"
@@ -28,23 +77,41 @@ def as_points(s, name: str = "s", min_count: int = 1):
             f"{name} must have at least {min_count} points, got {s.shape[0]}"
         )
     if is_numeric(s):
-        s = s.astype(float, copy=False)
         if not np.all(np.isfinite(s)):
             bad = np.argwhere(~np.isfinite(s))[0]
             raise ValueError(
-                f"{name} has a non-finite coordinate at {tuple(bad)}: {s[tuple(bad)]!r}"
+                f"{name} has a non-finite coordinate at {tuple(int(i) for i in bad)}: "
+                f"{float(s[tuple(bad)])!r}"
+            )
+        if s.size and np.max(np.abs(s)) > MAX_NORMALIZED_COORDINATE:
+            bad = np.unravel_index(np.argmax(np.abs(s)), s.shape)
+            raise ValueError(
+                f"{name} has a coordinate beyond MAX_NORMALIZED_COORDINATE = "
+                f"{MAX_NORMALIZED_COORDINATE:g} at {tuple(int(i) for i in bad)}: "
+                f"{float(s[bad])!r}"
             )
     return s
 
 
 def check_depth(Z, name: str = "Z"):
-    """Raises ``ValueError`` unless a numeric depth is finite and positive."""
-    if is_numeric(Z):
-        Z_array = np.asarray(Z, dtype=float)
-        if not np.all(np.isfinite(Z_array)) or np.any(Z_array <= 0):
+    """Raises unless a numeric depth is finite and within :data:`DEPTH_RANGE`.
+
+    Raises:
+        TypeError: for complex, string or boolean values.
+        ValueError: for a depth that is not finite, not positive or outside
+            :data:`DEPTH_RANGE`.
+    """
+    Z_array = _as_real_array(Z, name)
+    if is_numeric(Z_array):
+        low, high = DEPTH_RANGE
+        if (
+            not np.all(np.isfinite(Z_array))
+            or np.any(Z_array < low)
+            or np.any(Z_array > high)
+        ):
             raise ValueError(
                 f"{name} (depth along the optical axis) must be finite and "
-                f"positive, got {Z!r}"
+                f"positive, in [{low:g}, {high:g}] m, got {Z!r}"
             )
     return Z
 

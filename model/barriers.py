@@ -126,7 +126,8 @@ class StateBarrierParams:
 
 
 def bump(rho):
-    """The constraint shape ``L(rho)`` above, for any scalar type."""
+    """The constraint shape ``L(rho)`` above, for any scalar type; 0 (the
+    constraint violated) for a NaN ``rho``."""
     if isinstance(rho, Expression):
         inner = 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
         return if_then_else(
@@ -137,8 +138,10 @@ def bump(rho):
     value = rho.value() if isinstance(rho, AutoDiffXd) else rho
     if value >= 1.0:
         return 0.0 * rho + 1.0
-    if value <= 0.0:
-        return 0.0 * rho
+    if not value > 0.0:  # at or beyond the boundary, or NaN: outside
+        if isinstance(rho, AutoDiffXd):
+            return AutoDiffXd(0.0, np.zeros(rho.derivatives().size))
+        return 0.0
     return 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
 
 
@@ -184,9 +187,12 @@ def state_barrier(x_tilde, x_desired, params: StateBarrierParams):
 
 
 def input_barrier(nu, nu_max):
-    """``B_nu``: zero at ``nu = 0``, unbounded at ``|nu_p| = nu_max_p``."""
+    """``B_nu``: zero at ``nu = 0``, unbounded at ``|nu_p| = nu_max_p``;
+    ``inf`` for a float twist with a non-finite component."""
     nu = np.asarray(nu)
     m = np.asarray(nu_max, dtype=float)
+    if nu.dtype != object and not np.all(np.isfinite(nu)):
+        return np.inf
     return np.sum(-2.0 / m + 1.0 / (m - nu) + 1.0 / (m + nu))
 
 
@@ -266,7 +272,8 @@ def _barrier_b_and_gradient(x, params):
     """``b_1 + b_2`` and its gradient w.r.t. x~ for ``(n, 4)`` states."""
     L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
     L2, dL2 = constraint_L2_and_gradient(x[:, 2], params)
-    feasible = (L1 > 0.0) & (L2 > 0.0)
+    # A state with a non-finite component is outside the constraint set.
+    feasible = (L1 > 0.0) & (L2 > 0.0) & np.all(np.isfinite(x), axis=1)
     b = np.full(x.shape[0], np.inf)
     db = np.zeros_like(x)
     L1f, L2f = L1[feasible], L2[feasible]
@@ -279,19 +286,25 @@ def _barrier_b_and_gradient(x, params):
 def state_barrier_and_gradient(x_tilde, x_desired, params: StateBarrierParams):
     """``B_x`` and its gradient for ``(n, 4)`` states, float.
 
-    Raises ``ValueError`` if ``x_desired`` violates the constraints.
+    ``inf`` with a zero gradient outside the constraint set, a state with
+    a non-finite component included. Raises ``ValueError`` if
+    ``x_desired`` is not finite or violates the constraints.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
     x_desired = np.asarray(x_desired, dtype=float).reshape(1, 4)
+    if not np.all(np.isfinite(x_desired)):
+        raise ValueError(f"x_desired must be finite, got {x_desired[0]!r}")
     b_des, db_des = _barrier_b_and_gradient(x_desired, params)
     if not np.isfinite(b_des[0]):
         raise ValueError(
             f"x_desired = {x_desired[0]!r} violates the barrier constraints"
         )
     b, db = _barrier_b_and_gradient(x, params)
-    value = b - b_des[0] - (x - x_desired) @ db_des[0]
+    outside = ~np.isfinite(b)
+    value = np.full(x.shape[0], np.inf)
+    value[~outside] = b[~outside] - b_des[0] - (x[~outside] - x_desired) @ db_des[0]
     gradient = db - db_des[0]
-    gradient[~np.isfinite(value)] = 0.0
+    gradient[outside] = 0.0
     return value, gradient
 
 

@@ -20,11 +20,12 @@ what makes the classical law simple.
 """
 
 import math
+import numbers
 
 import numpy as np
 
 from model._validation import as_points, check_depth
-from model.polygon import MIN_AREA
+from model.polygon import area_tolerance, is_simple_polygon
 
 __all__ = ["polygon_moments", "moment_features"]
 
@@ -37,8 +38,14 @@ def polygon_moments(s):
 
     Args:
         s: ``(N, 2)`` vertices, N >= 3.
+
+    Raises:
+        TypeError: for complex, symbolic or non-numeric vertices.
+        ValueError: as ``model._validation.as_points``.
     """
     s = as_points(s, min_count=3)
+    if s.dtype != float:
+        raise TypeError(f"polygon_moments needs float vertices, got {s.dtype}")
     x, y = s[:, 0], s[:, 1]
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     d = x * yn - xn * y
@@ -66,17 +73,28 @@ def moment_features(s, desired_depth: float, desired_area: float):
         ``(-pi/2, pi/2]``.
 
     Raises:
-        ValueError: a degenerate polygon, a non-positive depth or area.
+        TypeError: for complex or non-numeric values.
+        ValueError: a degenerate polygon (its area not above
+            ``model.polygon.area_tolerance``, or not simple), a depth
+            outside ``model._validation.DEPTH_RANGE``, an area that is not
+            positive and finite.
     """
     check_depth(desired_depth, "desired_depth")
+    if not isinstance(desired_area, numbers.Real) or isinstance(desired_area, bool):
+        raise TypeError(
+            f"desired_area must be a real number, got {type(desired_area).__name__}"
+        )
     if not (math.isfinite(desired_area) and desired_area > 0):
         raise ValueError(f"desired_area must be positive, got {desired_area!r}")
     m00, m10, m01, m20, m11, m02 = polygon_moments(s)
-    if not abs(m00) > MIN_AREA:
+    tolerance = area_tolerance(s)
+    if not abs(m00) > tolerance:
         raise ValueError(
-            f"the polygon is degenerate: its area {abs(m00)!r} is not above "
-            f"MIN_AREA = {MIN_AREA}"
+            f"the polygon is degenerate: its area {float(abs(m00))!r} is not "
+            f"above {tolerance:.3g} (model.polygon.area_tolerance)"
         )
+    if not is_simple_polygon(s):
+        raise ValueError("the polygon is degenerate: it is not simple")
     x_g, y_g = m10 / m00, m01 / m00
     mu20 = m20 / m00 - x_g * x_g
     mu02 = m02 / m00 - y_g * y_g

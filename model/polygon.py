@@ -30,6 +30,8 @@ from model.interaction import stacked_interaction_matrix
 __all__ = [
     "MIN_AREA",
     "TAN_DENOMINATOR_TOLERANCE",
+    "area_tolerance",
+    "is_simple_polygon",
     "signed_area",
     "polygon_area",
     "area_centroid",
@@ -42,7 +44,10 @@ __all__ = [
 ]
 
 # Polygons with a smaller area (normalized units, about 6e-6 px^2 at the
-# authors' focal length) are degenerate: log(sigma) is not defined.
+# authors' focal length) are degenerate: log(sigma) is not defined. For
+# vertices beyond unit magnitude the bound scales with the square of the
+# largest coordinate (:func:`area_tolerance`): the shoelace sum's rounding
+# grows so, and collinear points far out would otherwise pass.
 MIN_AREA = 1e-10
 
 # |E1| = |x_1 + x_2 - 2 xbar| below this (normalized units, 2.5e-4 px at the
@@ -71,12 +76,109 @@ def polygon_area(s):
     return abs(signed_area(s))
 
 
-def _check_area(A):
-    if is_numeric(A) and not abs(A) > MIN_AREA:
-        raise ValueError(
-            f"the polygon is degenerate: its area {abs(A)!r} is not above "
-            f"MIN_AREA = {MIN_AREA}"
-        )
+def area_tolerance(s) -> float:
+    """The area a numeric polygon must exceed: :data:`MIN_AREA` times the
+    square of its largest coordinate magnitude, if that is above 1.
+
+    Args:
+        s: ``(N, 2)`` numeric vertices.
+    """
+    s = as_points(s)
+    if not is_numeric(s):
+        raise TypeError("area_tolerance needs numeric vertices")
+    return _area_tolerance(s)
+
+
+def _area_tolerance(s) -> float:
+    return MIN_AREA * max(1.0, float(np.max(np.abs(s)))) ** 2
+
+
+def _check_area(A, s):
+    if is_numeric(A) and is_numeric(s):
+        tolerance = _area_tolerance(s)
+        if not abs(A) > tolerance:
+            raise ValueError(
+                f"the polygon is degenerate: its area {float(abs(A))!r} is not "
+                f"above {tolerance:.3g} (MIN_AREA = {MIN_AREA} scaled by its largest "
+                "coordinate)"
+            )
+
+
+def _orientation_signs(a, b, c):
+    """Signs of the cross products ``(b - a) x (c - a)``, row-wise."""
+    return np.sign(
+        (b[..., 0] - a[..., 0]) * (c[..., 1] - a[..., 1])
+        - (b[..., 1] - a[..., 1]) * (c[..., 0] - a[..., 0])
+    )
+
+
+def _within_box(a, b, p):
+    """Whether ``p`` lies in the bounding box of segment ``ab``, row-wise."""
+    return np.all((np.minimum(a, b) <= p) & (p <= np.maximum(a, b)), axis=-1)
+
+
+def _crossing_edges(s):
+    """The first pair ``(i, j)`` of edges that meet although they should
+    not, or None. Edge ``i`` joins vertices ``i`` and ``i + 1``."""
+    N = s.shape[0]
+    start, end = s, np.roll(s, -1, axis=0)
+    # Adjacent edges meet only at their shared vertex: not if they fold back.
+    u, v = end - start, np.roll(end - start, -1, axis=0)
+    folded = (u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0] == 0) & (np.sum(u * v, 1) < 0)
+    if np.any(folded):
+        i = int(np.argmax(folded))
+        return i, (i + 1) % N
+    i, j = np.triu_indices(N, k=2)
+    keep = ~((i == 0) & (j == N - 1))
+    i, j = i[keep], j[keep]
+    if i.size == 0:
+        return None
+    p1, p2, q1, q2 = start[i], end[i], start[j], end[j]
+    d1 = _orientation_signs(q1, q2, p1)
+    d2 = _orientation_signs(q1, q2, p2)
+    d3 = _orientation_signs(p1, p2, q1)
+    d4 = _orientation_signs(p1, p2, q2)
+    meet = ((d1 * d2 < 0) & (d3 * d4 < 0)) | (
+        ((d1 == 0) & _within_box(q1, q2, p1))
+        | ((d2 == 0) & _within_box(q1, q2, p2))
+        | ((d3 == 0) & _within_box(p1, p2, q1))
+        | ((d4 == 0) & _within_box(p1, p2, q2))
+    )
+    if not np.any(meet):
+        return None
+    k = int(np.argmax(meet))
+    return int(i[k]), int(j[k])
+
+
+def is_simple_polygon(s) -> bool:
+    """Whether a numeric polygon is simple: no two edges meet except
+    adjacent ones at their shared vertex (touching counts as meeting).
+
+    The polygon state of a self-intersecting polygon is not the paper's:
+    its shoelace area is a difference of lobes and its region is
+    undefined. O(N^2) in the vertex count.
+
+    Args:
+        s: ``(N, 2)`` numeric vertices, N >= 3.
+
+    Raises:
+        TypeError: for symbolic or autodiff vertices.
+    """
+    s = as_points(s, min_count=3)
+    if not is_numeric(s):
+        raise TypeError("is_simple_polygon needs numeric vertices")
+    return _crossing_edges(s) is None
+
+
+def _check_simple(s):
+    if is_numeric(s):
+        crossing = _crossing_edges(s)
+        if crossing is not None:
+            i, j = crossing
+            raise ValueError(
+                f"the polygon is degenerate: it is not simple, its edges {i} "
+                f"and {j} meet (edge k joins vertices k and k + 1)"
+            )
 
 
 def area_centroid(s):
@@ -89,7 +191,7 @@ def area_centroid(s):
     s = as_points(s, min_count=3)
     d, x_next, y_next = _cross_terms(s)
     A = 0.5 * np.sum(d)
-    _check_area(A)
+    _check_area(A, s)
     return np.array(
         [
             np.sum((s[:, 0] + x_next) * d) / (6.0 * A),
@@ -122,25 +224,32 @@ def polygon_state(s):
     """The paper's state ``[xbar, ybar, log(sigma), tan(a)]``.
 
     Raises ``ValueError`` for fewer than 3 vertices, non-finite
-    coordinates, a degenerate polygon or a singular angle.
+    coordinates, a degenerate polygon (its area not above
+    :func:`area_tolerance`, or not simple: :func:`is_simple_polygon`) or a
+    singular angle; ``TypeError`` for complex or non-numeric values.
     """
     s = as_points(s, min_count=3)
     N = s.shape[0]
     mean = np.sum(s, axis=0) / N
     A = signed_area(s)
-    _check_area(A)
+    _check_area(A, s)
+    _check_simple(s)
     E1, E2 = angle_terms(s)
     _check_angle_denominator(E1)
     return np.array([mean[0], mean[1], np.log(abs(A)), E2 / E1])
 
 
 def polygon_state_gradient(s):
-    """The ``(4, 2N)`` gradient of :func:`polygon_state` w.r.t. ``s``."""
+    """The ``(4, 2N)`` gradient of :func:`polygon_state` w.r.t. ``s``.
+
+    Raises as :func:`polygon_state`.
+    """
     s = as_points(s, min_count=3)
     N = s.shape[0]
     x, y = s[:, 0], s[:, 1]
     A = signed_area(s)
-    _check_area(A)
+    _check_area(A, s)
+    _check_simple(s)
     E1, E2 = angle_terms(s)
     _check_angle_denominator(E1)
     tan_a = E2 / E1
@@ -214,7 +323,7 @@ def paper_feature_interaction_matrix(s, Z):
     check_depth(Z)
     row1, row2, row4 = _rows_1_2_4(s, Z)
     d, x_next, y_next = _cross_terms(s)
-    _check_area(0.5 * np.sum(d))
+    _check_area(0.5 * np.sum(d), s)
     zero = 0.0 * row1[2]
     row3 = [
         zero,
