@@ -64,6 +64,7 @@ from model.frames import camera_to_level_points
 from model.polygon import angle_terms, polygon_state
 from model.status import FeatureStatus
 from vision.outline import Outline, region_outline
+from vision.quality import region_quality
 from vision.resampling import (
     nearest_outline_point,
     polygon_from_outline,
@@ -209,26 +210,51 @@ class ContourFeatureTracker:
 
         Args:
             image: ``ImageRgba8U`` or ``(h, w, 3|4)`` uint8 RGB(A) array.
-            roll, pitch: the body attitude when the image was taken [rad].
-            altitude: the camera's height above the ground [m]; a
-                non-finite value keeps the last depth.
-            time: when the image was taken [s].
+            roll, pitch: the body attitude when the image was taken [rad],
+                finite.
+            altitude: the camera's height above the ground [m], positive;
+                NaN or +inf keeps the last depth.
+            time: when the image was taken [s], finite.
             camera_twist: ``(6,)`` twist of the level camera V applied since
                 the previous frame [m/s, rad/s]; default zero.
 
         Returns:
-            The :class:`FeatureFrame` (also kept as ``self.last``).
+            The :class:`FeatureFrame` (also kept as ``self.last``). A region
+            too small or lost in clutter (``vision.quality``) is ``LOST``; a
+            self-intersecting polygon is ``DEGENERATE``.
 
         Raises:
             TypeError, ValueError: for an image of the wrong type or size.
-            ValueError: for a camera twist that is not 6 finite numbers.
+            TypeError: for a roll, pitch, altitude or time that is not a
+                real number.
+            ValueError: for a non-finite roll, pitch or time, an altitude
+                that is not positive, or a camera twist that is not 6
+                finite numbers.
         """
         image = as_rgb_image(image, self.intrinsics)
         camera_twist = _as_twist(camera_twist)
+        arguments = {"roll": roll, "pitch": pitch, "altitude": altitude, "time": time}
+        for name, value in arguments.items():
+            if not isinstance(value, int | float | np.integer | np.floating) or (
+                isinstance(value, bool)
+            ):
+                raise TypeError(f"{name} must be a real number, got {value!r}")
+            if name != "altitude" and not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+        if altitude <= 0:
+            raise ValueError(
+                f"altitude (the camera's height above the ground) must be "
+                f"positive [m], got {altitude!r}"
+            )
         depth = self.last.depth
         if math.isfinite(altitude):
             depth = max(float(altitude), self.config.min_depth)
         status, outline = self._outline(image, roll, pitch)
+        if (
+            status.has_features
+            and region_quality(image, self.config.segmentation).problem()
+        ):
+            status = FeatureStatus.LOST
         reanchored = False
         if status.has_features:
             vertices, state, reanchored = self._polygon(
