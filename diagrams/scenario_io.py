@@ -2,21 +2,140 @@
 
 :func:`LoadScenario` layers a YAML file and YAML override strings on a
 scenario's defaults (``yaml_load_typed(defaults=...)``), then rebuilds the
-whole tree so every config's checks run: an unknown key, a value of the
-wrong type or out of range raises ``ValueError`` naming the field.
-:func:`SaveScenario` writes what it reads back (``yaml_dump_typed``).
+whole tree so every config's checks run: an unknown key (with the nearest
+field's name), a value of the wrong type or out of range, a size beyond
+its cap (:data:`SIZE_LIMITS`, with the reason), an invalid simulator
+setting or a YAML syntax error (with its line) raises a one-line
+``ValueError`` naming the field. Numbers are read as YAML 1.2 reads them:
+``1e3`` and ``1.5e-6`` are floats (YAML 1.1, PyYAML's, reads strings).
+
+The top-level ``seed`` seeds the contour and the camera
+(``SensingAndControlConfig.seed``): it overrides their own seeds, so
+setting one of those to another value is refused. :func:`SaveScenario`
+writes what it reads back (``yaml_dump_typed``), without those overridden
+seeds: the file names only the seed in effect.
 """
 
 import dataclasses
+import difflib
+import math
 import pathlib
+import re
 import typing
 
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.analysis import GetIntegrationSchemes, SimulatorConfig
 
-from diagrams.scenarios import CoastlineTrackingScenario, SensingAndControlConfig
+from diagrams.scenarios import (
+    CoastlineTrackingScenario,
+    DeformableTargetScenario,
+    SensingAndControlConfig,
+)
+from model._validation import require
 
-__all__ = ["LoadScenario", "SaveScenario", "overrides_to_yaml"]
+__all__ = [
+    "SCENARIO_PROGRAMS",
+    "SEEDED_SECTIONS",
+    "SIZE_LIMITS",
+    "LoadScenario",
+    "SaveScenario",
+    "check_simulator_config",
+    "overrides_to_yaml",
+]
+
+# The example program that runs each scenario type.
+SCENARIO_PROGRAMS = {
+    CoastlineTrackingScenario: "examples/track_coastline.py",
+    DeformableTargetScenario: "examples/track_deformable_target.py",
+}
+
+# The sections whose ``seed`` the top-level ``seed`` overrides (the factories
+# replace it), where the scenario has them.
+SEEDED_SECTIONS = ("camera", "coastline", "target")
+
+# Caps on the sizes a scenario may ask for: (dotted field, largest value,
+# why). Each is checked at load, before anything is built.
+SIZE_LIMITS = (
+    (
+        "mpc.horizon",
+        200,
+        "one real-time iteration at 200 steps takes 0.3 s on 2 cores (six 50 ms "
+        "control periods) and its Hessian holds 8 (dof horizon)^2 bytes "
+        "(11.9 GiB at 10000)",
+    ),
+    (
+        "extractor.num_vertices",
+        64,
+        "the paper uses 4 to 8; every frame checks the polygon is simple in "
+        "O(N^2) and the NMPC's Jacobians grow with N",
+    ),
+    (
+        "camera.intrinsics.width",
+        4096,
+        "every frame is rendered at supersampling^2 times its pixels "
+        "(268 M samples at 4096 x 4096 and 4)",
+    ),
+    (
+        "camera.intrinsics.height",
+        4096,
+        "every frame is rendered at supersampling^2 times its pixels "
+        "(268 M samples at 4096 x 4096 and 4)",
+    ),
+    (
+        "coastline.num_waterline_points",
+        100_000,
+        "every camera frame projects and clips the whole contour",
+    ),
+    (
+        "target.num_points",
+        100_000,
+        "every camera frame projects and clips the whole contour",
+    ),
+    (
+        "visualization.trail_length",
+        100_000,
+        "Meshcat keeps every segment of the trail in the replay",
+    ),
+    (
+        "duration",
+        86_400.0,
+        "the logs hold about 5 kB per simulated second (about 0.9 GB a day, "
+        "twice that while they grow)",
+    ),
+)
+
+# The shortest integrator step accepted [s]: below it a 30 s run takes more
+# than 3e7 steps.
+_MIN_MAX_STEP_SIZE = 1e-6
+
+# YAML 1.2 floats: PyYAML (YAML 1.1) reads 1e3 and 1E-6 as strings.
+_YAML_12_FLOAT = re.compile(
+    r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$|^[-+]?\.[0-9_]+[eE][-+]?[0-9]+$"
+)
+
+
+class _NumberLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, with YAML 1.2's exponent floats."""
+
+
+_NumberLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", _YAML_12_FLOAT, list("-+0123456789.")
+)
+
+
+def _parse(text: str, origin: str):
+    """The YAML tree of ``text``; a syntax error is a ``ValueError`` naming
+    ``origin`` and the line."""
+    try:
+        return yaml.load(text, Loader=_NumberLoader)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
+        problem = error.problem or error.context or "invalid YAML"
+        raise ValueError(f"{origin}, {where}: {problem}") from None
+    except yaml.YAMLError as error:
+        raise ValueError(f"{origin}: invalid YAML: {error}") from None
 
 
 def _revalidate(obj):
@@ -39,52 +158,164 @@ def _field_types(schema) -> dict:
     return {field.name: field.type for field in getattr(schema, "__fields__", ())}
 
 
+def _unknown_key(key, fields: dict, schema, path: str) -> str:
+    """The message for a key ``schema`` does not have: the nearest field's
+    name, or the scenario type (and program) that has the key."""
+    message = f"{path}.{key} is not a field of {schema.__name__}"
+    if schema in SCENARIO_PROGRAMS:
+        for other, program in SCENARIO_PROGRAMS.items():
+            if other is not schema and key in _field_types(other):
+                return (
+                    f"{message}; it is a field of {other.__name__}: is this a "
+                    f"{other.__name__} file? {program} runs those"
+                )
+    close = difflib.get_close_matches(str(key), [str(f) for f in fields], n=1)
+    if close:
+        return f"{message}; did you mean {close[0]!r}?"
+    return f"{message}; its fields are {sorted(fields)}"
+
+
 def _check_document(node, schema, path: str):
-    """Names the first unknown key or wrongly typed value of a YAML tree.
+    """Names the first unknown key or wrongly typed value of a YAML tree;
+    returns the tree with numbers of the schema's type (ints as ints,
+    floats as floats).
 
     pydrake's loader says that a string is no float, but not where; this
     walk over the parsed document and the scenario's schema says where.
     """
-    if schema is float or schema is int:
+    if schema is int:
+        if isinstance(node, bool) or not isinstance(node, int | float):
+            raise ValueError(f"{path} must be an integer, got {node!r}")
+        if isinstance(node, float) and not node.is_integer():
+            raise ValueError(f"{path} must be an integer, got {node!r}")
+        return int(node)
+    if schema is float:
         if isinstance(node, bool) or not isinstance(node, int | float):
             raise ValueError(f"{path} must be a number, got {node!r}")
-        if schema is int and isinstance(node, float) and not node.is_integer():
-            raise ValueError(f"{path} must be an integer, got {node!r}")
-        return
+        return float(node)
     if schema is bool:
         if not isinstance(node, bool):
             raise ValueError(f"{path} must be true or false, got {node!r}")
-        return
+        return node
     if schema is str:
         if not isinstance(node, str):
             raise ValueError(f"{path} must be a string, got {node!r}")
-        return
+        return node
     if typing.get_origin(schema) is list:
         if not isinstance(node, list):
             raise ValueError(f"{path} must be a list, got {node!r}")
         (item,) = typing.get_args(schema)
-        for i, value in enumerate(node):
-            _check_document(value, item, f"{path}[{i}]")
-        return
+        return [_check_document(v, item, f"{path}[{i}]") for i, v in enumerate(node)]
     fields = _field_types(schema)
-    if fields:
-        if not isinstance(node, dict):
-            raise ValueError(f"{path} must be a mapping of fields, got {node!r}")
-        for key, value in node.items():
-            if key not in fields:
-                raise ValueError(
-                    f"{path}.{key} is not a field of {schema.__name__}; "
-                    f"its fields are {sorted(fields)}"
-                )
-            _check_document(value, fields[key], f"{path}.{key}")
+    if not fields:
+        return node
+    if not isinstance(node, dict):
+        raise ValueError(f"{path} must be a mapping of fields, got {node!r}")
+    checked = {}
+    for key, value in node.items():
+        if key not in fields:
+            raise ValueError(_unknown_key(key, fields, schema, path))
+        checked[key] = _check_document(value, fields[key], f"{path}.{key}")
+    return checked
+
+
+def _check_seeds(tree: dict, scenario: SensingAndControlConfig, origin: str):
+    """Refuses a section seed that the top-level seed would override."""
+    seed = tree.get("seed", scenario.seed)
+    for section in SEEDED_SECTIONS:
+        value = tree.get(section, {}).get("seed")
+        if value is not None and value != seed:
+            raise ValueError(
+                f"{type(scenario).__name__} ({origin}).{section}.seed = {value} "
+                f"would be overridden by the top-level seed = {seed}, which "
+                f"seeds the contour and the camera: set seed instead"
+            )
 
 
 def _load_document(scenario: SensingAndControlConfig, text: str, origin: str):
-    tree = yaml.safe_load(text)
+    tree = _parse(text, origin)
     if tree is None:
         return scenario
-    _check_document(tree, type(scenario), f"{type(scenario).__name__} ({origin})")
-    return yaml_load_typed(data=text, defaults=scenario)
+    tree = _check_document(
+        tree, type(scenario), f"{type(scenario).__name__} ({origin})"
+    )
+    _check_seeds(tree, scenario, origin)
+    return yaml_load_typed(data=yaml.safe_dump(tree), defaults=scenario)
+
+
+def _without_overridden_seeds(text: str, scenario: SensingAndControlConfig) -> str:
+    """The YAML of a scenario without the seeds the top-level one overrides."""
+    tree = yaml.safe_load(text)
+    for section in SEEDED_SECTIONS:
+        if hasattr(scenario, section):
+            tree[section].pop("seed", None)
+    return yaml.safe_dump(tree, sort_keys=False)
+
+
+def _get_dotted(obj, dotted: str):
+    for part in dotted.split("."):
+        if not hasattr(obj, part):
+            return None
+        obj = getattr(obj, part)
+    return obj
+
+
+def _check_sizes(scenario: SensingAndControlConfig):
+    owner = type(scenario).__name__
+    for dotted, limit, reason in SIZE_LIMITS:
+        value = _get_dotted(scenario, dotted)
+        if value is not None and value > limit:
+            raise ValueError(
+                f"{owner}.{dotted} must be at most {limit:g}, got {value!r}: {reason}"
+            )
+
+
+def check_simulator_config(config: SimulatorConfig, owner: str = "SimulatorConfig"):
+    """Raises ``ValueError`` naming the field of a ``SimulatorConfig`` that
+    would make a run fail or never finish.
+
+    Args:
+        config: Drake's ``SimulatorConfig``.
+        owner: the name the error gives the config (e.g.
+            ``CoastlineTrackingScenario.simulator``).
+    """
+    schemes = GetIntegrationSchemes()
+    require(
+        config.integration_scheme in schemes,
+        owner,
+        "integration_scheme",
+        config.integration_scheme,
+        f"one of {schemes}",
+    )
+    require(
+        math.isfinite(config.max_step_size)
+        and config.max_step_size >= _MIN_MAX_STEP_SIZE,
+        owner,
+        "max_step_size",
+        config.max_step_size,
+        f"finite and at least {_MIN_MAX_STEP_SIZE:g} s",
+    )
+    require(
+        math.isfinite(config.accuracy) and config.accuracy > 0,
+        owner,
+        "accuracy",
+        config.accuracy,
+        "positive and finite",
+    )
+    require(
+        math.isfinite(config.start_time) and config.start_time >= 0,
+        owner,
+        "start_time",
+        config.start_time,
+        "finite and non-negative [s]",
+    )
+    require(
+        math.isfinite(config.target_realtime_rate) and config.target_realtime_rate >= 0,
+        owner,
+        "target_realtime_rate",
+        config.target_realtime_rate,
+        "finite and non-negative (0 for as fast as possible)",
+    )
 
 
 def LoadScenario(
@@ -104,34 +335,62 @@ def LoadScenario(
 
     Raises:
         ValueError: naming the field, for an unknown key, a value of the
-            wrong type or out of range, or a missing file.
+            wrong type or out of range, a size beyond :data:`SIZE_LIMITS`,
+            a simulator setting :func:`check_simulator_config` refuses, a
+            section seed the top-level seed would override; naming the
+            file, for a file that is missing or unreadable; naming the line,
+            for a YAML syntax error.
     """
     scenario = scenario_type()
     if filename is not None:
         path = pathlib.Path(filename)
         if not path.is_file():
-            raise ValueError(f"scenario file {str(path)!r} does not exist")
-        scenario = _load_document(scenario, path.read_text(), str(path))
+            what = "is not a file" if path.exists() else "does not exist"
+            raise ValueError(f"scenario file {str(path)!r} {what}")
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"scenario file {str(path)!r}: {error}") from None
+        scenario = _load_document(scenario, text, str(path))
     for document in [data] if isinstance(data, str) else data or []:
         scenario = _load_document(scenario, document, "overrides")
-    return _revalidate(scenario)
+    _check_sizes(scenario)
+    scenario = _revalidate(scenario)
+    check_simulator_config(scenario.simulator, f"{scenario_type.__name__}.simulator")
+    return scenario
 
 
 def SaveScenario(scenario: SensingAndControlConfig, filename: str | pathlib.Path):
-    """Writes the scenario as YAML that :func:`LoadScenario` reads back."""
-    pathlib.Path(filename).write_text(yaml_dump_typed(scenario))
+    """Writes the scenario as YAML that :func:`LoadScenario` reads back.
+
+    The seeds of :data:`SEEDED_SECTIONS` are left out: the top-level
+    ``seed`` overrides them, so it alone is the seed in effect.
+    """
+    text = _without_overridden_seeds(yaml_dump_typed(scenario), scenario)
+    pathlib.Path(filename).write_text(text)
 
 
 def overrides_to_yaml(assignments: list[str]) -> list[str]:
     """``["mpc.horizon=12", "seed=3"]`` -> YAML documents for LoadScenario.
 
     Values are YAML scalars or flow sequences (``wind_W=[1, 0, 0]``). An
-    argument without ``=`` is taken as a YAML document itself. The
-    ``KEY=VALUE`` assignments make one nested document, applied last.
+    argument without ``=`` must be a YAML mapping itself (``"mpc: {horizon:
+    12}"``). The ``KEY=VALUE`` assignments make one nested document,
+    applied last.
+
+    Raises:
+        ValueError: naming the override, for one that is neither
+            ``KEY=VALUE`` nor a YAML mapping, a bad key or two that
+            conflict.
     """
     documents, tree = [], {}
     for assignment in assignments:
         if "=" not in assignment:
+            if not isinstance(_parse(assignment, f"override {assignment!r}"), dict):
+                raise ValueError(
+                    f"override {assignment!r} needs KEY=VALUE (e.g. "
+                    f"{assignment.strip() or 'duration'}=...), or a YAML mapping"
+                )
             documents.append(assignment)
             continue
         key, value = assignment.split("=", 1)
@@ -143,6 +402,8 @@ def overrides_to_yaml(assignments: list[str]) -> list[str]:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
                 raise ValueError(f"override {assignment!r} conflicts with another")
+        if isinstance(node.get(parts[-1]), dict):
+            raise ValueError(f"override {assignment!r} conflicts with another")
         node[parts[-1]] = value.strip()
 
     def emit(node, indent):
