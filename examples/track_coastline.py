@@ -8,10 +8,16 @@ orientation). The loop: contour source -> camera -> OpenCV feature
 extractor -> NMPC (barrier costs) -> heading-frame velocity command ->
 cascaded P/PID -> quadrotor plant.
 
-Writes to the output folder: replay.html (self-contained Meshcat replay),
-errors.png and path_3d.png (the paper's figures), camera_view.mp4 (the
-camera's view with the extracted polygon), data.npz (all time series),
-summary.json (final errors) and scenario.yaml (the scenario as run).
+Writes to the output folder (refused if it holds an earlier run, unless
+--overwrite): replay.html (self-contained Meshcat replay), errors.png and
+path_3d.png (the paper's figures), camera_view.mp4 (H.264, the camera's
+view with the extracted and desired polygons), data.npz (all time series,
+with their column names and units), scenario.yaml (the scenario as run)
+and, last, summary.json (status, final and tail-mean errors, with units).
+Ctrl-C or SIGTERM stops the run and writes what was simulated.
+
+Exit codes: 0 completed; 1 failed (see summary.json); 2 bad flag,
+scenario, file or output folder; 128 + signal when interrupted.
 
 Examples:
     python examples/track_coastline.py
@@ -21,32 +27,41 @@ Examples:
     python examples/track_coastline.py --scenario scenarios/coastline_miscalibrated.yaml
 """
 
-import argparse
 import sys
 
 from pydrake.geometry import StartMeshcat
 
-from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
+from diagrams.cli import (
+    ExampleArgumentParser,
+    RunExample,
+    add_common_arguments,
+    report_error,
+    scenario_overrides,
+)
 from diagrams.coastline import MakeCoastlineTrackingDiagram
+from diagrams.outputs import RunFolder
 from diagrams.scenario_io import LoadScenario
 from diagrams.scenarios import CoastlineTrackingScenario
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    add_common_arguments(parser, "output/coastline")
+    parser = ExampleArgumentParser(__doc__)
+    add_common_arguments(parser, "output/coastline", CoastlineTrackingScenario)
     args = parser.parse_args(argv)
-    scenario = LoadScenario(
-        filename=args.scenario,
-        data=scenario_overrides(args),
-        scenario_type=CoastlineTrackingScenario,
-    )
+    try:
+        scenario = LoadScenario(
+            filename=args.scenario,
+            data=scenario_overrides(args),
+            scenario_type=CoastlineTrackingScenario,
+        )
+        folder = RunFolder(args.output_dir, overwrite=args.overwrite)
+    except ValueError as error:
+        return report_error(error, args.debug)
     meshcat = None if args.no_meshcat else StartMeshcat()
     return RunExample(
         MakeCoastlineTrackingDiagram,
         scenario,
+        folder,
         args,
         meshcat,
         "coastline tracking (VS-NMPC with barrier costs)",

@@ -6,8 +6,10 @@ target's polygon state (centroid, log-area, orientation) to the desired
 one. Five targets are available (--target): pulsing_blob, rotating_star,
 drifting_ellipse, wobbling_amoeba, spreading_spill.
 
-Writes to the output folder: replay.html, errors.png, path_3d.png,
-camera_view.mp4, data.npz, summary.json and scenario.yaml.
+Writes to the output folder (refused if it holds an earlier run, unless
+--overwrite): replay.html, errors.png, path_3d.png, camera_view.mp4,
+data.npz, scenario.yaml and, last, summary.json, as
+examples/track_coastline.py does; the same exit codes.
 
 Examples:
     python examples/track_deformable_target.py --target rotating_star
@@ -15,39 +17,51 @@ Examples:
     python examples/track_deformable_target.py --set desired_area=0.8
 """
 
-import argparse
 import sys
 
 from pydrake.geometry import StartMeshcat
 
-from diagrams.cli import RunExample, add_common_arguments, scenario_overrides
+from diagrams.cli import (
+    ExampleArgumentParser,
+    RunExample,
+    add_common_arguments,
+    report_error,
+    scenario_overrides,
+)
 from diagrams.deformable import MakeDeformableTargetDiagram
+from diagrams.outputs import RunFolder
 from diagrams.scenario_io import LoadScenario
 from diagrams.scenarios import DeformableTargetScenario
 from vision.contours import DEFORMABLE_TARGET_PRESETS
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = ExampleArgumentParser(__doc__)
     parser.add_argument(
         "--target",
         choices=sorted(DEFORMABLE_TARGET_PRESETS),
-        help="the deformable target (default: the scenario's)",
+        help="the deformable target (default: the scenario's, "
+        f"{DeformableTargetScenario().target_preset})",
     )
-    add_common_arguments(parser, "output/deformable_target")
+    add_common_arguments(parser, "output/deformable_target", DeformableTargetScenario)
     args = parser.parse_args(argv)
-    overrides = scenario_overrides(args)
-    if args.target:
-        overrides.append(f"target_preset: {args.target}")
-    scenario = LoadScenario(
-        filename=args.scenario, data=overrides, scenario_type=DeformableTargetScenario
-    )
+    try:
+        overrides = scenario_overrides(args)
+        if args.target:
+            overrides.append(f"target_preset: {args.target}")
+        scenario = LoadScenario(
+            filename=args.scenario,
+            data=overrides,
+            scenario_type=DeformableTargetScenario,
+        )
+        folder = RunFolder(args.output_dir, overwrite=args.overwrite)
+    except ValueError as error:
+        return report_error(error, args.debug)
     meshcat = None if args.no_meshcat else StartMeshcat()
     return RunExample(
         MakeDeformableTargetDiagram,
         scenario,
+        folder,
         args,
         meshcat,
         f"deformable target '{scenario.target_preset}' (free camera)",

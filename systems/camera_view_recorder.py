@@ -1,14 +1,19 @@
-"""Records the camera's view, with the extracted polygon drawn on it.
+"""Records the camera's view, with the extracted and desired polygons.
 
-Frames are kept in memory at a reduced rate and size and written as an
-MP4 (OpenCV's ``mp4v``) or, where no video encoder is available, an
-animated GIF.
+Each frame is drawn (:func:`draw_camera_view`) and handed at once to an
+H.264 encoder (:class:`VideoStream`, FFmpeg's libx264 through PyAV) that
+writes an MP4 any browser plays: nothing is kept in memory but the frame
+being drawn, and the file is finalised by :meth:`VideoStream.Close`
+whenever the run ends, an interrupted one included.
 """
 
 from __future__ import annotations
 
+import fractions
+import math
 import pathlib
 
+import av
 import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -18,9 +23,19 @@ from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
 from model.frames import level_to_camera_points
+from model.polygon import polygon_area
 from model.status import FeatureStatus
 
-__all__ = ["CameraViewRecorder"]
+__all__ = [
+    "VIDEO_CODECS",
+    "CameraViewRecorder",
+    "VideoStream",
+    "desired_polygon",
+    "draw_camera_view",
+]
+
+# H.264 encoders, in order of preference (PyAV's bundled FFmpeg has libx264).
+VIDEO_CODECS = ("libx264", "libopenh264")
 
 _STATUS_COLOURS = {
     FeatureStatus.VALID: (40, 230, 40),
@@ -28,10 +43,227 @@ _STATUS_COLOURS = {
     FeatureStatus.LOST: (255, 60, 60),
     FeatureStatus.DEGENERATE: (255, 160, 0),
 }
+_DESIRED_COLOUR = (255, 255, 255)
+_REFERENCE_COLOUR = (255, 0, 255)
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+class VideoStream:
+    """An H.264 MP4 video written frame by frame.
+
+    Args:
+        path: the file to write (MP4, whatever its suffix).
+        width, height: the frame size [px], even (H.264's 4:2:0 chroma).
+        frame_rate: frames per second [Hz].
+
+    Raises:
+        ValueError: for an odd or non-positive size or a non-positive rate.
+        RuntimeError: if no H.264 encoder (:data:`VIDEO_CODECS`) is
+            available.
+    """
+
+    def __init__(self, path: str | pathlib.Path, width: int, height: int, frame_rate):
+        if width <= 0 or height <= 0 or width % 2 or height % 2:
+            raise ValueError(f"the frame size must be even, got {width} x {height}")
+        if not (math.isfinite(frame_rate) and frame_rate > 0):
+            raise ValueError(f"frame_rate must be positive, got {frame_rate!r}")
+        codec = next((c for c in VIDEO_CODECS if c in av.codecs_available), None)
+        if codec is None:
+            raise RuntimeError(f"no H.264 encoder: none of {VIDEO_CODECS} in PyAV")
+        self.path = pathlib.Path(path)
+        self.size = (width, height)
+        self.frame_count = 0
+        self._container = av.open(
+            str(self.path), mode="w", format="mp4", options={"movflags": "+faststart"}
+        )
+        rate = fractions.Fraction(frame_rate).limit_denominator(1001)
+        self._stream = self._container.add_stream(codec, rate=rate)
+        self._stream.width, self._stream.height = width, height
+        self._stream.pix_fmt = "yuv420p"
+        self._stream.options = {"crf": "23", "preset": "veryfast"}
+
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`Close` has finalised the file."""
+        return self._container is None
+
+    def Write(self, rgb: np.ndarray):
+        """Encodes one ``(height, width, 3)`` uint8 RGB frame.
+
+        Raises:
+            ValueError: for a frame of another size, or after :meth:`Close`.
+        """
+        if self.closed:
+            raise ValueError(f"the video {self.path} is closed")
+        if rgb.shape != (self.size[1], self.size[0], 3) or rgb.dtype != np.uint8:
+            raise ValueError(
+                f"a frame must be {self.size[1]} x {self.size[0]} x 3 uint8, got "
+                f"{rgb.dtype} {rgb.shape}"
+            )
+        frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(rgb), format="rgb24")
+        for packet in self._stream.encode(frame):
+            self._container.mux(packet)
+        self.frame_count += 1
+
+    def Close(self) -> int:
+        """Flushes the encoder and finalises the file (once); returns the
+        number of frames written."""
+        if not self.closed:
+            for packet in self._stream.encode():
+                self._container.mux(packet)
+            self._container.close()
+            self._container = None
+        return self.frame_count
+
+
+def desired_polygon(vertices: np.ndarray, x_desired: np.ndarray) -> np.ndarray:
+    """The polygon moved, scaled and turned to the desired polygon state.
+
+    The similarity that takes the vertex mean to ``(xbar, ybar)_des``, the
+    area to ``exp(x~_3 des)`` and the reference angle ``a`` to
+    ``atan(x~_4 des)``: the polygon the controller drives the extracted
+    one towards, of the same shape.
+
+    Args:
+        vertices: ``(N, 2)`` normalized vertices (reference vertices first).
+        x_desired: ``(4,)`` the desired ``[xbar, ybar, log(area), tan(a)]``.
+
+    Returns:
+        ``(N, 2)`` normalized vertices.
+    """
+    vertices = np.asarray(vertices, dtype=float)
+    mean = vertices.mean(axis=0)
+    E = vertices[0] + vertices[1] - 2.0 * mean
+    angle = math.atan(x_desired[3]) - math.atan2(E[1], E[0])
+    scale = math.sqrt(math.exp(x_desired[2]) / polygon_area(vertices))
+    c, s = math.cos(angle), math.sin(angle)
+    rotation = np.array([[c, -s], [s, c]])
+    return (vertices - mean) @ (scale * rotation).T + np.asarray(x_desired[:2])
+
+
+def _pixel_points(uv) -> np.ndarray | None:
+    """``(K, 1, 2)`` int32 pixel points for OpenCV, None if any is not
+    finite; far points are clipped (OpenCV draws the visible part)."""
+    uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(uv)):
+        return None
+    return np.round(np.clip(uv, -1e5, 1e5)).astype(np.int32).reshape(-1, 1, 2)
+
+
+def _dashed_polygon(image, points, colour, dash=6):
+    """A closed dashed polyline through ``(K, 1, 2)`` pixel points."""
+    closed = np.concatenate([points[:, 0], points[:1, 0]]).astype(float)
+    for start, end in zip(closed[:-1], closed[1:], strict=True):
+        length = float(np.hypot(*(end - start)))
+        for a in np.arange(0.0, length, 2 * dash):
+            b = min(a + dash, length)
+            p = start + (end - start) * (a / max(length, 1e-9))
+            q = start + (end - start) * (b / max(length, 1e-9))
+            cv2.line(
+                image,
+                tuple(int(v) for v in np.round(p)),
+                tuple(int(v) for v in np.round(q)),
+                colour,
+                1,
+                cv2.LINE_AA,
+            )
+
+
+def _cross(image, centre, colour, size=6):
+    x, y = (int(v) for v in centre)
+    cv2.line(image, (x - size, y), (x + size, y), colour, 2, cv2.LINE_AA)
+    cv2.line(image, (x, y - size), (x, y + size), colour, 2, cv2.LINE_AA)
+
+
+def _legend(image, status: FeatureStatus):
+    """The key to the drawing, bottom right, on a darkened band."""
+    colour = _STATUS_COLOURS[status]
+    rows = [
+        ("line", colour, f"extracted polygon ({status.name})"),
+        ("dash", _DESIRED_COLOUR, "desired polygon"),
+        ("dot", colour, "extracted centroid"),
+        ("cross", _DESIRED_COLOUR, "desired centroid"),
+        ("dot", _REFERENCE_COLOUR, "reference vertices 1, 2"),
+    ]
+    line_height, font_scale, width = 13, 0.36, 190
+    top = max(image.shape[0] - line_height * len(rows) - 6, 0)
+    left = max(image.shape[1] - width, 0)
+    band = image[top:, left:]
+    band[:] = (0.45 * band).astype(np.uint8)
+    for i, (kind, row_colour, text) in enumerate(rows):
+        y = top + 4 + line_height * i + line_height // 2
+        x = left + 6
+        if kind == "line":
+            cv2.line(image, (x, y), (x + 18, y), row_colour, 2, cv2.LINE_AA)
+        elif kind == "dash":
+            for dx in (0, 10):
+                cv2.line(
+                    image, (x + dx, y), (x + dx + 6, y), row_colour, 1, cv2.LINE_AA
+                )
+        elif kind == "dot":
+            cv2.circle(image, (x + 9, y), 3, row_colour, -1, cv2.LINE_AA)
+        else:
+            _cross(image, (x + 9, y), row_colour, size=4)
+        cv2.putText(
+            image,
+            text,
+            (x + 24, y + 4),
+            _FONT,
+            font_scale,
+            (235, 235, 235),
+            1,
+            cv2.LINE_AA,
+        )
+
+
+def draw_camera_view(
+    rgb: np.ndarray,
+    time: float,
+    status: FeatureStatus,
+    extracted_uv: np.ndarray | None,
+    desired_uv: np.ndarray | None,
+    desired_centroid_uv: np.ndarray | None,
+) -> np.ndarray:
+    """Draws the polygons, centroids, legend and time on a camera frame.
+
+    Args:
+        rgb: ``(h, w, 3)`` uint8 frame, drawn on in place.
+        time: the frame's time [s].
+        status: the extractor's status (the extracted polygon's colour).
+        extracted_uv: ``(N, 2)`` pixel vertices of the extracted polygon
+            (reference vertices first), or None without features.
+        desired_uv: ``(N, 2)`` pixel vertices of the desired polygon
+            (:func:`desired_polygon`), or None.
+        desired_centroid_uv: ``(2,)`` pixel position of the desired
+            centroid, or None.
+
+    Returns:
+        ``rgb``.
+    """
+    colour = _STATUS_COLOURS[status]
+    desired = None if desired_uv is None else _pixel_points(desired_uv)
+    if desired is not None:
+        _dashed_polygon(rgb, desired, _DESIRED_COLOUR)
+    extracted = None if extracted_uv is None else _pixel_points(extracted_uv)
+    if extracted is not None:
+        cv2.polylines(rgb, [extracted], True, colour, 2, cv2.LINE_AA)
+        mean = _pixel_points(np.mean(extracted[:, 0], axis=0))
+        cv2.circle(rgb, tuple(mean[0, 0]), 4, colour, -1, cv2.LINE_AA)
+        cv2.circle(rgb, tuple(extracted[0, 0]), 4, _REFERENCE_COLOUR, -1, cv2.LINE_AA)
+        cv2.circle(rgb, tuple(extracted[1, 0]), 4, _REFERENCE_COLOUR, 1, cv2.LINE_AA)
+    centre = None if desired_centroid_uv is None else _pixel_points(desired_centroid_uv)
+    if centre is not None:
+        _cross(rgb, centre[0, 0], _DESIRED_COLOUR)
+    cv2.putText(
+        rgb, f"t = {time:6.2f} s", (8, 18), _FONT, 0.5, (255, 255, 255), 1, cv2.LINE_AA
+    )
+    _legend(rgb, status)
+    return rgb
 
 
 class CameraViewRecorder(LeafSystem):
-    """Keeps the camera's frames with the polygon the extractor found.
+    """Draws the camera's frames with the extracted and desired polygons and
+    streams them to a video.
 
     .. pydrake_system::
 
@@ -48,17 +280,24 @@ class CameraViewRecorder(LeafSystem):
         vertices: ``2N`` the extractor's level-frame normalized vertices;
             they are mapped back into the tilted camera with the body
             attitude from ``X_WB`` and drawn with the extractor's
-            intrinsics. The first vertex is marked (the reference pair is
-            vertices 0 and 1).
+            intrinsics. The reference vertices 0 and 1 are marked.
         status: ``1`` a :class:`model.status.FeatureStatus` code (the
             polygon's colour).
         X_WB: the body pose in W (abstract ``RigidTransform``).
 
+    A frame is drawn every ``period``, the first at ``t = period``: at
+    ``t = 0`` the extractor's outputs are still those before its first
+    update (``LOST``). Frames go to the stream :meth:`StartStream` opened
+    (none before); the latest is kept in :attr:`last_frame` and the time
+    and status of each in :attr:`frame_log`. The desired polygon and
+    centroid are drawn once :meth:`SetDesiredState` is given x~_des.
+
     Args:
         vertex_count: N.
         intrinsics: the intrinsics the extractor believes.
-        period: recording period [s].
-        scale: image scale of the stored frames.
+        period: recording period [s]; the video plays at ``1 / period``
+            frames per second, in real time.
+        scale: image scale of the video frames (sizes rounded to even).
 
     Raises:
         ValueError: if ``period`` is not positive or ``scale`` not in
@@ -81,6 +320,10 @@ class CameraViewRecorder(LeafSystem):
         self._intrinsics = intrinsics
         self._period = period
         self._scale = scale
+        self._size = tuple(
+            max(2, 2 * round(scale * n / 2))
+            for n in (intrinsics.width, intrinsics.height)
+        )
         self._image = self.DeclareAbstractInputPort(
             "color_image", AbstractValue.Make(ImageRgba8U())
         )
@@ -89,13 +332,26 @@ class CameraViewRecorder(LeafSystem):
         self._X_WB = self.DeclareAbstractInputPort(
             "X_WB", AbstractValue.Make(RigidTransform())
         )
-        self.frames: list[np.ndarray] = []
-        self.DeclarePeriodicPublishEvent(period, 0.0, self._Record)
+        self._x_desired = None
+        self._stream: VideoStream | None = None
+        self.last_frame: np.ndarray | None = None
+        self.frame_log: list[tuple[float, FeatureStatus]] = []
+        self.DeclarePeriodicPublishEvent(period, period, self._Record)
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
         """The intrinsics the vertices are drawn with."""
         return self._intrinsics
+
+    @property
+    def frame_size(self) -> tuple[int, int]:
+        """``(width, height)`` of the video frames [px]."""
+        return self._size
+
+    @property
+    def frame_rate(self) -> float:
+        """Video frames per second [Hz]."""
+        return 1.0 / self._period
 
     def get_color_image_input_port(self):
         return self._image
@@ -109,65 +365,58 @@ class CameraViewRecorder(LeafSystem):
     def get_pose_input_port(self):
         return self._X_WB
 
+    def SetDesiredState(self, x_desired):
+        """Draws the desired polygon and centroid for this ``(4,)`` x~_des."""
+        x_desired = np.asarray(x_desired, dtype=float)
+        if x_desired.shape != (4,) or not np.all(np.isfinite(x_desired)):
+            raise ValueError(f"x_desired must be 4 finite numbers, got {x_desired!r}")
+        self._x_desired = x_desired
+
+    def StartStream(self, path: str | pathlib.Path) -> VideoStream:
+        """Streams the frames drawn from now on to an MP4 at ``path``."""
+        self.FinishStream()
+        width, height = self._size
+        self._stream = VideoStream(path, width, height, self.frame_rate)
+        return self._stream
+
+    def FinishStream(self) -> int:
+        """Finalises the stream's file (if one is open); returns its frame
+        count (0 without a stream)."""
+        if self._stream is None:
+            return 0
+        count = self._stream.Close()
+        self._stream = None
+        return count
+
+    def _to_pixels(self, s_V, roll, pitch):
+        s_C = level_to_camera_points(np.atleast_2d(s_V), roll, pitch)
+        return self._intrinsics.normalized_to_pixel(s_C) * self._scale
+
     def _Record(self, context):
         image = self._image.Eval(context)
         if image.width() == 0:
             return
-        rgb = np.array(image.data[:, :, :3], copy=True)
+        rgb = cv2.resize(
+            np.ascontiguousarray(image.data[:, :, :3]),
+            self._size,
+            interpolation=cv2.INTER_AREA,
+        )
         status = FeatureStatus(int(round(self._status.Eval(context)[0])))
-        colour = _STATUS_COLOURS[status]
+        rpy = RollPitchYaw(self._X_WB.Eval(context).rotation())
+        roll, pitch = rpy.roll_angle(), rpy.pitch_angle()
+        s_V = self._vertices.Eval(context).reshape(-1, 2)
+        extracted = desired = centre = None
         if status.has_features:
-            rpy = RollPitchYaw(self._X_WB.Eval(context).rotation())
-            s_V = self._vertices.Eval(context).reshape(-1, 2)
-            s_C = level_to_camera_points(s_V, rpy.roll_angle(), rpy.pitch_angle())
-            uv = self._intrinsics.normalized_to_pixel(s_C)
-            if np.all(np.isfinite(uv)):
-                pts = np.round(uv).astype(np.int32).reshape(-1, 1, 2)
-                cv2.polylines(rgb, [pts], True, colour, 2, cv2.LINE_AA)
-                cv2.circle(rgb, tuple(pts[0, 0]), 6, (255, 0, 255), -1)
-                cv2.circle(rgb, tuple(pts[1, 0]), 6, (255, 0, 255), 2)
-        cv2.putText(
-            rgb,
-            f"t = {context.get_time():5.2f} s  {status.name}",
-            (10, 24),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.7,
-            colour,
-            2,
-            cv2.LINE_AA,
-        )
-        if self._scale != 1:
-            rgb = cv2.resize(
-                rgb, None, fx=self._scale, fy=self._scale, interpolation=cv2.INTER_AREA
-            )
-        self.frames.append(rgb)
-
-    def Save(self, path: str | pathlib.Path) -> pathlib.Path:
-        """Writes the frames; returns the file written (MP4, else GIF)."""
-        path = pathlib.Path(path)
-        if not self.frames:
-            raise ValueError("no camera frames were recorded")
-        height, width = self.frames[0].shape[:2]
-        fps = 1.0 / self._period
-        writer = cv2.VideoWriter(
-            str(path.with_suffix(".mp4")),
-            cv2.VideoWriter_fourcc(*"mp4v"),
-            fps,
-            (width, height),
-        )
-        if writer.isOpened():
-            for frame in self.frames:
-                writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
-            writer.release()
-            return path.with_suffix(".mp4")
-        from PIL import Image
-
-        images = [Image.fromarray(frame) for frame in self.frames]
-        images[0].save(
-            path.with_suffix(".gif"),
-            save_all=True,
-            append_images=images[1:],
-            duration=int(1000 / fps),
-            loop=0,
-        )
-        return path.with_suffix(".gif")
+            extracted = self._to_pixels(s_V, roll, pitch)
+        if self._x_desired is not None:
+            centre = self._to_pixels(self._x_desired[:2], roll, pitch)[0]
+            if status.has_features:
+                desired = self._to_pixels(
+                    desired_polygon(s_V, self._x_desired), roll, pitch
+                )
+        time = context.get_time()
+        draw_camera_view(rgb, time, status, extracted, desired, centre)
+        if self._stream is not None:
+            self._stream.Write(rgb)
+        self.last_frame = rgb
+        self.frame_log.append((time, status))
