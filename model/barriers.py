@@ -127,7 +127,7 @@ class StateBarrierParams:
 
 def bump(rho):
     """The constraint shape ``L(rho)`` above, for any scalar type; 0 (the
-    constraint violated) for a NaN ``rho``."""
+    constraint violated) for a NaN ``rho``, 1 for ``+inf``."""
     if isinstance(rho, Expression):
         inner = 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
         return if_then_else(
@@ -137,12 +137,18 @@ def bump(rho):
         )
     value = rho.value() if isinstance(rho, AutoDiffXd) else rho
     if value >= 1.0:
-        return 0.0 * rho + 1.0
+        return _constant_like(rho, 1.0)
     if not value > 0.0:  # at or beyond the boundary, or NaN: outside
-        if isinstance(rho, AutoDiffXd):
-            return AutoDiffXd(0.0, np.zeros(rho.derivatives().size))
-        return 0.0
+        return _constant_like(rho, 0.0)
     return 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
+
+
+def _constant_like(rho, constant: float):
+    """``constant`` as a float or an ``AutoDiffXd`` with zero derivatives
+    (``0 * rho`` would be NaN for an infinite or NaN ``rho``)."""
+    if isinstance(rho, AutoDiffXd):
+        return AutoDiffXd(constant, np.zeros(rho.derivatives().size))
+    return constant
 
 
 def _fov_ratio(xbar, ybar, params):
@@ -255,14 +261,16 @@ def _active_fov_ratio(centroids, params: StateBarrierParams):
 
 
 def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
-    """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas."""
+    """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas;
+    ``(0, 0)`` (violated) for a non-finite one."""
     sigma_bars = np.atleast_1d(np.asarray(sigma_bars, dtype=float))
-    sigma = np.exp(sigma_bars)
+    finite = np.isfinite(sigma_bars)
+    sigma = np.exp(np.where(finite, sigma_bars, 0.0))
     a_min, a_max = params.area_bounds
     lower = sigma - a_min
     upper = a_max - sigma
     use_lower = lower <= upper
-    rho = np.where(use_lower, lower, upper) / params.delta
+    rho = np.where(finite, np.where(use_lower, lower, upper) / params.delta, np.nan)
     d_rho = np.where(use_lower, sigma, -sigma) / params.delta
     L, dL_drho = bump_and_derivative(rho)
     return L, dL_drho * d_rho
@@ -369,9 +377,13 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
         x_tilde: ``(n, 4)`` states.
 
     Returns:
-        ``(n, 4, 4)``; zero where a state violates the constraints.
+        ``(n, 4, 4)``; zero where a state violates the constraints or has a
+        non-finite component.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    # A state with a non-finite component is outside: evaluated at 0, zeroed.
+    finite = np.all(np.isfinite(x), axis=1)
+    x = np.where(finite[:, None], x, 0.0)
     n = x.shape[0]
     H = np.zeros((n, 4, 4))
     # L1: the active ratio is linear in the centroid.
@@ -389,7 +401,7 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
     d_rho2 = np.where(use_lower, sigma, -sigma) / params.delta
     db2, ddb2 = _barrier_second_derivative(rho2)
     H[:, 2, 2] = np.maximum(ddb2 * d_rho2**2 + db2 * d_rho2, 0.0)
-    infeasible = (L1 <= 0.0) | (bump_and_derivative(rho2)[0] <= 0.0)
+    infeasible = (L1 <= 0.0) | (bump_and_derivative(rho2)[0] <= 0.0) | ~finite
     H[infeasible] = 0.0
     return H
 

@@ -99,6 +99,6 @@ def moment_features(s, desired_depth: float, desired_area: float):
     mu20 = m20 / m00 - x_g * x_g
     mu02 = m02 / m00 - y_g * y_g
     mu11 = m11 / m00 - x_g * y_g
-    a_n = desired_depth * math.sqrt(desired_area / abs(m00))
+    a_n = desired_depth * math.sqrt(desired_area) / math.sqrt(abs(m00))
     alpha = 0.5 * math.atan2(2.0 * mu11, mu20 - mu02)
     return np.array([a_n * x_g, a_n * y_g, a_n, alpha])
