@@ -289,10 +289,10 @@ def _summary(result_times, errors: FeatureErrors, status, fraction=1 / 3):
 
 
 class _Progress:
-    def __init__(self, duration, stream=sys.stderr):
+    def __init__(self, duration, stream=None):
         self._duration = duration
-        self._stream = stream
-        self._tty = stream.isatty()
+        self._stream = stream or sys.stderr
+        self._tty = self._stream.isatty()
         self._last_print = -math.inf
 
     def update(self, t, force=False):

@@ -333,3 +333,57 @@ def test_every_scenario_file_loads_and_round_trips(path, tmp_path):
     SaveScenario(scenario, tmp_path / "saved.yaml")
     saved = LoadScenario(filename=tmp_path / "saved.yaml", scenario_type=scenario_type)
     assert yaml_dump_typed(saved) == yaml_dump_typed(scenario)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        # A run that never finishes: refused at load, naming the field.
+        ("simulator.max_step_size=0", "simulator.max_step_size must be finite"),
+        ("simulator.accuracy=-1", "simulator.accuracy must be positive"),
+        ("simulator.integration_scheme=euler", "integration_scheme must be one of"),
+        # Sizes beyond their caps, with the reason.
+        ("mpc.horizon=10000", "mpc.horizon must be at most 200, got 10000: one"),
+        ("extractor.num_vertices=500", "num_vertices must be at most 64"),
+        ("camera.intrinsics.width=20000", "width must be at most 4096"),
+        # One-line messages that say what is wrong.
+        ("mpc.horizon=true", "mpc.horizon must be an integer, got True"),
+        ("mpc.horizon=2.5", "mpc.horizon must be an integer, got 2.5"),
+        ("mpc.horzion=3", "did you mean 'horizon'"),
+        ("coastline.seed=5", "coastline.seed = 5 would be overridden by the top"),
+        ("forward_speed", "'forward_speed' needs KEY=VALUE"),
+    ],
+)
+def test_scenario_errors_are_one_line_and_name_the_field(override, message):
+    with pytest.raises(ValueError, match=message) as error:
+        LoadScenario(data=overrides_to_yaml([override]))
+    assert "\n" not in str(error.value)
+
+
+def test_numbers_with_exponents_are_numbers(tmp_path):
+    """PyYAML reads 1e3 and 1e-6 as strings; they are floats here."""
+    scenario = LoadScenario(data=overrides_to_yaml(["duration=1e3", "seed=2e0"]))
+    assert scenario.duration == 1000.0 and scenario.seed == 2
+    path = tmp_path / "tolerance.yaml"
+    path.write_text("mpc: {horizon: 1.2e1, tolerance: 1e-6}\n")
+    scenario = LoadScenario(filename=path)
+    assert scenario.mpc.horizon == 12 and scenario.mpc.tolerance == 1e-6
+
+
+def test_yaml_syntax_errors_name_the_line_and_scenario_files_their_program(tmp_path):
+    path = tmp_path / "broken.yaml"
+    path.write_text("seed: 1\nmpc:\n  horizon: [3,\n")
+    with pytest.raises(ValueError, match="broken.yaml, line 4"):
+        LoadScenario(filename=path)
+    coastline_file = SCENARIO_FILES[0].parent / "coastline_windy.yaml"
+    with pytest.raises(ValueError, match="examples/track_coastline.py runs those"):
+        LoadScenario(filename=coastline_file, scenario_type=DeformableTargetScenario)
+
+
+def test_a_section_seed_agreeing_with_the_seed_loads_and_is_not_saved(tmp_path):
+    scenario = LoadScenario(data=overrides_to_yaml(["coastline.seed=5", "seed=5"]))
+    assert scenario.seed == 5
+    SaveScenario(scenario, tmp_path / "saved.yaml")
+    text = (tmp_path / "saved.yaml").read_text()
+    assert text.count("seed:") == 1 and "seed: 5" in text
+    assert LoadScenario(filename=tmp_path / "saved.yaml").seed == 5

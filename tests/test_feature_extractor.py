@@ -482,3 +482,53 @@ def test_tracker_rejects_a_bad_camera_twist():
     for bad in ([0.0] * 5, [0.0, 0.0, np.nan, 0.0, 0.0, 0.0]):
         with pytest.raises(ValueError, match="camera_twist"):
             tracker.process(black, camera_twist=bad)
+
+
+def test_tracker_refuses_non_finite_time_and_non_positive_altitude():
+    image = np.zeros((480, 720, 3), np.uint8)
+    tracker = ContourFeatureTracker()
+    for kwargs, error, name in (
+        ({"time": math.nan}, ValueError, "time"),
+        ({"roll": math.inf}, ValueError, "roll"),
+        ({"altitude": 0.0}, ValueError, "altitude"),
+        ({"altitude": -3.0}, ValueError, "altitude"),
+        ({"pitch": "0"}, TypeError, "pitch"),
+    ):
+        with pytest.raises(error, match=name):
+            tracker.process(image, **kwargs)
+    # A NaN altitude keeps the last depth, as documented.
+    assert tracker.process(image, altitude=math.nan).depth == tracker.last.depth
+
+
+def _square_image(side, rng):
+    """A target-coloured square of ``side`` px on grass, with noise."""
+    image = np.empty((480, 720, 3), np.float64)
+    image[:] = GRASS_RGB
+    top, left = 240 - side // 2, 360 - side // 2
+    image[top : top + side, left : left + side] = TARGET_RGB
+    image += rng.normal(0.0, 3.0, image.shape)
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def test_tiny_regions_and_noise_are_not_valid(rng):
+    """11-13 px squares (area off by up to 31 %) and a target under 50 %
+    pixel noise were VALID; a 40 px square and 20 % noise stay VALID."""
+    for side in (11, 12, 13):
+        frame = ContourFeatureTracker().process(_square_image(side, rng), altitude=10.0)
+        assert frame.status == FeatureStatus.LOST, side
+    frame = ContourFeatureTracker().process(_square_image(40, rng), altitude=10.0)
+    assert frame.status == FeatureStatus.VALID
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    clean = GroundRenderer(TARGET_CAMERA).render(_pose((0, 0, 0), [0, 0, 12]), p_WP)
+    statuses = {}
+    for fraction in (0.2, 0.5):
+        statuses[fraction] = []
+        for seed in range(20):
+            noise = np.random.default_rng(seed)
+            image = clean[:, :, :3].copy()
+            replaced = noise.random(image.shape[:2]) < fraction
+            image[replaced] = noise.integers(0, 256, (int(replaced.sum()), 3))
+            frame = ContourFeatureTracker().process(image, altitude=12.0)
+            statuses[fraction].append(frame.status)
+    assert all(s == FeatureStatus.VALID for s in statuses[0.2])
+    assert not any(s.has_features for s in statuses[0.5])

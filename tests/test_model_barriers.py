@@ -170,3 +170,27 @@ def test_infeasible_desired_state_is_rejected():
     bad[0] = 10.0
     with pytest.raises(ValueError, match="x_desired"):
         state_barrier_and_gradient(X_DESIRED[None], bad, PARAMS)
+
+
+def test_a_non_finite_state_is_outside_the_barriers():
+    """The float barriers promise inf outside the constraint set: a NaN or
+    infinite component is outside, with a zero gradient."""
+    params = StateBarrierParams()
+    x_des = np.array([0.0, 0.0, np.log(0.5), 0.0])
+    states = np.array(
+        [
+            [np.nan, 0.0, np.log(0.5), 0.0],
+            [0.0, 0.0, np.log(0.5), np.nan],
+            [0.0, 0.0, np.inf, 0.0],
+            [0.0, 0.0, np.log(0.5), 0.1],
+        ]
+    )
+    value, gradient = state_barrier_and_gradient(states, x_des, params)
+    np.testing.assert_array_equal(value[:3], np.inf)
+    assert np.isfinite(value[3])
+    np.testing.assert_array_equal(gradient[:3], 0.0)
+    assert state_barrier(states[1], x_des, params) == np.inf
+    assert bump(np.nan) == 0.0 and bump(np.inf) == 1.0
+    assert input_barrier(np.full(6, np.nan), np.ones(6)) == np.inf
+    with pytest.raises(ValueError, match="x_desired must be finite"):
+        state_barrier_and_gradient(states, [0.0, 0.0, np.log(0.5), np.nan], params)

@@ -11,8 +11,10 @@ from model.polygon import (
     MIN_AREA,
     TAN_DENOMINATOR_TOLERANCE,
     area_centroid,
+    area_tolerance,
     exact_feature_interaction_matrix_by_chain_rule,
     feature_interaction_matrix,
+    is_simple_polygon,
     paper_feature_interaction_matrix,
     polygon_state,
     polygon_state_gradient,
@@ -162,3 +164,53 @@ def test_tiny_polygon_is_degenerate():
 def test_bad_depth_is_rejected(rng, Z_bad):
     with pytest.raises(ValueError, match="Z"):
         feature_interaction_matrix(random_polygon(rng, 5), Z_bad)
+
+
+def test_collinear_points_far_out_are_degenerate():
+    # Rounding of the shoelace sum at |s| = 1e3 left an area above MIN_AREA.
+    s = np.array([[1e3, 1e3], [2e3, 2e3], [3e3, 3e3 + 1e-9]])
+    assert abs(signed_area(s)) > MIN_AREA
+    assert area_tolerance(s) == pytest.approx(MIN_AREA * 9e6)
+    with pytest.raises(ValueError, match="degenerate"):
+        polygon_state(s)
+    # At unit scale the tolerance is MIN_AREA itself.
+    assert area_tolerance(random_polygon(np.random.default_rng(0), 5)) == MIN_AREA
+
+
+@pytest.mark.parametrize(
+    "s, error, message",
+    [
+        (np.array([[0, 0], [1, 0], [0, 1j]]), TypeError, "complex"),
+        ([["0", "0"], ["1", "0"], ["0", "1"]], TypeError, "real numbers"),
+        (np.array([[0, 0], [1e155, 0], [0, 1e155]]), ValueError, "1e\\+155"),
+    ],
+)
+def test_complex_text_and_huge_coordinates_are_refused(s, error, message):
+    with pytest.raises(error, match=message):
+        polygon_state(s)
+
+
+def test_self_intersecting_polygons_are_degenerate(rng):
+    bowtie = np.array([[0.2, 0.1], [0.2, -0.1], [-0.2, 0.15], [-0.2, -0.1]])
+    assert not is_simple_polygon(bowtie)
+    with pytest.raises(ValueError, match="not simple"):
+        polygon_state(bowtie)
+    with pytest.raises(ValueError, match="not simple"):
+        polygon_state_gradient(bowtie)
+    # A fold-back along one line and a vertex touching an edge meet too.
+    folded = np.array([[0.0, 0.0], [0.2, 0.0], [0.1, 0.0], [0.1, 0.2]])
+    touching = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 0.4], [0.2, 0.0], [0.0, 0.4]])
+    assert not is_simple_polygon(folded) and not is_simple_polygon(touching)
+    # Swapping two vertices of a convex polygon makes it cross itself.
+    crossing = 0
+    for _ in range(200):
+        s = random_polygon(rng, 8)
+        assert is_simple_polygon(s)
+        i = rng.integers(2, 8)
+        swapped = s.copy()
+        swapped[[1, i]] = swapped[[i, 1]]
+        if not is_simple_polygon(swapped):
+            crossing += 1
+            with pytest.raises(ValueError, match="not simple"):
+                polygon_state(swapped)
+    assert crossing > 100
