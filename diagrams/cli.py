@@ -157,6 +157,7 @@ class StopOnSignals:
 
     def __init__(self):
         self.received: signal.Signals | None = None
+        self._announced = False
         self._previous = {}
 
     def __enter__(self):
@@ -170,18 +171,21 @@ class StopOnSignals:
         self._previous.clear()
 
     def _Handle(self, number, frame):
+        # No printing here: the handler may run inside another write.
         if self.received is not None:
             raise KeyboardInterrupt
         self.received = signal.Signals(number)
-        print(
-            f"\n{self.received.name}: stopping after the current step, writing "
-            "what was simulated (again to quit at once)",
-            file=sys.stderr,
-        )
 
     def __call__(self) -> str | None:
         if self.received is None:
             return None
+        if not self._announced:
+            self._announced = True
+            print(
+                f"\n{self.received.name}: stopping, writing what was simulated "
+                "(again to quit at once)",
+                file=sys.stderr,
+            )
         return f"interrupted by {self.received.name}"
 
     def exit_code(self) -> int:
@@ -236,7 +240,7 @@ def RunExample(
     Returns:
         0 for a completed run, :data:`EXIT_FAILED` for a failed one,
         ``128 + signal`` for an interrupted one, :data:`EXIT_USAGE` if the
-        scenario cannot be built.
+        scenario cannot be built or the video cannot be recorded.
     """
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")
@@ -246,7 +250,11 @@ def RunExample(
         return report_error(error, args.debug)
     if built.recorder is not None:
         built.recorder.SetDesiredState(built.x_desired)
-        built.recorder.StartStream(folder.temporary_path("camera_view.mp4"))
+        try:
+            built.recorder.StartStream(folder.temporary_path("camera_view.mp4"))
+        except (OSError, RuntimeError) as error:
+            message = f"cannot record the video ({error}); --no-video runs without it"
+            return report_error(RuntimeError(message), args.debug)
     with StopOnSignals() as stop:
         result = RunScenario(built, scenario, stop_requested=stop)
         contour_end, _ = contour_at(

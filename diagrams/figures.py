@@ -49,10 +49,10 @@ def SaveErrorFigure(result: SimulationResult, path, title: str = "") -> pathlib.
     errors = [
         (e.centroid_u, "centroid error, horizontal (u) [px]"),
         (e.centroid_v, "centroid error, vertical (v) [px]"),
-        (e.area, "area error [fraction of the desired area]"),
+        (e.area, "area error [fraction of desired area]"),
         (e.angle, "orientation error [deg]"),
     ]
-    fig, axes = plt.subplots(3, 2, figsize=(11, 9), sharex=True)
+    fig, axes = plt.subplots(3, 2, figsize=(12, 10), sharex=True)
     for ax, (series, label) in zip(axes.flat[:4], errors, strict=True):
         ax.plot(result.times, series, lw=1.2)
         ax.axhline(0.0, color="grey", lw=0.8, ls="--")
@@ -61,13 +61,13 @@ def SaveErrorFigure(result: SimulationResult, path, title: str = "") -> pathlib.
         axes.flat[4],
         result.times,
         e.fov_margins,
-        "centroid to the field-of-view edge [margins]",
+        "centroid to field-of-view edge [margins]",
     )
     _margin_panel(
         axes.flat[5],
         result.times,
         e.area_margins,
-        "area to its bounds [margins]",
+        "area to nearer area bound [margins]",
     )
     for ax in axes.flat:
         ax.grid(alpha=0.3)

@@ -97,10 +97,11 @@ class FeatureErrors:
     L1: np.ndarray  # field-of-view constraint value [-], 1 far from the edges
     L2: np.ndarray  # area constraint value [-], 1 far from the bounds
     # Distance of the centroid to the nearest field-of-view edge, in units of
-    # the margin gamma along that edge's axis [-]: L1 < 1 below 1, 0 at the edge.
+    # the margin gamma along that edge's axis [-]: the barrier acts below 1
+    # (L1 < 1); 0 is the edge.
     fov_margins: np.ndarray
     # Distance of the area to the nearer area bound, in units of the margin
-    # delta [-]: L2 < 1 below 1, 0 at the bound.
+    # delta [-]: the barrier acts below 1 (L2 < 1); 0 is the bound.
     area_margins: np.ndarray
 
 
@@ -213,7 +214,7 @@ class SimulationResult:
     def units(self) -> dict[str, str | list[str]]:
         """The unit of each array of :meth:`as_arrays` (a list: per column)."""
         columns = self.columns()
-        units = {
+        return {
             "times": "s",
             "features": list(_FEATURE_UNITS),
             "desired": list(_FEATURE_UNITS),
@@ -231,7 +232,6 @@ class SimulationResult:
             "error_fov_margins": "field-of-view margins gamma",
             "error_area_margins": "area margins delta",
         }
-        return units
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         """Everything as named arrays, for ``np.savez``.
