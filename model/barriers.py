@@ -126,7 +126,8 @@ class StateBarrierParams:
 
 
 def bump(rho):
-    """The constraint shape ``L(rho)`` above, for any scalar type."""
+    """The constraint shape ``L(rho)`` above, for any scalar type; 0 (the
+    constraint violated) for a NaN ``rho``, 1 for ``+inf``."""
     if isinstance(rho, Expression):
         inner = 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
         return if_then_else(
@@ -136,10 +137,18 @@ def bump(rho):
         )
     value = rho.value() if isinstance(rho, AutoDiffXd) else rho
     if value >= 1.0:
-        return 0.0 * rho + 1.0
-    if value <= 0.0:
-        return 0.0 * rho
+        return _constant_like(rho, 1.0)
+    if not value > 0.0:  # at or beyond the boundary, or NaN: outside
+        return _constant_like(rho, 0.0)
     return 1.0 - dmath.exp(-((rho / (rho - 1.0)) ** 2))
+
+
+def _constant_like(rho, constant: float):
+    """``constant`` as a float or an ``AutoDiffXd`` with zero derivatives
+    (``0 * rho`` would be NaN for an infinite or NaN ``rho``)."""
+    if isinstance(rho, AutoDiffXd):
+        return AutoDiffXd(constant, np.zeros(rho.derivatives().size))
+    return constant
 
 
 def _fov_ratio(xbar, ybar, params):
@@ -184,9 +193,12 @@ def state_barrier(x_tilde, x_desired, params: StateBarrierParams):
 
 
 def input_barrier(nu, nu_max):
-    """``B_nu``: zero at ``nu = 0``, unbounded at ``|nu_p| = nu_max_p``."""
+    """``B_nu``: zero at ``nu = 0``, unbounded at ``|nu_p| = nu_max_p``;
+    ``inf`` for a float twist with a non-finite component."""
     nu = np.asarray(nu)
     m = np.asarray(nu_max, dtype=float)
+    if nu.dtype != object and not np.all(np.isfinite(nu)):
+        return np.inf
     return np.sum(-2.0 / m + 1.0 / (m - nu) + 1.0 / (m + nu))
 
 
@@ -249,14 +261,16 @@ def _active_fov_ratio(centroids, params: StateBarrierParams):
 
 
 def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
-    """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas."""
+    """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas;
+    ``(0, 0)`` (violated) for a non-finite one."""
     sigma_bars = np.atleast_1d(np.asarray(sigma_bars, dtype=float))
-    sigma = np.exp(sigma_bars)
+    finite = np.isfinite(sigma_bars)
+    sigma = np.exp(np.where(finite, sigma_bars, 0.0))
     a_min, a_max = params.area_bounds
     lower = sigma - a_min
     upper = a_max - sigma
     use_lower = lower <= upper
-    rho = np.where(use_lower, lower, upper) / params.delta
+    rho = np.where(finite, np.where(use_lower, lower, upper) / params.delta, np.nan)
     d_rho = np.where(use_lower, sigma, -sigma) / params.delta
     L, dL_drho = bump_and_derivative(rho)
     return L, dL_drho * d_rho
@@ -266,7 +280,8 @@ def _barrier_b_and_gradient(x, params):
     """``b_1 + b_2`` and its gradient w.r.t. x~ for ``(n, 4)`` states."""
     L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
     L2, dL2 = constraint_L2_and_gradient(x[:, 2], params)
-    feasible = (L1 > 0.0) & (L2 > 0.0)
+    # A state with a non-finite component is outside the constraint set.
+    feasible = (L1 > 0.0) & (L2 > 0.0) & np.all(np.isfinite(x), axis=1)
     b = np.full(x.shape[0], np.inf)
     db = np.zeros_like(x)
     L1f, L2f = L1[feasible], L2[feasible]
@@ -279,19 +294,25 @@ def _barrier_b_and_gradient(x, params):
 def state_barrier_and_gradient(x_tilde, x_desired, params: StateBarrierParams):
     """``B_x`` and its gradient for ``(n, 4)`` states, float.
 
-    Raises ``ValueError`` if ``x_desired`` violates the constraints.
+    ``inf`` with a zero gradient outside the constraint set, a state with
+    a non-finite component included. Raises ``ValueError`` if
+    ``x_desired`` is not finite or violates the constraints.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
     x_desired = np.asarray(x_desired, dtype=float).reshape(1, 4)
+    if not np.all(np.isfinite(x_desired)):
+        raise ValueError(f"x_desired must be finite, got {x_desired[0]!r}")
     b_des, db_des = _barrier_b_and_gradient(x_desired, params)
     if not np.isfinite(b_des[0]):
         raise ValueError(
             f"x_desired = {x_desired[0]!r} violates the barrier constraints"
         )
     b, db = _barrier_b_and_gradient(x, params)
-    value = b - b_des[0] - (x - x_desired) @ db_des[0]
+    outside = ~np.isfinite(b)
+    value = np.full(x.shape[0], np.inf)
+    value[~outside] = b[~outside] - b_des[0] - (x[~outside] - x_desired) @ db_des[0]
     gradient = db - db_des[0]
-    gradient[~np.isfinite(value)] = 0.0
+    gradient[outside] = 0.0
     return value, gradient
 
 
@@ -356,9 +377,13 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
         x_tilde: ``(n, 4)`` states.
 
     Returns:
-        ``(n, 4, 4)``; zero where a state violates the constraints.
+        ``(n, 4, 4)``; zero where a state violates the constraints or has a
+        non-finite component.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    # A state with a non-finite component is outside: evaluated at 0, zeroed.
+    finite = np.all(np.isfinite(x), axis=1)
+    x = np.where(finite[:, None], x, 0.0)
     n = x.shape[0]
     H = np.zeros((n, 4, 4))
     # L1: the active ratio is linear in the centroid.
@@ -376,7 +401,7 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
     d_rho2 = np.where(use_lower, sigma, -sigma) / params.delta
     db2, ddb2 = _barrier_second_derivative(rho2)
     H[:, 2, 2] = np.maximum(ddb2 * d_rho2**2 + db2 * d_rho2, 0.0)
-    infeasible = (L1 <= 0.0) | (bump_and_derivative(rho2)[0] <= 0.0)
+    infeasible = (L1 <= 0.0) | (bump_and_derivative(rho2)[0] <= 0.0) | ~finite
     H[infeasible] = 0.0
     return H
 
