@@ -21,6 +21,7 @@ from pydrake.systems.primitives import (
 )
 
 from control.moments_ibvs import MomentsIbvs
+from control.moments_nmpc import MomentGoal
 from diagrams.scenarios import SensingAndControlConfig
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
@@ -28,6 +29,7 @@ from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureExtractor
 from systems.meshcat_overlay import SceneOverlay
 from systems.moments_ibvs import MomentsIbvsSystem
+from systems.moments_nmpc import MomentsNmpcSystem
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.vs_nmpc import VisualServoMpcSystem
 
@@ -50,8 +52,8 @@ class SensingAndControl:
 
     camera: DownwardCamera
     extractor: ContourFeatureExtractor
-    # The paper's NMPC, or the moment IBVS in its place.
-    controller: VisualServoMpcSystem | MomentsIbvsSystem
+    # The paper's NMPC, or a moment controller in its place.
+    controller: VisualServoMpcSystem | MomentsNmpcSystem | MomentsIbvsSystem
     # Keyed "features", "status", "camera_twist", "mpc_stats".
     loggers: dict[str, VectorLogSink]
     recorder: CameraViewRecorder | None  # None without video
@@ -70,9 +72,11 @@ def AddSensingAndControl(
     """Adds camera, extractor, controller, the desired state and the loggers.
 
     The controller is ``scenario.controller``: the paper's NMPC
-    (``"vs_nmpc"``), or the classical moment IBVS (``"moments_ibvs"``, whose
-    law ``moments_ibvs`` the caller builds from the desired view); either
-    runs, and its outputs are logged, every ``scenario.mpc.dt``. The
+    (``"vs_nmpc"``), the image-moment NMPC (``"moments_nmpc"``, with
+    ``scenario.mpc``'s weights and the goal of ``moments_ibvs``) or the
+    classical moment IBVS (``"moments_ibvs"``, whose law ``moments_ibvs``
+    the caller builds from the desired view); each runs, and its outputs
+    are logged, every ``scenario.mpc.dt``. The
     camera renders with ``scenario.camera.intrinsics``; the extractor, the
     recorder and the controller's barrier use the believed intrinsics
     (``scenario.believed_intrinsics()``). The camera and the extractor take
@@ -88,10 +92,12 @@ def AddSensingAndControl(
         X_WB_port: the body pose in W (abstract ``RigidTransform``).
         x_desired: ``(4,)`` the NMPC's desired polygon state.
         record_video: add a :class:`CameraViewRecorder`.
-        moments_ibvs: the moment IBVS law, needed for ``"moments_ibvs"``.
+        moments_ibvs: the moment IBVS law of the desired view, needed for
+            ``"moments_ibvs"`` and ``"moments_nmpc"``.
 
     Raises:
-        ValueError: for ``"moments_ibvs"`` without ``moments_ibvs``.
+        ValueError: for ``"moments_ibvs"`` or ``"moments_nmpc"`` without
+            ``moments_ibvs``.
     """
     believed = scenario.believed_intrinsics()
     period = scenario.mpc.dt
@@ -113,14 +119,31 @@ def AddSensingAndControl(
     builder.Connect(X_WB_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     field_of_view = scenario.controller_field_of_view()
+    if scenario.controller in ("moments_ibvs", "moments_nmpc") and moments_ibvs is None:
+        raise ValueError(
+            f"controller {scenario.controller!r} needs the MomentsIbvs law of "
+            f"the desired view"
+        )
     if scenario.controller == "moments_ibvs":
-        if moments_ibvs is None:
-            raise ValueError("controller 'moments_ibvs' needs its MomentsIbvs law")
         controller = builder.AddNamedSystem(
             "moments_ibvs",
             MomentsIbvsSystem(
                 moments_ibvs, N, scenario.mpc.barrier.params(field_of_view), period
             ),
+        )
+    elif scenario.controller == "moments_nmpc":
+        # The moment goal is the IBVS law's: the desired view's features.
+        goal = MomentGoal(
+            list(moments_ibvs.desired),
+            moments_ibvs.desired_depth,
+            moments_ibvs.desired_area,
+        )
+        controller = builder.AddNamedSystem(
+            "moments_nmpc",
+            MomentsNmpcSystem(scenario.mpc, N, goal, field_of_view=field_of_view),
+        )
+        builder.Connect(
+            extractor.get_depth_output_port(), controller.get_depth_input_port()
         )
     else:
         controller = builder.AddNamedSystem(

@@ -40,6 +40,7 @@ from vision.rendering import DownwardCameraConfig
 from vision.tracking import ExtractorConfig
 
 __all__ = [
+    "CONTROLLERS",
     "CLOSED_LOOP_SOLVER",
     "COASTLINE_WINDOW_INSET",
     "MeshcatAndVideoConfig",
@@ -47,6 +48,9 @@ __all__ = [
     "CoastlineTrackingScenario",
     "DeformableTargetScenario",
 ]
+
+# The controllers a scenario may fly (SensingAndControlConfig.controller).
+CONTROLLERS = ("vs_nmpc", "moments_nmpc", "moments_ibvs")
 
 # The closed loops solve with the real-time Gauss-Newton iterations: IPOPT
 # through Drake (limited-memory Hessian) has a p99 above the 50 ms control
@@ -199,7 +203,9 @@ class SensingAndControlConfig:
     # period of every controller (the NMPC's solve, the IBVS's update) and
     # the sampling period of the control-signal logs.
     mpc: MpcConfig = dataclasses.field(default_factory=_closed_loop_mpc)
-    # "vs_nmpc" (the paper's) or "moments_ibvs" (the classical alternative).
+    # "vs_nmpc" (the paper's), "moments_nmpc" (the image-moment NMPC the
+    # paper compares against, with ``mpc``'s weights) or "moments_ibvs"
+    # (the classical moment IBVS).
     controller: str = "vs_nmpc"
     # The moment IBVS's gains and limits; it runs every ``mpc.dt``.
     ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=MomentsIbvsConfig)
@@ -213,11 +219,11 @@ class SensingAndControlConfig:
     def __post_init__(self):
         owner = type(self).__name__
         require(
-            self.controller in ("vs_nmpc", "moments_ibvs"),
+            self.controller in CONTROLLERS,
             owner,
             "controller",
             self.controller,
-            "'vs_nmpc' or 'moments_ibvs'",
+            f"one of {CONTROLLERS}",
         )
         require(
             math.isfinite(self.duration) and self.duration > 0,
