@@ -104,8 +104,11 @@ def PrepareSession(session: Session) -> PreparedSession:
     )
 
 
-def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+def AvailableCores() -> int:
+    """The cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
 @contextlib.contextmanager
@@ -124,7 +127,7 @@ def StudyClient(scheduler: str | None = None, workers: int | None = None):
         finally:
             client.close()
         return
-    workers = _cores() if workers is None else workers
+    workers = AvailableCores() if workers is None else workers
     if isinstance(workers, bool) or not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     with (
