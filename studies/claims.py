@@ -60,6 +60,8 @@ class Claim:
 def _ok(rows, controller, column):
     """The finite values of a column over a controller's finished sessions,
     indexed by seed."""
+    if column not in rows or rows.empty:
+        return pd.Series(dtype=float)
     mine = rows[(rows["status"] == "ok") & (rows["controller"] == controller)]
     series = mine.set_index("seed")[column].astype(float)
     return series[np.isfinite(series)]

@@ -121,9 +121,10 @@ def test_controller_comparison_smoke_run(tmp_path):
         "--output-dir", str(tmp_path),
     )  # fmt: skip
     report = json.loads((tmp_path / "comparison.json").read_text())
-    assert {r["controller"] for r in report["runs"]} == {"vs_nmpc", "moments_ibvs"}
+    controllers = {"vs_nmpc", "moments_nmpc", "moments_ibvs"}
+    assert {r["controller"] for r in report["runs"]} == controllers
     assert all(r["termination"] == "completed" for r in report["runs"])
-    for controller in ("vs_nmpc", "moments_ibvs"):
+    for controller in controllers:
         assert np.isfinite(report["summary"][controller]["centroid_u"]["mean"])
     assert (tmp_path / "comparison.png").stat().st_size > 0
     assert "| moments_ibvs | angle [deg] |" in run.stdout
