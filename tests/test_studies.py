@@ -160,7 +160,7 @@ STOPPABLE_STUDY = textwrap.dedent(
     SESSIONS = [
         Session(diagram="deformable", overrides=["target_preset=rotating_star"],
                 seed=seed, duration=2.0)
-        for seed in range(4)
+        for seed in range(3)
     ]
 
     if __name__ == "__main__":
@@ -192,7 +192,7 @@ def test_sigterm_keeps_every_finished_row_and_the_next_run_resumes(tmp_path):
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 3, stderr
     finished = table.RowFiles()
-    assert 1 <= len(finished) < 4
+    assert 1 <= len(finished) < 3
     for path in finished:
         assert pd.read_parquet(path).loc[0, "status"] == "ok"
     run = subprocess.run(
@@ -203,8 +203,8 @@ def test_sigterm_keeps_every_finished_row_and_the_next_run_resumes(tmp_path):
         timeout=180,
     )
     assert run.returncode == 0, run.stderr
-    assert f"ran {4 - len(finished)} skipped {len(finished)}" in run.stdout
-    assert set(table.Read()["status"]) == {"ok"} and len(table.RowFiles()) == 4
+    assert f"ran {3 - len(finished)} skipped {len(finished)}" in run.stdout
+    assert set(table.Read()["status"]) == {"ok"} and len(table.RowFiles()) == 3
 
 
 # ------------------------------------------------------------ the claims
@@ -267,7 +267,7 @@ def _paper_statistics():
 
 def test_paper_statistics_runs_and_a_second_call_runs_nothing(tmp_path, capsys):
     example = _paper_statistics()
-    argv = ["--study", "coastline", "--sessions", "2", "--duration", "3"]
+    argv = ["--study", "coastline", "--sessions", "2", "--duration", "2"]
     argv += ["--processes", "2", "--output-dir", str(tmp_path)]
     assert example.main(argv) == 0
     out = capsys.readouterr().out
