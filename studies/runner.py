@@ -51,12 +51,17 @@ from studies.sessions import (
 from studies.table import ResultTable
 
 __all__ = [
+    "SCHEDULER_TIMEOUT",
     "PreparedSession",
     "StudyReport",
     "PrepareSession",
     "StudyClient",
     "RunStudy",
 ]
+
+
+# How long a client waits for a scheduler given by address [s].
+SCHEDULER_TIMEOUT = 20.0
 
 
 @dataclasses.dataclass
@@ -118,10 +123,16 @@ def StudyClient(scheduler: str | None = None, workers: int | None = None):
     per core) that is closed with the client.
 
     Raises:
-        ValueError: for a worker count below 1.
+        ValueError: for a worker count below 1, or a scheduler that does
+            not answer within ``SCHEDULER_TIMEOUT``.
     """
     if scheduler:
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except OSError as error:
+            raise ValueError(
+                f"no Dask scheduler answers at {scheduler!r}: {error}"
+            ) from None
         try:
             yield client
         finally:
