@@ -40,6 +40,7 @@ __all__ = [
     "SIZE_LIMITS",
     "LoadScenario",
     "SaveScenario",
+    "ScenarioYaml",
     "check_simulator_config",
     "overrides_to_yaml",
 ]
@@ -360,14 +361,18 @@ def LoadScenario(
     return scenario
 
 
-def SaveScenario(scenario: SensingAndControlConfig, filename: str | pathlib.Path):
-    """Writes the scenario as YAML that :func:`LoadScenario` reads back.
+def ScenarioYaml(scenario: SensingAndControlConfig) -> str:
+    """The scenario as YAML that :func:`LoadScenario` reads back.
 
     The seeds of :data:`SEEDED_SECTIONS` are left out: the top-level
     ``seed`` overrides them, so it alone is the seed in effect.
     """
-    text = _without_overridden_seeds(yaml_dump_typed(scenario), scenario)
-    pathlib.Path(filename).write_text(text)
+    return _without_overridden_seeds(yaml_dump_typed(scenario), scenario)
+
+
+def SaveScenario(scenario: SensingAndControlConfig, filename: str | pathlib.Path):
+    """Writes :func:`ScenarioYaml` to a file."""
+    pathlib.Path(filename).write_text(ScenarioYaml(scenario))
 
 
 def overrides_to_yaml(assignments: list[str]) -> list[str]:
