@@ -37,6 +37,7 @@ from diagrams.scenarios import (
     SensingAndControlConfig,
 )
 from diagrams.simulation import RunScenario, SimulationResult
+from vision.contours import contour_at
 
 __all__ = [
     "DIAGRAMS",
@@ -170,8 +171,9 @@ class SessionRow:
     centroid_v_bias: float = math.nan  # [px]
     area_bias: float = math.nan  # [-]
     angle_bias: float = math.nan  # [deg]
-    # Coastline only: the drone's velocity along the shore's mean
-    # direction, mean over the second half [m/s].
+    # Coastline only: the drone's velocity along the shore (its local
+    # tangent at the nearest waterline point), mean over the second half
+    # [m/s].
     along_shore_speed: float = math.nan
     # Coastline only: |z - altitude|, mean over the second half and max
     # over the run [m].
@@ -315,16 +317,32 @@ def _error_metrics(result: SimulationResult) -> dict:
     return metrics
 
 
+def _shore_tangents(scenario, xy):
+    """The unit tangents of the waterline (at rest: no waves, no tide),
+    oriented along the shore's direction, at the point nearest each of the
+    ``(K, 2)`` positions."""
+    calm = dataclasses.replace(
+        scenario.coastline, seed=scenario.seed, waves=[], tide_amplitude=0.0
+    )
+    waterline = contour_at(calm, 0.0)[0][: calm.num_waterline_points, :2]
+    direction = np.gradient(waterline, axis=0)
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    nearest = np.argmin(
+        np.sum((xy[:, None, :] - waterline[None, :, :]) ** 2, axis=2), axis=1
+    )
+    return direction[nearest]
+
+
 def _vehicle_metrics(result: SimulationResult, scenario) -> dict:
     if not isinstance(scenario, CoastlineTrackingScenario):
         return {}
     times, state = result.vehicle_times, result.vehicle_state
     second_half = times >= 0.5 * times[-1]
-    direction = scenario.coastline.direction
-    tangent = np.array([math.cos(direction), math.sin(direction)])
     altitude_error = np.abs(state[:, 2] - scenario.altitude)
+    tangents = _shore_tangents(scenario, state[:, :2])
+    along = np.sum(state[:, 6:8] * tangents, axis=1)
     return dict(
-        along_shore_speed=_mean(state[second_half, 6:8] @ tangent),
+        along_shore_speed=_mean(along[second_half]),
         altitude_error=_mean(altitude_error[second_half]),
         altitude_error_max=float(np.max(altitude_error)),
     )
