@@ -52,6 +52,7 @@ class PredictiveController:
         self._memory = PlanMemory(
             config.horizon, config.dof, config.max_consecutive_failures
         )
+        self._faults = None
 
     @property
     def barrier(self):
@@ -77,6 +78,18 @@ class PredictiveController:
     def reset(self):
         """Forgets the warm start and the failure count."""
         self._memory.reset()
+        if self._faults is not None:
+            self._faults.reset()
+
+    def inject_faults(self, injector):
+        """Consults ``injector`` right before every solve; None for none.
+
+        ``injector.consult(U0)`` returns None (solve), a failed
+        ``SolverOutcome`` used instead of the solve, or raises (a solver
+        exception); :meth:`reset` calls ``injector.reset()``. See
+        :class:`control.faults.SolverFaultInjector`.
+        """
+        self._faults = injector
 
     def lost_target(self):
         """The safe (hover) twist for a lost target; resets the warm start.
@@ -109,7 +122,8 @@ class PredictiveController:
             if not math.isfinite(J0):
                 return self._failure(infeasible, start, data, L1, L2)
         try:
-            outcome = self._solver.solve(U0, data)
+            injected = None if self._faults is None else self._faults.consult(U0)
+            outcome = self._solver.solve(U0, data) if injected is None else injected
         except Exception as error:  # a solver that raises is a failure
             message = f"{type(error).__name__}: {error}"
             return self._failure("solver_exception", start, data, L1, L2, 0, message)

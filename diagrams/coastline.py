@@ -25,6 +25,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from control.moments_ibvs import MomentsIbvs
+from diagrams.faults import AddWind, RequireFaultsSupported
 from diagrams.ground import AddCoastlineGround
 from diagrams.loop import (
     AddSensingAndControl,
@@ -151,6 +152,7 @@ def MakeCoastlineTrackingDiagram(
             footprint and the trail there; headless if None.
         record_video: keep the camera's frames for a video.
     """
+    RequireFaultsSupported(scenario, has_plant=True)
     builder = DiagramBuilder()
     coastline = _seeded_coastline(scenario)
     M = num_contour_points(coastline)
@@ -163,8 +165,7 @@ def MakeCoastlineTrackingDiagram(
         pid.get_propeller_force_output_port(), plant.get_propeller_force_input_port()
     )
     builder.Connect(plant.get_state_output_port(), pid.get_state_input_port())
-    wind = builder.AddNamedSystem("wind_W", ConstantVectorSource(scenario.wind_W))
-    builder.Connect(wind.get_output_port(), plant.get_disturbance_force_input_port())
+    AddWind(builder, scenario, plant.get_disturbance_force_input_port())
 
     desired = DesiredCoastlineFrame(scenario)
     x_desired = desired.state

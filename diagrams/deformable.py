@@ -18,6 +18,7 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.framework import DiagramBuilder
 
 from control.moments_ibvs import MomentsIbvs
+from diagrams.faults import RequireFaultsSupported
 from diagrams.ground import AddPlainGround
 from diagrams.loop import (
     AddSensingAndControl,
@@ -66,6 +67,7 @@ def MakeDeformableTargetDiagram(
             the camera's footprint and the trail there; headless if None.
         record_video: keep the camera's frames for a video.
     """
+    RequireFaultsSupported(scenario, has_plant=False)
     builder = DiagramBuilder()
     target = scenario.target_config()
     M = num_contour_points(target)

@@ -21,6 +21,7 @@ from pydrake.systems.primitives import (
 )
 
 from control.moments_ibvs import MomentsIbvs
+from diagrams.faults import AddDepthError, AddImageFaults, AddSolverFaults
 from diagrams.scenarios import SensingAndControlConfig
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
@@ -107,9 +108,8 @@ def AddSensingAndControl(
             scenario.extractor, believed, frame_rate=scenario.camera.frame_rate
         ),
     )
-    builder.Connect(
-        camera.get_color_image_output_port(), extractor.get_color_image_input_port()
-    )
+    image_port = AddImageFaults(builder, scenario, camera, X_WB_port)
+    builder.Connect(image_port, extractor.get_color_image_input_port())
     builder.Connect(X_WB_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     field_of_view = scenario.controller_field_of_view()
@@ -131,8 +131,10 @@ def AddSensingAndControl(
             extractor.get_state_output_port(), controller.get_state_input_port()
         )
         builder.Connect(
-            extractor.get_depth_output_port(), controller.get_depth_input_port()
+            AddDepthError(builder, scenario, extractor.get_depth_output_port()),
+            controller.get_depth_input_port(),
         )
+        AddSolverFaults(scenario, controller.mpc)
         builder.Connect(
             extractor.get_target_motion_output_port(),
             controller.get_target_motion_input_port(),
@@ -169,10 +171,7 @@ def AddSensingAndControl(
                 scale=scenario.visualization.video_scale,
             ),
         )
-        builder.Connect(
-            camera.get_color_image_output_port(),
-            recorder.get_color_image_input_port(),
-        )
+        builder.Connect(image_port, recorder.get_color_image_input_port())
         builder.Connect(
             extractor.get_vertices_output_port(), recorder.get_vertices_input_port()
         )
