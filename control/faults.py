@@ -83,13 +83,14 @@ def _is_count(value, minimum: int) -> bool:
 
 @dataclasses.dataclass
 class FaultRateConfig:
-    """A rate-based fault: the fraction of events it hits, in bursts."""
+    """A rate-based fault: the fraction of events it hits, in bursts.
+
+    Validated by the config that holds it, which names it (as
+    ``ImageFaultsConfig.dropped.rate``), and by :class:`SeededFaultProcess`.
+    """
 
     rate: float = 0.0  # fraction of the events hit [-], 0 for off
     burst_length: int = 1  # consecutive events each burst hits, at least [-]
-
-    def __post_init__(self):
-        self.validate("FaultRateConfig")
 
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
@@ -116,13 +117,13 @@ class FaultRateConfig:
 
 @dataclasses.dataclass
 class TimeWindowConfig:
-    """A window of time: from ``start`` for ``duration``."""
+    """A window of time: from ``start`` for ``duration``.
+
+    Validated by the config whose list holds it (:func:`check_windows`).
+    """
 
     start: float = 0.0  # [s]
     duration: float = 1.0  # [s]
-
-    def __post_init__(self):
-        self.validate("TimeWindowConfig")
 
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
@@ -180,6 +181,7 @@ class SeededFaultProcess:
         require(
             _is_count(seed, 0), "SeededFaultProcess", "seed", seed, "an integer >= 0"
         )
+        config.validate("SeededFaultProcess.config")
         self.config = dataclasses.replace(config)
         self.seed = int(seed)
         self.stream = FaultStream(stream)
