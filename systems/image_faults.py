@@ -326,7 +326,8 @@ class ImageFaults(LeafSystem):
             image = self._renderer.render(
                 X_WB, np.zeros((0, 3)), index / self.schedule.frame_rate
             )
-            return index, _read_only_copy(image)
+            image.flags.writeable = False
+            return index, image
         return index, _read_only_copy(self._image_in.Eval(context).data)
 
     def _Deliver(self, context, memory):
