@@ -77,9 +77,11 @@ def AddSensingAndControl(
     camera renders with ``scenario.camera.intrinsics``; the extractor, the
     recorder and the controller's barrier use the believed intrinsics
     (``scenario.believed_intrinsics()``). The camera and the extractor take
-    their seeds from ``scenario.seed``. The caller connects the
-    extractor's camera-twist input (the twist actually applied) and the
-    controller's outputs to the vehicle.
+    their seeds from ``scenario.seed``. The image, depth and solver faults
+    of ``scenario.faults`` are wired here by :mod:`diagrams.faults` (the
+    extractor and the recorder receive the faulted image). The caller
+    connects the extractor's camera-twist input (the twist actually
+    applied) and the controller's outputs to the vehicle.
 
     Args:
         builder: where the systems are added.
