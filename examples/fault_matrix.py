@@ -303,11 +303,18 @@ def _number(text):
     return float(text) if text not in ("", None) else math.nan
 
 
-def summarise(rows: list[dict]) -> list[dict]:
-    """Per fault and level: runs, success rate and means over the seeds."""
-    groups = {}
+def summarise(rows: list[dict], order=()) -> list[dict]:
+    """Per fault and level: runs, success rate and means over the seeds.
+
+    Args:
+        rows: the CSV's rows (strings).
+        order: ``(fault, level)`` pairs in the order of the table; the
+            other pairs of ``rows`` follow in their order.
+    """
+    groups = {key: [] for key in order}
     for row in rows:
         groups.setdefault((row["fault"], row["level"]), []).append(row)
+    groups = {key: mine for key, mine in groups.items() if mine}
     table = []
     for (fault, level), mine in groups.items():
         entry = {"fault": fault, "level": level, "runs": len(mine)}
@@ -322,6 +329,12 @@ def summarise(rows: list[dict]) -> list[dict]:
         entry["errors"] = sum(bool(r["error"]) for r in mine)
         table.append(entry)
     return table
+
+
+def _colour(success_rate: float) -> str:
+    if success_rate == 1:
+        return "tab:green"
+    return "tab:orange" if success_rate > 0 else "tab:red"
 
 
 def plot(table: list[dict], path: pathlib.Path):
@@ -344,8 +357,7 @@ def plot(table: list[dict], path: pathlib.Path):
     )
     for ax, (name, title, limit) in zip(axes, panels, strict=True):
         values = np.array([e[name] for e in table], dtype=float)
-        colors = ["tab:green" if e["success"] == 1 else "tab:red" for e in table]
-        ax.barh(y, np.nan_to_num(values), color=colors)
+        ax.barh(y, np.nan_to_num(values), color=[_colour(e["success"]) for e in table])
         if limit is not None:
             ax.axvline(limit, color="black", lw=1, ls="--")
         ax.set_title(title)
@@ -354,7 +366,7 @@ def plot(table: list[dict], path: pathlib.Path):
     axes[0].invert_yaxis()
     fig.suptitle(
         "coastline tracking under faults (mean over seeds; green: every seed a "
-        "success; dashed: the success limits)"
+        "success, orange: some, red: none; dashed: the success limits)"
     )
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -495,7 +507,8 @@ def main(argv=None):
                 )
     print(f"wall time {time.perf_counter() - start:.0f} s")
     rows = _read_rows(csv_path)
-    table = summarise(rows)
+    order = [(f, level) for f, options in levels.items() for level, _ in options]
+    table = summarise(rows, order)
     plot(table, args.output_dir / "fault_matrix.png")
     _print_table(table)
     print(f"wrote {csv_path}, {args.output_dir / 'fault_matrix.png'}")
