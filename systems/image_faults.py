@@ -68,6 +68,12 @@ from vision.rendering import DownwardCameraConfig, GroundRenderer
 __all__ = ["FrameFault", "ImageFaultsConfig", "ImageFaultSchedule", "ImageFaults"]
 
 
+# The system keeps every frame a delivery may need (a 720 x 480 RGBA frame
+# is 1.4 MB): the latency and the stale age are capped.
+_MAX_LATENCY = 1.0  # [s]
+_MAX_HISTORY_FRAMES = 30  # [frames]
+
+
 class FrameFault(enum.IntEnum):
     """What happened to a delivered frame (occlusion aside)."""
 
@@ -111,20 +117,20 @@ class ImageFaultsConfig:
         require(
             isinstance(self.stale_age, numbers.Integral)
             and not isinstance(self.stale_age, bool)
-            and self.stale_age >= 1,
+            and 1 <= self.stale_age <= _MAX_HISTORY_FRAMES,
             owner,
             "stale_age",
             self.stale_age,
-            "an integer >= 1 [frames]",
+            f"an integer in [1, {_MAX_HISTORY_FRAMES}] [frames]",
         )
         require(
             isinstance(self.latency, numbers.Real)
             and math.isfinite(self.latency)
-            and 0 <= self.latency <= 10,
+            and 0 <= self.latency <= _MAX_LATENCY,
             owner,
             "latency",
             self.latency,
-            "in [0, 10] s",
+            f"in [0, {_MAX_LATENCY}] s",
         )
         check_windows(self.occlusions, owner, "occlusions")
 

@@ -304,7 +304,7 @@ class WindDisturbance(LeafSystem):
     ):
         super().__init__()
         require(
-            _is_force(list(np.asarray(steady_W, dtype=float).reshape(-1))),
+            _is_force(steady_W),
             "WindDisturbance",
             "steady_W",
             steady_W,
