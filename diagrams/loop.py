@@ -22,6 +22,7 @@ from pydrake.systems.primitives import (
 
 from control.moments_ibvs import MomentsIbvs
 from control.moments_nmpc import MomentGoal
+from diagrams.faults import AddDepthError, AddImageFaults, AddSolverFaults
 from diagrams.scenarios import SensingAndControlConfig
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
@@ -80,9 +81,11 @@ def AddSensingAndControl(
     camera renders with ``scenario.camera.intrinsics``; the extractor, the
     recorder and the controller's barrier use the believed intrinsics
     (``scenario.believed_intrinsics()``). The camera and the extractor take
-    their seeds from ``scenario.seed``. The caller connects the
-    extractor's camera-twist input (the twist actually applied) and the
-    controller's outputs to the vehicle.
+    their seeds from ``scenario.seed``. The image, depth and solver faults
+    of ``scenario.faults`` are wired here by :mod:`diagrams.faults` (the
+    extractor and the recorder receive the faulted image). The caller
+    connects the extractor's camera-twist input (the twist actually
+    applied) and the controller's outputs to the vehicle.
 
     Args:
         builder: where the systems are added.
@@ -113,9 +116,8 @@ def AddSensingAndControl(
             scenario.extractor, believed, frame_rate=scenario.camera.frame_rate
         ),
     )
-    builder.Connect(
-        camera.get_color_image_output_port(), extractor.get_color_image_input_port()
-    )
+    image_port = AddImageFaults(builder, scenario, camera, X_WB_port)
+    builder.Connect(image_port, extractor.get_color_image_input_port())
     builder.Connect(X_WB_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     field_of_view = scenario.controller_field_of_view()
@@ -143,8 +145,10 @@ def AddSensingAndControl(
             MomentsNmpcSystem(scenario.mpc, N, goal, field_of_view=field_of_view),
         )
         builder.Connect(
-            extractor.get_depth_output_port(), controller.get_depth_input_port()
+            AddDepthError(builder, scenario, extractor.get_depth_output_port()),
+            controller.get_depth_input_port(),
         )
+        AddSolverFaults(scenario, controller.mpc)
     else:
         controller = builder.AddNamedSystem(
             "vs_nmpc",
@@ -154,8 +158,10 @@ def AddSensingAndControl(
             extractor.get_state_output_port(), controller.get_state_input_port()
         )
         builder.Connect(
-            extractor.get_depth_output_port(), controller.get_depth_input_port()
+            AddDepthError(builder, scenario, extractor.get_depth_output_port()),
+            controller.get_depth_input_port(),
         )
+        AddSolverFaults(scenario, controller.mpc)
         builder.Connect(
             extractor.get_target_motion_output_port(),
             controller.get_target_motion_input_port(),
@@ -200,10 +206,7 @@ def AddSensingAndControl(
                 scale=scenario.visualization.video_scale,
             ),
         )
-        builder.Connect(
-            camera.get_color_image_output_port(),
-            recorder.get_color_image_input_port(),
-        )
+        builder.Connect(image_port, recorder.get_color_image_input_port())
         builder.Connect(
             extractor.get_vertices_output_port(), recorder.get_vertices_input_port()
         )
