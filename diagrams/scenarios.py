@@ -275,8 +275,19 @@ def _coastline_mpc():
     # level window (1.2 normalized^2 of its 2.4 at the authors' camera)
     # with room on both sides; the field of view of the barrier is the level
     # window (SensingAndControlConfig.controller_field_of_view). The NMPC
-    # runs on the level camera with the drone's 4 DoF.
+    # runs on the level camera with the drone's 4 DoF. The weights are per
+    # unit time, chosen by examples/tune_coastline.py (docs/design.md,
+    # "Weights per unit time"); the prediction includes the autopilot's lag
+    # (the PID's shaping, 0.4 s, and its velocity loop); an infeasible start
+    # is steered back by the relaxed OCP. scenarios/coastline_authors.yaml
+    # keeps the paper's numbers and model.
     return MpcConfig(
+        Q=[52000.0, 1000.0, 2000.0, 7200.0],
+        P=[5200.0, 100.0, 200.0, 720.0],
+        R=[50.0, 100.0, 2000.0, 50.0],
+        weighting="per_time",
+        actuation_time_constant=0.5,
+        recovery=True,
         barrier=BarrierConfig(
             gamma=[0.25, 0.15],
             area_bounds=[0.15, 2.25],
