@@ -20,6 +20,7 @@ all vectorised numpy from the closed-form Jacobians of the Euler step
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,7 +35,12 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.cost import stage_costs_and_gradients
-from model.prediction import euler_step_jacobians, state_increments, vertex_rollout
+from model.prediction import (
+    state_increment_jacobians,
+    state_increments,
+    vertex_rollout,
+    vertex_sensitivities,
+)
 
 __all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
 
@@ -62,6 +68,18 @@ class OcpData:
     # (6,) a twist added to every command downstream (the coastline's
     # forward flight), which the prediction includes; None for none.
     feed_forward: np.ndarray | None = None
+
+
+class _Evaluation(NamedTuple):
+    """One plan's rollout and cost terms, kept for its derivatives."""
+
+    J: float  # J_n; inf where undefined
+    x_traj: np.ndarray | None  # (n + 1, 4); None where the polygon degenerates
+    s_traj: np.ndarray | None  # (n + 1, N, 2) vertices; None likewise
+    nus: np.ndarray  # (n, 6) the twists the camera makes
+    dJ_dx: np.ndarray | None  # (n + 1, 4) partial derivatives of J_n
+    dJ_dU: np.ndarray | None  # (n, dof)
+    error: str  # why the polygon degenerates, or ""
 
 
 @dataclasses.dataclass
@@ -115,8 +133,14 @@ class VisualServoOcp:
             self._lag, self._lag_decay = None, None
         # Limits of the free components, (dof,) [m/s, rad/s].
         self.nu_max = np.asarray(config.nu_max, dtype=float)[self.free]
+        # The Gauss-Newton weights of the states' quadratic terms.
+        w = self._stage_weight
+        self._state_weights = np.zeros((n + 1, 4, 4))
+        self._state_weights[:, np.arange(4), np.arange(4)] = 2.0 * w * self._Q
+        self._state_weights[-1] = np.diag(2.0 * self._P)
+        self._R_diagonal = 2.0 * np.tile(self._R, n)
         self.evaluations = 0
-        self._memo = None
+        self._memo = []
 
     # ------------------------------------------------------------ data
 
@@ -171,7 +195,7 @@ class VisualServoOcp:
                     f"motion_map must be a finite ({2 * s.shape[0]}, "
                     f"{2 * s.shape[0]}) array, got shape {motion_map.shape}"
                 )
-        self._memo = None
+        self._memo = []
         return OcpData(
             s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]), motion_map
         )
@@ -224,32 +248,60 @@ class VisualServoOcp:
 
     # ------------------------------------------------------------ the cost
 
-    def _trajectory(self, U, data: OcpData, jacobians=True):
-        """Rollout of ``U``: the step Jacobians (or None) and the states;
-        raises ValueError if the polygon degenerates."""
+    def _twists(self, U, data: OcpData):
+        """The ``(n, 6)`` twists the camera makes under the commands ``U``:
+        the actuation lag's, plus the feed-forward."""
         nus = self.full(self.made(U, data))
         if data.feed_forward is not None:
             nus = nus + data.feed_forward
-        dt = self.config.dt
-        g_form = self.config.g_form
-        K = data.motion_map
-        s_traj = vertex_rollout(
-            data.vertices, nus, data.depth, dt, data.target_motion, K
-        )
-        if jacobians:
-            jac = euler_step_jacobians(
-                s_traj[:-1], nus, data.depth, dt, data.target_motion, g_form, K
+        return nus
+
+    def _evaluation(self, U, data: OcpData, count=True) -> _Evaluation:
+        """The rollout and cost terms of ``U``, from the memory of the last
+        two plans when they are there (a line search's accepted candidate
+        is the next iteration's plan, and the warm start one of the two
+        the controller compares)."""
+        key = (U.tobytes(), data.relaxed)
+        for entry_key, entry_data, evaluation in self._memo:
+            if entry_key == key and entry_data is data:
+                return evaluation
+        if count:
+            self.evaluations += 1
+        evaluation = self._rollout_and_terms(U, data)
+        self._memo = [*self._memo[-1:], (key, data, evaluation)]
+        return evaluation
+
+    def _rollout_and_terms(self, U, data: OcpData) -> _Evaluation:
+        nus = self._twists(U, data)
+        config = self.config
+        try:
+            s_traj = vertex_rollout(
+                data.vertices,
+                nus,
+                data.depth,
+                config.dt,
+                data.target_motion,
+                data.motion_map,
             )
-            increments = jac.x_increment
-        else:
-            jac = None
             increments = state_increments(
-                s_traj, nus, data.depth, dt, data.target_motion, g_form, K
+                s_traj,
+                nus,
+                data.depth,
+                config.dt,
+                data.target_motion,
+                config.g_form,
+                data.motion_map,
             )
+        except ValueError as error:
+            return _Evaluation(math.inf, None, None, nus, None, None, str(error))
         x_traj = np.empty((U.shape[0] + 1, 4))
         x_traj[0] = data.state
-        x_traj[1:] = data.state + np.cumsum(increments, axis=0)
-        return jac, x_traj
+        np.cumsum(increments, axis=0, out=x_traj[1:])
+        x_traj[1:] += data.state
+        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
+        if not math.isfinite(J):
+            J = math.inf
+        return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "")
 
     def _terms(self, U, x_traj, data: OcpData):
         """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
@@ -274,61 +326,72 @@ class VisualServoOcp:
         return J, dJ_dx, w * dF_dU + dchange_dU
 
     def evaluate(self, U, data: OcpData):
-        """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where it
-        is undefined (a degenerate polygon or a crossed barrier)."""
-        key = U.tobytes()
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1], self._memo[2]
-        self.evaluations += 1
-        try:
-            _, x_traj = self._trajectory(U, data, jacobians=False)
-            J = self._terms(U, x_traj, data)[0]
-        except ValueError:
-            J, x_traj = math.inf, None
-        if not math.isfinite(J):
-            J = math.inf
-        self._memo = (key, J, x_traj)
-        return J, x_traj
+        """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where the
+        polygon degenerates, ``inf`` where a barrier is crossed."""
+        evaluation = self._evaluation(U, data)
+        return evaluation.J, evaluation.x_traj
 
     def cost(self, U, data: OcpData) -> float:
         """J_n of a plan (``inf`` where undefined)."""
-        return self.evaluate(U, data)[0]
+        return self._evaluation(U, data).J
 
     def predicted_states(self, U, data: OcpData):
         """The ``(n + 1, 4)`` x~ along a plan (x~_0 repeated if undefined)."""
-        x_traj = self.evaluate(U, data)[1]
+        x_traj = self._evaluation(U, data).x_traj
         if x_traj is None:
             x_traj = np.repeat(data.state[None, :], U.shape[0] + 1, axis=0)
         return x_traj
 
+    def _state_jacobian(self, evaluation: _Evaluation, data: OcpData):
+        """``d x~_k / d U``, ``(n + 1, n dof, 4)``, by forward sensitivities:
+        the vertices' (``model.prediction.vertex_sensitivities``) through
+        the increments' Jacobians, summed over the steps."""
+        n, m = self.horizon, self.dof
+        size = n * m
+        config = self.config
+        s_traj, nus = evaluation.s_traj, evaluation.nus
+        Phi = vertex_sensitivities(
+            s_traj, nus, data.depth, config.dt, data.motion_map, self.free
+        ).reshape(n + 1, size, -1)
+        jac = state_increment_jacobians(
+            s_traj,
+            nus,
+            data.depth,
+            config.dt,
+            data.target_motion,
+            config.g_form,
+            data.motion_map,
+        )
+        # d (x~_{k+1} - x~_k) / d U, (n, n dof, 4).
+        D = Phi[:-1] @ jac.d_s.transpose(0, 2, 1)
+        D += Phi[1:] @ jac.d_s_next.transpose(0, 2, 1)
+        if jac.d_nu is not None:
+            steps = np.arange(n)
+            D.reshape(n, n, m, 4)[steps, steps] += jac.d_nu[:, :, self.free].transpose(
+                0, 2, 1
+            )
+        Jx = np.zeros((n + 1, size, 4))
+        np.cumsum(D, axis=0, out=Jx[1:])
+        if self._lag is not None:
+            # d x~ / d U = d x~ / d(made) d(made) / dU.
+            Jx = np.einsum(
+                "kjma,ji->kima", Jx.reshape(n + 1, n, m, 4), self._lag
+            ).reshape(n + 1, size, 4)
+        return Jx
+
     def cost_and_gradient(self, U, data: OcpData):
-        """J_n and dJ_n/dU by the adjoint (reverse) recursion.
+        """J_n and dJ_n/dU, by forward sensitivities of the rollout.
 
         Returns:
             ``(J, gradient (n, dof))``; ``(inf, 0)`` where undefined.
         """
-        n = U.shape[0]
+        evaluation = self._evaluation(U, data, count=False)
         self.evaluations += 1
-        try:
-            jac, x_traj = self._trajectory(U, data)
-        except ValueError:
+        if not math.isfinite(evaluation.J):
             return math.inf, np.zeros_like(U)
-        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
-        if not math.isfinite(J):
-            return math.inf, np.zeros_like(U)
-        # lambda_x_{k+1} = sum_{j > k} dJ/dx~_j, since dx~_{k+1}/dx~_k = I.
-        lambda_x = np.cumsum(dJ_dx[:0:-1], axis=0)[::-1]
-        forcing = np.einsum("kri,kr->ki", jac.dx_ds, lambda_x)
-        lambda_s = np.zeros((n + 1, data.vertices.size))
-        for k in range(n - 1, 0, -1):
-            lambda_s[k] = lambda_s[k + 1] @ jac.ds_ds[k] + forcing[k]
-        grad_nu = np.einsum("kri,kr->ki", jac.ds_dnu, lambda_s[1:]) + np.einsum(
-            "kri,kr->ki", jac.dx_dnu, lambda_x
-        )
-        grad_made = grad_nu @ self._selection
-        if self._lag is not None:
-            grad_made = self._lag.T @ grad_made
-        return J, grad_made + dJ_dU
+        Jx = self._state_jacobian(evaluation, data)
+        gradient = np.einsum("kpa,ka->p", Jx, evaluation.dJ_dx)
+        return evaluation.J, gradient.reshape(U.shape) + evaluation.dJ_dU
 
     def gauss_newton(self, U, data: OcpData):
         """J_n, its gradient and a Gauss-Newton Hessian, by forward
@@ -343,38 +406,22 @@ class VisualServoOcp:
         Raises:
             ValueError: if the polygon degenerates along the plan.
         """
-        n, m = U.shape
+        evaluation = self._evaluation(U, data, count=False)
         self.evaluations += 1
-        jac, x_traj = self._trajectory(U, data)
-        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
-        size = data.vertices.size
-        B_s = jac.ds_dnu @ self._selection
-        B_x = jac.dx_dnu @ self._selection
-        # Phi = d s_k / dU, (2N, n m); Jx[k] = d x~_k / dU, (4, n m).
-        Phi = np.zeros((size, n * m))
-        Jx = np.zeros((n + 1, 4, n * m))
-        for k in range(n):
-            columns = slice(k * m, (k + 1) * m)
-            Jx[k + 1] = Jx[k] + jac.dx_ds[k] @ Phi
-            Jx[k + 1, :, columns] += B_x[k]
-            Phi = jac.ds_ds[k] @ Phi
-            Phi[:, columns] += B_s[k]
-        if self._lag is not None:
-            # d x~ / dU = d x~ / d(made) d(made) / dU.
-            Jx = np.einsum(
-                "rakm,kj->rajm", Jx.reshape(n + 1, 4, n, m), self._lag
-            ).reshape(n + 1, 4, n * m)
-        w = self._stage_weight
-        W = np.zeros((n + 1, 4, 4))
-        W[:, np.arange(4), np.arange(4)] = 2.0 * w * self._Q
-        W[-1] = np.diag(2.0 * self._P)
+        if evaluation.s_traj is None:
+            raise ValueError(evaluation.error)
+        Jx = self._state_jacobian(evaluation, data)
+        W = self._state_weights
         if not data.relaxed:
-            W[:-1] += w * state_barrier_curvature(x_traj[:-1], self.barrier)
-        H = np.tensordot(Jx, W @ Jx, axes=([0, 1], [0, 1]))
-        H[np.diag_indices(n * m)] += w * (
-            2.0 * np.tile(self._R, n)
-            + input_barrier_hessian(U, self.nu_max).reshape(-1)
+            curvature = state_barrier_curvature(evaluation.x_traj[:-1], self.barrier)
+            if curvature.any():
+                W = W.copy()
+                W[:-1] += self._stage_weight * curvature
+        H = np.tensordot(Jx @ W, Jx, axes=([0, 2], [0, 2]))
+        H[np.diag_indices_from(H)] += self._stage_weight * (
+            self._R_diagonal + input_barrier_hessian(U, self.nu_max).reshape(-1)
         )
-        H += self._delta_hessian
-        gradient = np.einsum("kai,ka->i", Jx, dJ_dx) + dJ_dU.reshape(-1)
-        return J, gradient, H
+        if self._R_delta.size:
+            H += self._delta_hessian
+        gradient = np.einsum("kpa,ka->p", Jx, evaluation.dJ_dx)
+        return evaluation.J, gradient + evaluation.dJ_dU.reshape(-1), H

@@ -103,7 +103,8 @@ class RtiSolver:
             if self._box is not None:
                 self._box.evaluator().set_bounds(lower, upper)
             result = self._solver.Solve(self._program, np.zeros(size), self._options)
-            step = result.GetSolution(self._step)
+            # The program's only variables are the step's.
+            step = result.get_x_val()
             if not (result.is_success() and np.all(np.isfinite(step))):
                 return SolverOutcome(
                     U, False, iterations, f"rti: QP {result.get_solution_result()}"

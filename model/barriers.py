@@ -211,6 +211,8 @@ def bump_and_derivative(rho):
     value = np.where(rho >= 1.0, 1.0, 0.0)
     derivative = np.zeros_like(rho)
     inside = (rho > 0.0) & (rho < 1.0)
+    if not inside.any():
+        return value, derivative
     r = rho[inside]
     q = r / (r - 1.0)
     e = np.exp(-q * q)
@@ -276,8 +278,28 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
     return L, dL_drho * d_rho
 
 
+def _on_plateau(x, params) -> bool:
+    """Whether every one of ``(n, 4)`` states is finite with ``rho_1 >= 1``
+    and ``rho_2 >= 1``: there ``L1 = L2 = 1``, so ``b_1 + b_2 = 2`` and its
+    derivatives are zero. The ratios are computed as
+    :func:`_active_fov_ratio` and :func:`constraint_L2_and_gradient` do."""
+    if not np.isfinite(x).all():
+        return False
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    centroids = x[:, :2]
+    if ((centroids - (x_min, y_min)) / params.gamma).min() < 1.0:
+        return False
+    if (((x_max, y_max) - centroids) / params.gamma).min() < 1.0:
+        return False
+    sigma = np.exp(x[:, 2])
+    a_min, a_max = params.area_bounds
+    return bool(np.minimum(sigma - a_min, a_max - sigma).min() / params.delta >= 1.0)
+
+
 def _barrier_b_and_gradient(x, params):
     """``b_1 + b_2`` and its gradient w.r.t. x~ for ``(n, 4)`` states."""
+    if _on_plateau(x, params):
+        return np.full(x.shape[0], 2.0), np.zeros_like(x)
     L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
     L2, dL2 = constraint_L2_and_gradient(x[:, 2], params)
     # A state with a non-finite component is outside the constraint set.
@@ -324,11 +346,14 @@ def input_barrier_and_gradient(nu, nu_max):
     """
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
+    upper, lower = m - nu, m + nu
+    if (upper > 0.0).all() and (lower > 0.0).all():  # every |nu_p| < m_p
+        value = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
+        return value, 1.0 / upper**2 - 1.0 / lower**2
     inside = np.all(np.abs(nu) < m, axis=1)
     value = np.full(nu.shape[0], np.inf)
     gradient = np.zeros_like(nu)
-    upper = m - nu[inside]
-    lower = m + nu[inside]
+    upper, lower = upper[inside], lower[inside]
     value[inside] = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
     gradient[inside] = 1.0 / upper**2 - 1.0 / lower**2
     return value, gradient
@@ -381,6 +406,8 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
         non-finite component.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    if _on_plateau(x, params):
+        return np.zeros((x.shape[0], 4, 4))
     # A state with a non-finite component is outside: evaluated at 0, zeroed.
     finite = np.all(np.isfinite(x), axis=1)
     x = np.where(finite[:, None], x, 0.0)
@@ -414,9 +441,12 @@ def input_barrier_hessian(nu, nu_max):
     """
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
+    upper, lower = m - nu, m + nu
+    if (upper > 0.0).all() and (lower > 0.0).all():  # every |nu_p| < m_p
+        return 2.0 / upper**3 + 2.0 / lower**3
     inside = np.all(np.abs(nu) < m, axis=1)
     hessian = np.zeros_like(nu)
-    hessian[inside] = 2.0 / (m - nu[inside]) ** 3 + 2.0 / (m + nu[inside]) ** 3
+    hessian[inside] = 2.0 / upper[inside] ** 3 + 2.0 / lower[inside] ** 3
     return hessian
 
 

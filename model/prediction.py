@@ -26,6 +26,7 @@ the step (for an adjoint gradient and a Gauss-Newton Hessian).
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
@@ -45,8 +46,12 @@ __all__ = [
     "rollout",
     "vertex_rollout",
     "state_increments",
+    "vertex_sensitivities",
+    "IncrementJacobians",
+    "state_increment_jacobians",
     "StepJacobians",
     "euler_step_jacobians",
+    "MAX_CLOSED_FORM_RATE",
 ]
 
 
@@ -143,12 +148,142 @@ def rollout(s, x_tilde, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None)
     return np.array(s_traj), np.array(x_traj)
 
 
+# ------------------------------------------------------ vectorised, float
+#
+# The float functions hold the image plane as the complex plane: a vertex
+# is z = x + i y (an (N, 2) float array's complex view), and the point flow
+# of a twist is
+#
+#     z' = z (phi + wx y - wy x) + beta + ds_dt,
+#     phi = vz / Z - i wz,  beta = -(vx + i vy) / Z - wy + i wx,
+#
+# the interaction matrix's rows in one complex product. With wx = wy = 0
+# (a level camera, dof 4) the flow is affine in the vertices, a scaling and
+# rotation plus a translation, and the Euler step is
+# z_{k+1} = lambda_k z_k + dt (beta_k + ds_dt), lambda_k = 1 + dt phi_k.
+# A real-linear function of the vertices, f(s) = sum_j (a_j x_j + b_j y_j),
+# is held as the complex vector a_j + i b_j, whose float view is its
+# gradient in the order [x_1, y_1, x_2, ...].
+
+# The largest |dt phi| of the closed-form rollout of the affine flow: its
+# products of lambda_k stay within [0.5^n, 1.5^n], far from underflow.
+MAX_CLOSED_FORM_RATE = 0.5
+
+
+@functools.lru_cache(maxsize=64)
+def _neighbours(N):
+    """The next and previous vertices' indices and the weights ``c`` of
+    ``E1 = c . x`` (``c_j = [j < 2] - 2 / N``), read-only."""
+    index = np.arange(N)
+    c = np.full(N, -2.0 / N)
+    c[:2] += 1.0
+    arrays = (np.roll(index, -1), np.roll(index, 1), c)
+    for array in arrays:
+        array.flags.writeable = False
+    return arrays
+
+
+@functools.lru_cache(maxsize=64)
+def _strictly_lower(n):
+    """``(n + 1, n)`` ones where ``k > j``: d s_k / d nu_j can be non-zero."""
+    mask = np.tri(n + 1, n, -1)
+    mask.flags.writeable = False
+    return mask
+
+
+def _as_complex(points):
+    """``(..., N, 2)`` float points as ``(..., N)`` complex ``x + i y``."""
+    return np.ascontiguousarray(points, dtype=float).view(np.complex128)[..., 0]
+
+
+def _as_points(z):
+    """``(..., N)`` complex vertices as ``(..., N, 2)`` float points."""
+    return np.ascontiguousarray(z)[..., None].view(np.float64)
+
+
+def _flow_terms(nus, Z):
+    """``phi``, ``beta`` (``(n,)`` complex, see above), ``wx`` and ``wy``
+    of ``(n, 6)`` twists, and whether the flow is affine (wx = wy = 0)."""
+    vx, vy, vz, wx, wy, wz = nus.T
+    phi = vz / Z - 1j * wz
+    beta = (-vx / Z - wy) + 1j * (wx - vy / Z)
+    return phi, beta, wx, wy, not (wx.any() or wy.any())
+
+
+def _closed_form_products(phi, dt):
+    """``prod_{i <= k} (1 + dt phi_i)`` for every k, or None when a step
+    is too large for the closed form (:data:`MAX_CLOSED_FORM_RATE`)."""
+    rate = dt * phi
+    if not np.all(np.abs(rate) <= MAX_CLOSED_FORM_RATE):
+        return None
+    return np.cumprod(1.0 + rate)
+
+
+def _step_matrices(phi, wx, wy, z, dt, K):
+    """``d s_{k+1} / d s_k = I + dt K D_k``, ``(n, 2N, 2N)``, with ``D_k``
+    the point flow's (block diagonal) Jacobian at the ``(n, N)`` vertices
+    ``z`` (``K = I`` for None)."""
+    n, N = z.shape
+    x, y = z.real, z.imag
+    a, wz = phi.real[:, None], -phi.imag[:, None]
+    wx, wy = wx[:, None], wy[:, None]
+    D = np.zeros((n, N, 2, N, 2))
+    j = np.arange(N)
+    D[:, j, 0, j, 0] = a + y * wx - 2.0 * x * wy
+    D[:, j, 0, j, 1] = x * wx + wz
+    D[:, j, 1, j, 0] = -y * wy - wz
+    D[:, j, 1, j, 1] = a + 2.0 * y * wx - x * wy
+    D = D.reshape(n, 2 * N, 2 * N)
+    if K is not None:
+        D = K @ D
+    return np.eye(2 * N) + dt * D
+
+
+def _complex_rollout(z0, nus, Z, dt, drift, K):
+    """The ``(n + 1, N)`` complex vertices of :func:`vertex_rollout`."""
+    n, N = nus.shape[0], z0.size
+    phi, beta, wx, wy, affine = _flow_terms(nus, Z)
+    offset = np.empty((n, N), dtype=complex)
+    offset[:] = beta[:, None]
+    if drift is not None:
+        offset += drift
+    z = np.empty((n + 1, N), dtype=complex)
+    z[0] = z0
+    products = _closed_form_products(phi, dt) if affine and K is None else None
+    if products is not None:
+        # z_{k+1} = P_k (z_0 + sum_{i <= k} dt offset_i / P_i), with
+        # P_k = prod_{i <= k} lambda_i.
+        z[1:] = products[:, None] * (
+            z0 + np.cumsum((dt / products)[:, None] * offset, axis=0)
+        )
+        return z
+    if affine:
+        # s_{k+1} = M_k s_k + dt K offset_k, on the float view of z.
+        M = _step_matrices(phi, wx, wy, np.zeros((n, N), dtype=complex), dt, K)
+        c = dt * offset.view(np.float64)
+        if K is not None:
+            c = c @ K.T
+        s = z.view(np.float64)
+        for k in range(n):
+            s[k + 1] = M[k] @ s[k] + c[k]
+        return z
+    for k in range(n):
+        zk = z[k]
+        w = zk * (phi[k] + (wx[k] * zk.imag - wy[k] * zk.real)) + offset[k]
+        if K is not None:
+            w = (K @ w.view(np.float64)).view(np.complex128)
+        z[k + 1] = zk + dt * w
+    return z
+
+
 def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     """The vertex half of :func:`rollout`, float and fast.
 
     The vertices do not depend on ``x~``, so they are propagated alone;
     :func:`state_increments` then gives every step's ``x~`` increment at
-    once.
+    once. With ``wx = wy = 0`` at every step the flow is affine: without a
+    motion map the rollout is then in closed form (products and sums of
+    the steps' scalings), with one a matrix-vector product a step.
 
     Args:
         s: ``(N, 2)`` vertices, normalized.
@@ -161,42 +296,91 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     """
     s = np.asarray(s, dtype=float)
     nus = np.asarray(nus, dtype=float)
-    n = nus.shape[0]
-    M = _check_motion_map(motion_map, s.shape[0])
-    xs = np.empty((n + 1, s.shape[0]))
-    ys = np.empty((n + 1, s.shape[0]))
-    xs[0], ys[0] = s[:, 0], s[:, 1]
-    drift = np.zeros_like(s) if ds_dt is None else np.asarray(ds_dt, dtype=float)
-    # Per step: x += dt (a x + wx x y - wy x^2 + wz y + b_x), and likewise y,
-    # with a = vz / Z, b_x = -vx / Z - wy + drift_x, b_y = -vy / Z + wx + drift_y.
-    a = nus[:, 2] / Z * dt
-    wx, wy, wz = nus[:, 3] * dt, nus[:, 4] * dt, nus[:, 5] * dt
-    b_x = (-nus[:, 0] / Z - nus[:, 4])[:, None] * dt + drift[:, 0] * dt
-    b_y = (-nus[:, 1] / Z + nus[:, 3])[:, None] * dt + drift[:, 1] * dt
+    K = _check_motion_map(motion_map, s.shape[0])
+    drift = None if ds_dt is None else _as_complex(ds_dt)
+    return _as_points(_complex_rollout(_as_complex(s), nus, Z, dt, drift, K))
+
+
+def _interaction_columns(z, Z, components):
+    """Columns ``components`` of the interaction matrices at the ``(n, N)``
+    vertices, as ``(n, len(components), N)`` complex vertex velocities."""
+    x, y = z.real, z.imag
+    columns = np.empty((z.shape[0], len(components), z.shape[1]), dtype=complex)
+    for index, component in enumerate(components):
+        if component == 0:
+            columns[:, index] = -1.0 / Z
+        elif component == 1:
+            columns[:, index] = -1j / Z
+        elif component == 2:
+            columns[:, index] = z / Z
+        elif component == 3:
+            columns[:, index] = x * y + 1j * (1.0 + y * y)
+        elif component == 4:
+            columns[:, index] = -(1.0 + x * x) - 1j * (x * y)
+        else:
+            columns[:, index] = -1j * z
+    return columns
+
+
+def vertex_sensitivities(
+    s_traj, nus, Z, dt, motion_map=None, components=(0, 1, 2, 3, 4, 5)
+):
+    """The derivatives of a :func:`vertex_rollout` w.r.t. its twists.
+
+    ``d s_{k+1} = (I + dt K D_k) d s_k + dt K L(s_k) d nu_k``, with ``D_k``
+    the point flow's Jacobian; for the affine flow without a motion map
+    (``wx = wy = 0``) ``I + dt D_k`` is the scaling ``lambda_k`` and the
+    products telescope: ``d s_k / d nu_j = (P_{k-1} / P_j) dt L(s_j)``.
+
+    Args:
+        s_traj: ``(n + 1, N, 2)`` from :func:`vertex_rollout`.
+        nus, Z, dt, motion_map: as :func:`vertex_rollout`.
+        components: the twist components [0..5] to differentiate by.
+
+    Returns:
+        ``(n + 1, n, c, 2N)``: ``[k, j, i]`` is ``d s_k / d nu_j[components[i]]``
+        with ``s_k`` ordered ``[x_1, y_1, x_2, ...]``; zero for ``j >= k``.
+    """
+    z = _as_complex(s_traj)
+    nus = np.asarray(nus, dtype=float)
+    n, N, m = nus.shape[0], z.shape[1], len(components)
+    K = _check_motion_map(motion_map, N)
+    phi, _, wx, wy, affine = _flow_terms(nus, Z)
+    columns = dt * _interaction_columns(z[:-1], Z, components)
+    products = _closed_form_products(phi, dt) if affine and K is None else None
+    if products is not None:
+        scale = np.concatenate([[1.0], products])[:, None] / products[None, :]
+        scale *= _strictly_lower(n)
+        Phi = scale[:, :, None, None] * columns[None]
+        return Phi.view(np.float64)
+    B = columns.view(np.float64)
+    if K is not None:
+        B = B @ K.T
+    M = _step_matrices(phi, wx, wy, z[:-1], dt, K)
+    Phi = np.zeros((n + 1, n, m, 2 * N))
     for k in range(n):
-        x, y = xs[k], ys[k]
-        xy = x * y
-        step_x = a[k] * x + wx[k] * xy - wy[k] * x * x + wz[k] * y + b_x[k]
-        step_y = a[k] * y - wy[k] * xy + wx[k] * y * y - wz[k] * x + b_y[k]
-        if M is not None:
-            moved = M @ np.stack([step_x, step_y], axis=1).reshape(-1)
-            step_x, step_y = moved[0::2], moved[1::2]
-        xs[k + 1] = x + step_x
-        ys[k + 1] = y + step_y
-    return np.stack([xs, ys], axis=-1)
+        Phi[k + 1, :k] = Phi[k, :k] @ M[k].T
+        Phi[k + 1, k] = B[k]
+    return Phi
 
 
 def _polygon_terms(s):
     """Area, angle terms and their gradients for a ``(K, N, 2)`` batch."""
     K, N, _ = s.shape
+    next_, previous, c = _neighbours(N)
     x, y = s[..., 0], s[..., 1]
-    x_next, y_next = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-    x_prev, y_prev = np.roll(x, 1, axis=1), np.roll(y, 1, axis=1)
+    x_next, y_next = x[:, next_], y[:, next_]
+    x_prev, y_prev = x[:, previous], y[:, previous]
     cross = x * y_next - x_next * y
     A = 0.5 * np.sum(cross, axis=1)
-    c = np.full(N, -2.0 / N)
-    c[:2] += 1.0
     E1, E2 = x @ c, y @ c
+    _check_polygons(A, E1)
+    grad_A = 0.5 * np.stack([y_next - y_prev, x_prev - x_next], axis=-1)
+    return A, grad_A, c, E1, E2, cross
+
+
+def _check_polygons(A, E1):
+    """Raises for a degenerate polygon or a singular angle at any step."""
     bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
     if np.any(bad):
         k = int(np.argmax(bad))
@@ -204,20 +388,75 @@ def _polygon_terms(s):
             f"step {k}: the polygon is degenerate (area {abs(A[k])!r}) or its "
             f"angle is singular (x_1 + x_2 - 2 xbar = {E1[k]!r})"
         )
-    grad_A = 0.5 * np.stack([y_next - y_prev, x_prev - x_next], axis=-1)
-    return A, grad_A, c, E1, E2, cross
 
 
 def _paper_row_3(s, cross, Z):
     """Row 3 of g as printed, ``(K, 6)``."""
+    next_ = _neighbours(s.shape[1])[0]
     x, y = s[..., 0], s[..., 1]
-    S_x = np.sum((x + np.roll(x, -1, axis=1)) * cross, axis=1)
-    S_y = np.sum((y + np.roll(y, -1, axis=1)) * cross, axis=1)
+    S_x = np.sum((x + x[:, next_]) * cross, axis=1)
+    S_y = np.sum((y + y[:, next_]) * cross, axis=1)
     row = np.zeros((s.shape[0], 6))
     row[:, 2] = 2.0 / Z
     row[:, 3] = 9.0 * S_y
     row[:, 4] = -9.0 * S_x
     return row
+
+
+def _exact_increments(z, jacobians):
+    """The exact g's x~ increments along ``(n + 1, N)`` complex vertices,
+    ``(n, 4)``, and with ``jacobians`` their derivatives w.r.t. ``s_k``
+    and ``s_{k+1}`` as ``(n, 4, N)`` complex functionals (else None)."""
+    zs, delta = z[:-1], z[1:] - z[:-1]
+    n, N = zs.shape
+    next_, previous, c = _neighbours(N)
+    z_next, z_prev = zs[:, next_], zs[:, previous]
+    A = 0.5 * np.sum((zs.conj() * z_next).imag, axis=1)
+    E = zs @ c
+    E1 = E.real
+    _check_polygons(A, E1)
+    T = E.imag / E1
+    epsilon = delta @ c
+    # d A = Re(conj(a) . dz) with a = -i (z_{j+1} - z_{j-1}) / 2.
+    area_gradient = -0.5j * (z_next - z_prev)
+    area_change = np.sum((area_gradient.conj() * delta).real, axis=1)
+    increments = np.empty((n, 4))
+    increments[:, :2] = (np.sum(delta, axis=1) / N)[:, None].view(np.float64)
+    increments[:, 2] = area_change / A
+    increments[:, 3] = (epsilon.imag - T * epsilon.real) / E1
+    if not jacobians:
+        return increments, None, None
+    # Row 3: x~_4 increment (eps_2 - T eps_1) / E1 with eps = c . delta.
+    by_next = np.empty((n, 4, N), dtype=complex)
+    by_next[:, 0] = 1.0 / N
+    by_next[:, 1] = 1j / N
+    by_next[:, 2] = area_gradient / A[:, None]
+    by_next[:, 3] = ((-T + 1j) / E1)[:, None] * c
+    # d/d s_k with delta held: the Hessians of A and of E2 / E1 along delta.
+    curvature = np.zeros((n, 4, N), dtype=complex)
+    curvature[:, 2] = (
+        0.5j * (delta[:, previous] - delta[:, next_])
+        - (area_change / A)[:, None] * area_gradient
+    ) / A[:, None]
+    curvature[:, 3] = (
+        (2.0 * T * epsilon.real - epsilon.imag) - 1j * epsilon.real
+    )[:, None] * (c / (E1 * E1)[:, None])
+    return increments, curvature - by_next, by_next
+
+
+def _paper_log_area_increment(s, nus, Z, dt, ds_dt, motion_map):
+    """Row 3 as printed: the log-area increment at ``(n, N, 2)`` vertices."""
+    N = s.shape[1]
+    A, grad_A, _, _, _, cross = _polygon_terms(s)
+    row = _paper_row_3(s, cross, Z)
+    drift = 0.0
+    if ds_dt is not None:
+        moved = np.asarray(ds_dt, dtype=float).reshape(-1)
+        M = _check_motion_map(motion_map, N)
+        if M is not None:
+            moved = M @ moved
+        drift = np.einsum("kna,na->k", grad_A, moved.reshape(N, 2)) / A
+    return dt * (np.einsum("ki,ki->k", row, np.asarray(nus)) + drift)
 
 
 def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None):
@@ -238,27 +477,63 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=
         ValueError: for a degenerate polygon or a singular angle.
     """
     _feature_matrix(g_form)
-    s = s_traj[:-1]
-    delta = s_traj[1:] - s
-    N = s.shape[1]
-    A, grad_A, c, E1, E2, cross = _polygon_terms(s)
-    dx, dy = delta[..., 0], delta[..., 1]
-    increments = np.empty((s.shape[0], 4))
-    increments[:, 0] = np.sum(dx, axis=1) / N
-    increments[:, 1] = np.sum(dy, axis=1) / N
-    increments[:, 2] = np.einsum("kna,kna->k", grad_A, delta) / A
-    increments[:, 3] = (dy @ c - E2 / E1 * (dx @ c)) / E1
+    increments = _exact_increments(_as_complex(s_traj), jacobians=False)[0]
     if g_form == "paper":
-        row = _paper_row_3(s, cross, Z)
-        drift = 0.0
-        if ds_dt is not None:
-            moved = np.asarray(ds_dt, dtype=float).reshape(-1)
-            M = _check_motion_map(motion_map, N)
-            if M is not None:
-                moved = M @ moved
-            drift = np.einsum("kna,na->k", grad_A, moved.reshape(N, 2)) / A
-        increments[:, 2] = dt * (np.einsum("ki,ki->k", row, np.asarray(nus)) + drift)
+        increments[:, 2] = _paper_log_area_increment(
+            np.asarray(s_traj, dtype=float)[:-1], nus, Z, dt, ds_dt, motion_map
+        )
     return increments
+
+
+class IncrementJacobians(NamedTuple):
+    """The x~ increments along a vertex trajectory and their Jacobians.
+
+    ``x~_{k+1} - x~_k`` is a function of ``s_k``, ``s_{k+1}`` and ``nu_k``
+    (the latter only through row 3 as printed). Vertex vectors are ordered
+    ``[x_1, y_1, x_2, ...]``.
+    """
+
+    x_increment: np.ndarray  # (n, 4) x~_{k+1} - x~_k.
+    d_s: np.ndarray  # (n, 4, 2N) d (x~_{k+1} - x~_k) / d s_k.
+    d_s_next: np.ndarray  # (n, 4, 2N) d (x~_{k+1} - x~_k) / d s_{k+1}.
+    d_nu: np.ndarray | None  # (n, 4, 6) d (x~_{k+1} - x~_k) / d nu_k; None: 0.
+
+
+def state_increment_jacobians(
+    s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None
+):
+    """:func:`state_increments` and their closed-form Jacobians.
+
+    The exact increment is ``grad_s x~(s_k) (s_{k+1} - s_k)``: its
+    derivative w.r.t. ``s_{k+1}`` is ``grad_s x~(s_k)``, and w.r.t. ``s_k``
+    the Hessians of ``log(sigma)`` and ``tan(a)`` along the step, less
+    ``grad_s x~(s_k)``. With :func:`vertex_sensitivities` they give the
+    states' derivatives w.r.t. the twists. ``g_form="paper"`` takes row 3
+    from :func:`euler_step_jacobians`.
+
+    Args:
+        s_traj, nus, Z, dt, ds_dt, g_form, motion_map: as
+            :func:`state_increments`.
+
+    Returns:
+        :class:`IncrementJacobians`.
+
+    Raises:
+        ValueError: for a degenerate polygon or a singular angle.
+    """
+    _feature_matrix(g_form)
+    increments, by_s, by_next = _exact_increments(_as_complex(s_traj), True)
+    d_s, d_s_next = by_s.view(np.float64), by_next.view(np.float64)
+    d_nu = None
+    if g_form == "paper":
+        s = np.asarray(s_traj, dtype=float)
+        jac = euler_step_jacobians(s[:-1], nus, Z, dt, ds_dt, g_form, motion_map)
+        increments[:, 2] = jac.x_increment[:, 2]
+        d_s[:, 2] = jac.dx_ds[:, 2]
+        d_s_next[:, 2] = 0.0
+        d_nu = np.zeros((increments.shape[0], 4, 6))
+        d_nu[:, 2] = jac.dx_dnu[:, 2]
+    return IncrementJacobians(increments, d_s, d_s_next, d_nu)
 
 
 class StepJacobians(NamedTuple):
@@ -335,8 +610,9 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
 
     # grad_s x~ (polygon.polygon_state_gradient), as (K, 4, N, 2).
     A, grad_A, c, E1, E2, cross = _polygon_terms(s)
-    x_next, y_next = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
-    x_prev, y_prev = np.roll(x, 1, axis=1), np.roll(y, 1, axis=1)
+    next_, previous, _ = _neighbours(N)
+    x_next, y_next = x[:, next_], y[:, next_]
+    x_prev, y_prev = x[:, previous], y[:, previous]
     T = E2 / E1
     G = np.zeros((K, 4, N, 2))
     G[:, 0, :, 0] = 1.0 / N
@@ -351,8 +627,8 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
         u_x, u_y = u[..., 0], u[..., 1]
         H_A_u = 0.5 * np.stack(
             [
-                np.roll(u_y, -1, axis=1) - np.roll(u_y, 1, axis=1),
-                np.roll(u_x, 1, axis=1) - np.roll(u_x, -1, axis=1),
+                u_y[:, next_] - u_y[:, previous],
+                u_x[:, previous] - u_x[:, next_],
             ],
             axis=-1,
         )
@@ -371,7 +647,7 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
     g = G @ B
     if g_form == "paper":
         # Row 3 as printed: [0, 0, 2/Z, 9 S_y, -9 S_x, 0] + grad log A ds_dt.
-        cross_prev = np.roll(cross, 1, axis=1)
+        cross_prev = cross[:, previous]
         dS_x = np.stack(
             [
                 cross + cross_prev + (x + x_next) * y_next - (x_prev + x) * y_prev,
