@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import platform
 import resource
 import time
@@ -263,8 +264,10 @@ def run_case(mode, N, n, dof, steps):
         if mode == "casadi":
             nu, elapsed, iters, ok = controller.solve(s, Z, x_desired, ds_dt, x)
         else:
-            nu, stats = controller.solve(s, Z, x_desired, ds_dt)
-            elapsed, iters, ok = stats.solve_time, stats.iterations, stats.success
+            # The measured x~ is an input of both sides, as in the loop.
+            nu, stats = controller.solve(s, Z, x_desired, ds_dt, x_tilde=x)
+            elapsed, ok = stats.solve_time, stats.success
+            iters = stats.iterations if mode != "ipopt" else stats.cost_evaluations
         times.append(elapsed)
         iterations.append(iters)
         failures += not ok
@@ -318,8 +321,17 @@ def main(argv=None):
     parser.add_argument(
         "--deadline-steps", type=int, default=0, help="0: skip the deadline run"
     )
+    parser.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        help="OpenBLAS threads of every process (on a loaded 2-core machine "
+        "a threaded 100 x 100 product waits tens of ms for its threads)",
+    )
     args = parser.parse_args(argv)
     modes = args.modes.split(",")
+    # The spawned processes inherit it before they import numpy.
+    os.environ["OPENBLAS_NUM_THREADS"] = str(args.blas_threads)
     context = multiprocessing.get_context("spawn")
     print(
         f"# {platform.node()} {platform.processor() or platform.machine()}, "

@@ -133,11 +133,11 @@ class VisualServoOcp:
             self._lag, self._lag_decay = None, None
         # Limits of the free components, (dof,) [m/s, rad/s].
         self.nu_max = np.asarray(config.nu_max, dtype=float)[self.free]
-        # The Gauss-Newton weights of the states' quadratic terms.
-        w = self._stage_weight
-        self._state_weights = np.zeros((n + 1, 4, 4))
-        self._state_weights[:, np.arange(4), np.arange(4)] = 2.0 * w * self._Q
-        self._state_weights[-1] = np.diag(2.0 * self._P)
+        # The Gauss-Newton weights of the states' quadratic terms, the
+        # diagonals of x~_0 .. x~_n in a row.
+        self._state_weights = np.concatenate(
+            [np.tile(2.0 * self._stage_weight * self._Q, n), 2.0 * self._P]
+        )
         self._R_diagonal = 2.0 * np.tile(self._R, n)
         self.evaluations = 0
         self._memo = []
@@ -343,9 +343,10 @@ class VisualServoOcp:
         return x_traj
 
     def _state_jacobian(self, evaluation: _Evaluation, data: OcpData):
-        """``d x~_k / d U``, ``(n + 1, n dof, 4)``, by forward sensitivities:
-        the vertices' (``model.prediction.vertex_sensitivities``) through
-        the increments' Jacobians, summed over the steps."""
+        """``d x~_k / d U`` by forward sensitivities: the vertices'
+        (``model.prediction.vertex_sensitivities``) through the increments'
+        Jacobians, summed over the steps; ``(n dof, (n + 1) 4)``, column
+        ``4 k + a`` the derivative of ``x~_k[a]``."""
         n, m = self.horizon, self.dof
         size = n * m
         config = self.config
@@ -370,13 +371,12 @@ class VisualServoOcp:
             D.reshape(n, n, m, 4)[steps, steps] += jac.d_nu[:, :, self.free].transpose(
                 0, 2, 1
             )
-        Jx = np.zeros((n + 1, size, 4))
-        np.cumsum(D, axis=0, out=Jx[1:])
+        Jx = np.zeros((size, n + 1, 4))
+        Jx[:, 1:] = D.cumsum(axis=0).transpose(1, 0, 2)
+        Jx = Jx.reshape(size, -1)
         if self._lag is not None:
             # d x~ / d U = d x~ / d(made) d(made) / dU.
-            Jx = np.einsum(
-                "kjma,ji->kima", Jx.reshape(n + 1, n, m, 4), self._lag
-            ).reshape(n + 1, size, 4)
+            Jx = (self._lag.T @ Jx.reshape(n, -1)).reshape(size, -1)
         return Jx
 
     def cost_and_gradient(self, U, data: OcpData):
@@ -390,7 +390,7 @@ class VisualServoOcp:
         if not math.isfinite(evaluation.J):
             return math.inf, np.zeros_like(U)
         Jx = self._state_jacobian(evaluation, data)
-        gradient = np.einsum("kpa,ka->p", Jx, evaluation.dJ_dx)
+        gradient = Jx @ evaluation.dJ_dx.reshape(-1)
         return evaluation.J, gradient.reshape(U.shape) + evaluation.dJ_dU
 
     def gauss_newton(self, U, data: OcpData):
@@ -411,17 +411,22 @@ class VisualServoOcp:
         if evaluation.s_traj is None:
             raise ValueError(evaluation.error)
         Jx = self._state_jacobian(evaluation, data)
-        W = self._state_weights
+        curvature = None
         if not data.relaxed:
             curvature = state_barrier_curvature(evaluation.x_traj[:-1], self.barrier)
-            if curvature.any():
-                W = W.copy()
-                W[:-1] += self._stage_weight * curvature
-        H = np.tensordot(Jx @ W, Jx, axes=([0, 2], [0, 2]))
-        H[np.diag_indices_from(H)] += self._stage_weight * (
+        if curvature is None or not curvature.any():
+            H = (Jx * self._state_weights) @ Jx.T
+        else:
+            # The barriers' curvature couples the components of a state.
+            W = np.zeros((self.horizon + 1, 4, 4))
+            W[:, np.arange(4), np.arange(4)] = self._state_weights.reshape(-1, 4)
+            W[:-1] += self._stage_weight * curvature
+            JW = np.einsum("pka,kab->pkb", Jx.reshape(Jx.shape[0], -1, 4), W)
+            H = JW.reshape(Jx.shape) @ Jx.T
+        H.flat[:: H.shape[0] + 1] += self._stage_weight * (
             self._R_diagonal + input_barrier_hessian(U, self.nu_max).reshape(-1)
         )
         if self._R_delta.size:
             H += self._delta_hessian
-        gradient = np.einsum("kpa,ka->p", Jx, evaluation.dJ_dx)
+        gradient = Jx @ evaluation.dJ_dx.reshape(-1)
         return evaluation.J, gradient + evaluation.dJ_dU.reshape(-1), H

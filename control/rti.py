@@ -58,6 +58,7 @@ class RtiSolver:
         size = ocp.horizon * ocp.dof
         self._iterations = config.rti_iterations
         self._limit = np.tile(ocp.nu_max, ocp.horizon)
+        self._zero = np.zeros(size)
         self._program = MathematicalProgram()
         self._step = self._program.NewContinuousVariables(size, "du")
         self._qp_cost = self._program.AddQuadraticCost(
@@ -95,28 +96,32 @@ class RtiSolver:
         iterations = 0
         for iterations in range(1, self._iterations + 1):
             J, gradient, H = ocp.gauss_newton(U, data)
-            H[np.diag_indices(size)] += HESSIAN_REGULARISATION * np.max(np.diag(H))
+            H.flat[:: size + 1] += HESSIAN_REGULARISATION * H.diagonal().max()
             u = U.reshape(-1)
             self._qp_cost.evaluator().UpdateCoefficients(H, gradient, 0.0, True)
             lower = -FRACTION_TO_BOUNDARY * (self._limit + u)
             upper = FRACTION_TO_BOUNDARY * (self._limit - u)
             if self._box is not None:
                 self._box.evaluator().set_bounds(lower, upper)
-            result = self._solver.Solve(self._program, np.zeros(size), self._options)
+            result = self._solver.Solve(self._program, self._zero, self._options)
             # The program's only variables are the step's.
             step = result.get_x_val()
-            if not (result.is_success() and np.all(np.isfinite(step))):
+            if not (result.is_success() and np.isfinite(step).all()):
                 return SolverOutcome(
                     U, False, iterations, f"rti: QP {result.get_solution_result()}"
                 )
             if self._box is None:
                 # Fraction to the boundary: the largest scaling of the step
                 # that keeps every component inside its (shrunk) bounds.
-                with np.errstate(divide="ignore"):
-                    room = np.where(step > 0, upper / step, lower / step)
-                step = step * min(1.0, float(np.min(room[step != 0], initial=1.0)))
+                room = np.divide(
+                    np.where(step > 0, upper, lower),
+                    step,
+                    out=np.ones(size),
+                    where=step != 0,
+                )
+                step = step * min(1.0, float(room.min()))
             slope = gradient @ step
-            if np.max(np.abs(step)) < STEP_TOLERANCE or slope >= 0.0:
+            if abs(step).max() < STEP_TOLERANCE or slope >= 0.0:
                 message = "rti: converged"
                 break
             alpha = 1.0

@@ -40,6 +40,7 @@ Two families of functions:
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pydrake.math as dmath
@@ -228,7 +229,11 @@ def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
     Returns:
         ``(L, dL)`` of shapes ``(n,)`` and ``(n, 2)``.
     """
-    rho, grad_rho = _active_fov_ratio(centroids, params)
+    c = np.atleast_2d(np.asarray(centroids, dtype=float))
+    ranges = _column_ranges(c)
+    if ranges is not None and _fov_plateau(*ranges[0], *ranges[1], params):
+        return np.ones(c.shape[0]), np.zeros_like(c)
+    rho, grad_rho = _active_fov_ratio(c, params)
     L, dL_drho = bump_and_derivative(rho)
     return L, dL_drho[:, None] * grad_rho
 
@@ -266,6 +271,9 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
     """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas;
     ``(0, 0)`` (violated) for a non-finite one."""
     sigma_bars = np.atleast_1d(np.asarray(sigma_bars, dtype=float))
+    ranges = _column_ranges(sigma_bars[:, None])
+    if ranges is not None and _area_plateau(ranges[0][0], ranges[1][0], params):
+        return np.ones(sigma_bars.shape), np.zeros(sigma_bars.shape)
     finite = np.isfinite(sigma_bars)
     sigma = np.exp(np.where(finite, sigma_bars, 0.0))
     a_min, a_max = params.area_bounds
@@ -278,22 +286,55 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
     return L, dL_drho * d_rho
 
 
+def _column_ranges(a):
+    """The column-wise minima and maxima of a non-empty 2-D float array, as
+    lists, or None when an entry is not finite."""
+    if not a.size:
+        return None
+    low, high = a.min(axis=0).tolist(), a.max(axis=0).tolist()
+    if not all(map(math.isfinite, low + high)):
+        return None
+    return low, high
+
+
+def _fov_plateau(x_low, x_high, y_low, y_high, params) -> bool:
+    """Whether every centroid within the bounds has ``rho_1 >= 1``: each
+    ratio of :func:`_active_fov_ratio` is monotone in a coordinate, so its
+    least value is at a bound, computed with the same arithmetic."""
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    gamma_x, gamma_y = params.gamma
+    return (
+        (x_low - x_min) / gamma_x >= 1.0
+        and (x_max - x_high) / gamma_x >= 1.0
+        and (y_low - y_min) / gamma_y >= 1.0
+        and (y_max - y_high) / gamma_y >= 1.0
+    )
+
+
+def _area_plateau(low, high, params) -> bool:
+    """Whether every log-area within the bounds has ``rho_2 >= 1``.
+
+    Within a few ulp of ``rho_2 = 1`` the two sides agree (``L2`` is 1 and
+    its derivatives are 0 in floats for ``rho_2 > 0.96``), so ``math.exp``
+    and ``np.exp`` may differ there.
+    """
+    a_min, a_max = params.area_bounds
+    return (math.exp(low) - a_min) / params.delta >= 1.0 and (
+        a_max - math.exp(high)
+    ) / params.delta >= 1.0
+
+
 def _on_plateau(x, params) -> bool:
     """Whether every one of ``(n, 4)`` states is finite with ``rho_1 >= 1``
     and ``rho_2 >= 1``: there ``L1 = L2 = 1``, so ``b_1 + b_2 = 2`` and its
-    derivatives are zero. The ratios are computed as
-    :func:`_active_fov_ratio` and :func:`constraint_L2_and_gradient` do."""
-    if not np.isfinite(x).all():
+    derivatives are zero."""
+    ranges = _column_ranges(x)
+    if ranges is None:
         return False
-    x_min, x_max, y_min, y_max = params.fov_bounds
-    centroids = x[:, :2]
-    if ((centroids - (x_min, y_min)) / params.gamma).min() < 1.0:
-        return False
-    if (((x_max, y_max) - centroids) / params.gamma).min() < 1.0:
-        return False
-    sigma = np.exp(x[:, 2])
-    a_min, a_max = params.area_bounds
-    return bool(np.minimum(sigma - a_min, a_max - sigma).min() / params.delta >= 1.0)
+    low, high = ranges
+    return _fov_plateau(low[0], high[0], low[1], high[1], params) and _area_plateau(
+        low[2], high[2], params
+    )
 
 
 def _barrier_b_and_gradient(x, params):
@@ -347,9 +388,10 @@ def input_barrier_and_gradient(nu, nu_max):
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
     upper, lower = m - nu, m + nu
-    if (upper > 0.0).all() and (lower > 0.0).all():  # every |nu_p| < m_p
-        value = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
-        return value, 1.0 / upper**2 - 1.0 / lower**2
+    if upper.min() > 0.0 and lower.min() > 0.0:  # every |nu_p| < m_p
+        inverse_upper, inverse_lower = 1.0 / upper, 1.0 / lower
+        value = (inverse_upper + inverse_lower - 2.0 / m).sum(axis=1)
+        return value, inverse_upper * inverse_upper - inverse_lower * inverse_lower
     inside = np.all(np.abs(nu) < m, axis=1)
     value = np.full(nu.shape[0], np.inf)
     gradient = np.zeros_like(nu)
@@ -442,7 +484,7 @@ def input_barrier_hessian(nu, nu_max):
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
     upper, lower = m - nu, m + nu
-    if (upper > 0.0).all() and (lower > 0.0).all():  # every |nu_p| < m_p
+    if upper.min() > 0.0 and lower.min() > 0.0:  # every |nu_p| < m_p
         return 2.0 / upper**3 + 2.0 / lower**3
     inside = np.all(np.abs(nu) < m, axis=1)
     hessian = np.zeros_like(nu)

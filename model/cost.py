@@ -84,7 +84,7 @@ def stage_costs_and_gradients(
     R = np.asarray(R, dtype=float)
     e = x - x_desired
     B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
-    F = np.sum(Q * e * e, axis=1) + np.sum(R * nu * nu, axis=1) + B_nu
+    F = (Q * e * e).sum(axis=1) + (R * nu * nu).sum(axis=1) + B_nu
     dF_dx = 2.0 * Q * e
     dF_dnu = 2.0 * R * nu + dB_nu
     if state_barrier_on:

@@ -173,20 +173,21 @@ MAX_CLOSED_FORM_RATE = 0.5
 @functools.lru_cache(maxsize=64)
 def _neighbours(N):
     """The next and previous vertices' indices and the weights ``c`` of
-    ``E1 = c . x`` (``c_j = [j < 2] - 2 / N``), read-only."""
+    ``E1 = c . x`` (``c_j = [j < 2] - 2 / N``), float and complex,
+    read-only."""
     index = np.arange(N)
     c = np.full(N, -2.0 / N)
     c[:2] += 1.0
-    arrays = (np.roll(index, -1), np.roll(index, 1), c)
+    arrays = (np.roll(index, -1), np.roll(index, 1), c, c.astype(complex))
     for array in arrays:
         array.flags.writeable = False
     return arrays
 
 
 @functools.lru_cache(maxsize=64)
-def _strictly_lower(n):
-    """``(n + 1, n)`` ones where ``k > j``: d s_k / d nu_j can be non-zero."""
-    mask = np.tri(n + 1, n, -1)
+def _lower_triangle(n):
+    """``(n, n)`` ones where ``k >= j``: ``s_{k+1}`` depends on ``nu_j``."""
+    mask = np.tri(n)
     mask.flags.writeable = False
     return mask
 
@@ -201,32 +202,48 @@ def _as_points(z):
     return np.ascontiguousarray(z)[..., None].view(np.float64)
 
 
-def _flow_terms(nus, Z):
-    """``phi``, ``beta`` (``(n,)`` complex, see above), ``wx`` and ``wy``
-    of ``(n, 6)`` twists, and whether the flow is affine (wx = wy = 0)."""
-    vx, vy, vz, wx, wy, wz = nus.T
-    phi = vz / Z - 1j * wz
-    beta = (-vx / Z - wy) + 1j * (wx - vy / Z)
-    return phi, beta, wx, wy, not (wx.any() or wy.any())
+@functools.lru_cache(maxsize=32)
+def _flow_matrix(Z, dt):
+    """The ``(6, 4)`` map from a twist to ``[dt phi, dt beta]`` as pairs of
+    floats (real and imaginary parts), read-only."""
+    scale = dt / Z
+    matrix = np.array(
+        [
+            [0.0, 0.0, -scale, 0.0],
+            [0.0, 0.0, 0.0, -scale],
+            [scale, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, dt],
+            [0.0, 0.0, -dt, 0.0],
+            [0.0, -dt, 0.0, 0.0],
+        ]
+    )
+    matrix.flags.writeable = False
+    return matrix
 
 
-def _closed_form_products(phi, dt):
+def _flow_terms(nus, Z, dt):
+    """``dt phi`` and ``dt beta`` (``(n,)`` complex, see above) of
+    ``(n, 6)`` twists, and whether the flow is affine (wx = wy = 0)."""
+    rate, step = (nus @ _flow_matrix(Z, dt)).view(np.complex128).T
+    return rate, step, not nus[:, 3:5].any()
+
+
+def _closed_form_products(rate):
     """``prod_{i <= k} (1 + dt phi_i)`` for every k, or None when a step
     is too large for the closed form (:data:`MAX_CLOSED_FORM_RATE`)."""
-    rate = dt * phi
-    if not np.all(np.abs(rate) <= MAX_CLOSED_FORM_RATE):
+    if not abs(rate).max() <= MAX_CLOSED_FORM_RATE:
         return None
-    return np.cumprod(1.0 + rate)
+    return (1.0 + rate).cumprod()
 
 
-def _step_matrices(phi, wx, wy, z, dt, K):
-    """``d s_{k+1} / d s_k = I + dt K D_k``, ``(n, 2N, 2N)``, with ``D_k``
+def _step_matrices(rate, nus, z, dt, K):
+    """``d s_{k+1} / d s_k = I + K dt D_k``, ``(n, 2N, 2N)``, with ``D_k``
     the point flow's (block diagonal) Jacobian at the ``(n, N)`` vertices
     ``z`` (``K = I`` for None)."""
     n, N = z.shape
     x, y = z.real, z.imag
-    a, wz = phi.real[:, None], -phi.imag[:, None]
-    wx, wy = wx[:, None], wy[:, None]
+    a, wz = rate.real[:, None], -rate.imag[:, None]
+    wx, wy = dt * nus[:, 3, None], dt * nus[:, 4, None]
     D = np.zeros((n, N, 2, N, 2))
     j = np.arange(N)
     D[:, j, 0, j, 0] = a + y * wx - 2.0 * x * wy
@@ -236,43 +253,41 @@ def _step_matrices(phi, wx, wy, z, dt, K):
     D = D.reshape(n, 2 * N, 2 * N)
     if K is not None:
         D = K @ D
-    return np.eye(2 * N) + dt * D
+    return np.eye(2 * N) + D
 
 
 def _complex_rollout(z0, nus, Z, dt, drift, K):
     """The ``(n + 1, N)`` complex vertices of :func:`vertex_rollout`."""
     n, N = nus.shape[0], z0.size
-    phi, beta, wx, wy, affine = _flow_terms(nus, Z)
-    offset = np.empty((n, N), dtype=complex)
-    offset[:] = beta[:, None]
-    if drift is not None:
-        offset += drift
+    rate, step, affine = _flow_terms(nus, Z, dt)
+    # dt (beta_k + ds_dt), (n, N) or (n, 1).
+    offset = step[:, None] if drift is None else step[:, None] + dt * drift
     z = np.empty((n + 1, N), dtype=complex)
     z[0] = z0
-    products = _closed_form_products(phi, dt) if affine and K is None else None
+    products = _closed_form_products(rate) if affine and K is None else None
     if products is not None:
-        # z_{k+1} = P_k (z_0 + sum_{i <= k} dt offset_i / P_i), with
+        # z_{k+1} = P_k (z_0 + sum_{i <= k} offset_i / P_i), with
         # P_k = prod_{i <= k} lambda_i.
-        z[1:] = products[:, None] * (
-            z0 + np.cumsum((dt / products)[:, None] * offset, axis=0)
-        )
+        z[1:] = products[:, None] * (z0 + (offset / products[:, None]).cumsum(axis=0))
         return z
+    offset = np.broadcast_to(offset, (n, N))
     if affine:
-        # s_{k+1} = M_k s_k + dt K offset_k, on the float view of z.
-        M = _step_matrices(phi, wx, wy, np.zeros((n, N), dtype=complex), dt, K)
-        c = dt * offset.view(np.float64)
+        # s_{k+1} = M_k s_k + K offset_k, on the float view of z.
+        M = _step_matrices(rate, nus, np.zeros((n, N)), dt, K)
+        c = np.ascontiguousarray(offset).view(np.float64)
         if K is not None:
             c = c @ K.T
         s = z.view(np.float64)
         for k in range(n):
             s[k + 1] = M[k] @ s[k] + c[k]
         return z
+    wx, wy = dt * nus[:, 3], dt * nus[:, 4]
     for k in range(n):
         zk = z[k]
-        w = zk * (phi[k] + (wx[k] * zk.imag - wy[k] * zk.real)) + offset[k]
+        w = zk * (rate[k] + (wx[k] * zk.imag - wy[k] * zk.real)) + offset[k]
         if K is not None:
             w = (K @ w.view(np.float64)).view(np.complex128)
-        z[k + 1] = zk + dt * w
+        z[k + 1] = zk + w
     return z
 
 
@@ -301,24 +316,25 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     return _as_points(_complex_rollout(_as_complex(s), nus, Z, dt, drift, K))
 
 
-def _interaction_columns(z, Z, components):
+def _interaction_columns(z, Z, dt, components):
     """Columns ``components`` of the interaction matrices at the ``(n, N)``
-    vertices, as ``(n, len(components), N)`` complex vertex velocities."""
+    vertices times ``dt``, as ``(n, len(components), N)`` complex vertex
+    velocities."""
     x, y = z.real, z.imag
     columns = np.empty((z.shape[0], len(components), z.shape[1]), dtype=complex)
     for index, component in enumerate(components):
         if component == 0:
-            columns[:, index] = -1.0 / Z
+            columns[:, index] = -dt / Z
         elif component == 1:
-            columns[:, index] = -1j / Z
+            columns[:, index] = -1j * dt / Z
         elif component == 2:
-            columns[:, index] = z / Z
+            columns[:, index] = (dt / Z) * z
         elif component == 3:
-            columns[:, index] = x * y + 1j * (1.0 + y * y)
+            columns[:, index] = dt * (x * y + 1j * (1.0 + y * y))
         elif component == 4:
-            columns[:, index] = -(1.0 + x * x) - 1j * (x * y)
+            columns[:, index] = dt * (-(1.0 + x * x) - 1j * (x * y))
         else:
-            columns[:, index] = -1j * z
+            columns[:, index] = -1j * dt * z
     return columns
 
 
@@ -345,18 +361,18 @@ def vertex_sensitivities(
     nus = np.asarray(nus, dtype=float)
     n, N, m = nus.shape[0], z.shape[1], len(components)
     K = _check_motion_map(motion_map, N)
-    phi, _, wx, wy, affine = _flow_terms(nus, Z)
-    columns = dt * _interaction_columns(z[:-1], Z, components)
-    products = _closed_form_products(phi, dt) if affine and K is None else None
+    rate, _, affine = _flow_terms(nus, Z, dt)
+    columns = _interaction_columns(z[:-1], Z, dt, components)
+    products = _closed_form_products(rate) if affine and K is None else None
     if products is not None:
-        scale = np.concatenate([[1.0], products])[:, None] / products[None, :]
-        scale *= _strictly_lower(n)
-        Phi = scale[:, :, None, None] * columns[None]
+        scale = np.zeros((n + 1, n), dtype=complex)
+        scale[1:] = products[:, None] / products * _lower_triangle(n)
+        Phi = scale[:, :, None, None] * columns
         return Phi.view(np.float64)
     B = columns.view(np.float64)
     if K is not None:
         B = B @ K.T
-    M = _step_matrices(phi, wx, wy, z[:-1], dt, K)
+    M = _step_matrices(rate, nus, z[:-1], dt, K)
     Phi = np.zeros((n + 1, n, m, 2 * N))
     for k in range(n):
         Phi[k + 1, :k] = Phi[k, :k] @ M[k].T
@@ -367,7 +383,7 @@ def vertex_sensitivities(
 def _polygon_terms(s):
     """Area, angle terms and their gradients for a ``(K, N, 2)`` batch."""
     K, N, _ = s.shape
-    next_, previous, c = _neighbours(N)
+    next_, previous, c, _ = _neighbours(N)
     x, y = s[..., 0], s[..., 1]
     x_next, y_next = x[:, next_], y[:, next_]
     x_prev, y_prev = x[:, previous], y[:, previous]
@@ -381,6 +397,8 @@ def _polygon_terms(s):
 
 def _check_polygons(A, E1):
     """Raises for a degenerate polygon or a singular angle at any step."""
+    if abs(A).min() > MIN_AREA and abs(E1).min() > TAN_DENOMINATOR_TOLERANCE:
+        return
     bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
     if np.any(bad):
         k = int(np.argmax(bad))
@@ -409,39 +427,37 @@ def _exact_increments(z, jacobians):
     and ``s_{k+1}`` as ``(n, 4, N)`` complex functionals (else None)."""
     zs, delta = z[:-1], z[1:] - z[:-1]
     n, N = zs.shape
-    next_, previous, c = _neighbours(N)
-    z_next, z_prev = zs[:, next_], zs[:, previous]
-    A = 0.5 * np.sum((zs.conj() * z_next).imag, axis=1)
-    E = zs @ c
+    next_, previous, c, c_complex = _neighbours(N)
+    z_next = zs[:, next_]
+    A = 0.5 * (zs.conj() * z_next).imag.sum(axis=1)
+    E = zs @ c_complex
     E1 = E.real
     _check_polygons(A, E1)
     T = E.imag / E1
-    epsilon = delta @ c
+    epsilon = delta @ c_complex
     # d A = Re(conj(a) . dz) with a = -i (z_{j+1} - z_{j-1}) / 2.
-    area_gradient = -0.5j * (z_next - z_prev)
-    area_change = np.sum((area_gradient.conj() * delta).real, axis=1)
+    area_gradient = -0.5j * (z_next - zs[:, previous])
+    log_area_change = (area_gradient.conj() * delta).real.sum(axis=1) / A
     increments = np.empty((n, 4))
-    increments[:, :2] = (np.sum(delta, axis=1) / N)[:, None].view(np.float64)
-    increments[:, 2] = area_change / A
+    increments[:, :2] = (delta.sum(axis=1) / N)[:, None].view(np.float64)
+    increments[:, 2] = log_area_change
     increments[:, 3] = (epsilon.imag - T * epsilon.real) / E1
     if not jacobians:
         return increments, None, None
-    # Row 3: x~_4 increment (eps_2 - T eps_1) / E1 with eps = c . delta.
+    # Row 4: the increment (eps_2 - T eps_1) / E1 with eps = c . delta.
     by_next = np.empty((n, 4, N), dtype=complex)
     by_next[:, 0] = 1.0 / N
     by_next[:, 1] = 1j / N
     by_next[:, 2] = area_gradient / A[:, None]
     by_next[:, 3] = ((-T + 1j) / E1)[:, None] * c
     # d/d s_k with delta held: the Hessians of A and of E2 / E1 along delta.
-    curvature = np.zeros((n, 4, N), dtype=complex)
-    curvature[:, 2] = (
-        0.5j * (delta[:, previous] - delta[:, next_])
-        - (area_change / A)[:, None] * area_gradient
-    ) / A[:, None]
-    curvature[:, 3] = (
-        (2.0 * T * epsilon.real - epsilon.imag) - 1j * epsilon.real
-    )[:, None] * (c / (E1 * E1)[:, None])
-    return increments, curvature - by_next, by_next
+    by_s = -by_next
+    by_s[:, 2] += (0.5j / A)[:, None] * (
+        delta[:, previous] - delta[:, next_]
+    ) - log_area_change[:, None] * by_next[:, 2]
+    row = (2.0 * T * epsilon.real - epsilon.imag) - 1j * epsilon.real
+    by_s[:, 3] += (row / (E1 * E1))[:, None] * c
+    return increments, by_s, by_next
 
 
 def _paper_log_area_increment(s, nus, Z, dt, ds_dt, motion_map):
@@ -610,7 +626,7 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
 
     # grad_s x~ (polygon.polygon_state_gradient), as (K, 4, N, 2).
     A, grad_A, c, E1, E2, cross = _polygon_terms(s)
-    next_, previous, _ = _neighbours(N)
+    next_, previous, _, _ = _neighbours(N)
     x_next, y_next = x[:, next_], y[:, next_]
     x_prev, y_prev = x[:, previous], y[:, previous]
     T = E2 / E1
