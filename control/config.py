@@ -173,8 +173,12 @@ class MpcConfig:
     solver: str = "ipopt"
     # Iteration cap of IPOPT / SNOPT [iterations].
     max_iterations: int = 200
-    # Wall-time cap of the IPOPT / SNOPT solve [s].
+    # Wall-time cap of the IPOPT / SNOPT solve when not deterministic [s].
     max_solve_time: float = 0.04
+    # IPOPT / SNOPT stop by max_iterations alone, so that a seed reproduces
+    # a run on any machine at any load; false also stops them at
+    # max_solve_time (a real-time cap, whose results depend on the load).
+    deterministic: bool = True
     # Convergence tolerance of IPOPT (tol) and SNOPT (optimality) [-].
     tolerance: float = 1e-6
     # Gauss-Newton QP iterations a solve in "rti" mode [iterations].
@@ -238,10 +242,12 @@ class MpcConfig:
                 "MpcConfig.actuation_time_constant must be finite and "
                 f"non-negative, got {value!r}"
             )
-        if not isinstance(self.recovery, bool):
-            raise ValueError(
-                f"MpcConfig.recovery must be true or false, got {self.recovery!r}"
-            )
+        for name in ("recovery", "deterministic"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"MpcConfig.{name} must be true or false, got "
+                    f"{getattr(self, name)!r}"
+                )
         nu_max = np.asarray(self.nu_max, dtype=float)
         if nu_max.shape != (6,) or not np.all(np.isfinite(nu_max) & (nu_max > 0)):
             raise ValueError(

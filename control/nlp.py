@@ -3,10 +3,23 @@
 The program is built once: one cost over the plan, whose value and
 gradient are the OCP's (:meth:`control.ocp.VisualServoOcp.cost_and_gradient`,
 vectorised numpy) and reach Drake as one ``AutoDiffXd`` (no ``AutoDiffXd``
-arithmetic in Python), and box bounds at the twist limits. The variables
-are ``sqrt(R) nu``: the cost's curvature is then of one order in every
-direction, which the limited-memory Hessian of Drake's IPOPT needs. IPOPT
-is the reference the real-time iterations are checked against.
+arithmetic in Python). IPOPT is the reference the real-time iterations are
+checked against.
+
+Drake's IPOPT has only a limited-memory Hessian, and its iterations (not
+the cost) took most of a solve. So each solve changes variables: the plan
+is ``U = U_0 + S v`` with ``S = L^{-T}`` and ``L L' = H`` the Gauss-Newton
+Hessian at the warm start ``U_0`` (:meth:`~control.ocp.VisualServoOcp.gauss_newton`),
+so that the cost's curvature in ``v`` is the identity near the start, where
+the limited-memory Hessian begins. A box on ``U`` would be a dense linear
+constraint on ``v``; there is none: the input barrier ``B_nu`` of the cost
+is infinite at the twist limits (so they are never active at the optimum,
+as for the real-time iterations' Newton step), and the solvers' line
+searches step back from an infinite cost.
+
+With ``MpcConfig.deterministic`` the solvers stop by ``max_iterations``
+alone, so that a run is the same on any machine; otherwise also at the
+wall time ``max_solve_time``.
 """
 
 import numpy as np
@@ -28,26 +41,25 @@ def _solver_and_options(config: MpcConfig):
             ("acceptable_tol", 1e3 * config.tolerance),
             ("acceptable_iter", 5),
             ("max_iter", int(config.max_iterations)),
-            ("max_wall_time", float(config.max_solve_time)),
-            ("mu_strategy", "adaptive"),
-            ("mu_init", 1e-3),
+            # The variables are scaled by the Gauss-Newton Hessian already.
+            ("nlp_scaling_method", "none"),
             ("limited_memory_max_history", 10),
             ("limited_memory_initialization", "scalar2"),
-            ("bound_relax_factor", 0.0),
-            ("bound_push", 1e-6),
-            ("bound_frac", 1e-6),
             ("print_level", 0),
             ("sb", "yes"),
         ):
             options.SetOption(solver_id, key, value)
+        if not config.deterministic:
+            options.SetOption(solver_id, "max_wall_time", float(config.max_solve_time))
         return IpoptSolver(), options
     solver_id = SnoptSolver.id()
     for key, value in (
         ("Major iterations limit", int(config.max_iterations)),
         ("Major optimality tolerance", config.tolerance),
-        ("Time limit", float(config.max_solve_time)),
     ):
         options.SetOption(solver_id, key, value)
+    if not config.deterministic:
+        options.SetOption(solver_id, "Time limit", float(config.max_solve_time))
     return SnoptSolver(), options
 
 
@@ -60,33 +72,46 @@ class NlpSolver:
 
     def __init__(self, ocp: VisualServoOcp):
         self._ocp = ocp
-        n = ocp.horizon
+        size = ocp.horizon * ocp.dof
         self._data: OcpData | None = None
-        self._scale = np.tile(1.0 / np.sqrt(np.asarray(ocp.config.R, float)), n)
+        # U = start + map v, set by each solve.
+        self._start = np.zeros(size)
+        self._map = np.eye(size)
         self._program = MathematicalProgram()
-        self._u = self._program.NewContinuousVariables(n * ocp.dof, "u")
-        self._program.AddCost(self._Cost, self._u)
-        limit = np.tile(ocp.nu_max, n) / self._scale
-        self._program.AddBoundingBoxConstraint(-limit, limit, self._u)
+        self._v = self._program.NewContinuousVariables(size, "v")
+        self._program.AddCost(self._Cost, self._v)
         self._solver, self._options = _solver_and_options(ocp.config)
         self._is_ipopt = ocp.config.solver == "ipopt"
 
-    def _Cost(self, u):
+    def _plan(self, v):
+        """The ``(n, dof)`` plan of the variables ``v``."""
+        return (self._start + self._map @ v).reshape(self._ocp.horizon, -1)
+
+    def _Cost(self, v):
         """The NLP cost for Drake: floats in, ``AutoDiffXd`` out."""
-        n = self._ocp.horizon
-        if u.dtype != object:
-            return self._ocp.cost((u * self._scale).reshape(n, -1), self._data)
-        U = (ExtractValue(u).reshape(-1) * self._scale).reshape(n, -1)
-        J, gradient = self._ocp.cost_and_gradient(U, self._data)
-        return AutoDiffXd(J, (gradient.reshape(-1) * self._scale) @ ExtractGradient(u))
+        if v.dtype != object:
+            return self._ocp.cost(self._plan(v), self._data)
+        J, gradient = self._ocp.cost_and_gradient(
+            self._plan(ExtractValue(v).reshape(-1)), self._data
+        )
+        return AutoDiffXd(J, (gradient.reshape(-1) @ self._map) @ ExtractGradient(v))
 
     def solve(self, U0, data: OcpData) -> SolverOutcome:
-        """Solves from the warm start ``U0``."""
+        """Solves from the warm start ``U0`` (inside the barriers).
+
+        Raises:
+            ValueError: if the polygon degenerates along ``U0``.
+            numpy.linalg.LinAlgError: if the Gauss-Newton Hessian at ``U0``
+                is not positive definite in floats.
+        """
         self._data = data
+        H = self._ocp.gauss_newton(U0, data)[2]
+        self._map = np.linalg.inv(np.linalg.cholesky(H)).T
+        self._start = U0.reshape(-1).copy()
         result = self._solver.Solve(
-            self._program, U0.reshape(-1) / self._scale, self._options
+            self._program, np.zeros(self._start.size), self._options
         )
-        U = (result.GetSolution(self._u) * self._scale).reshape(U0.shape)
+        U = self._plan(result.GetSolution(self._v))
         details = result.get_solver_details()
         if self._is_ipopt:
             message = details.ConvertStatusToString()

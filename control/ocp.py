@@ -141,6 +141,9 @@ class VisualServoOcp:
         self._R_diagonal = 2.0 * np.tile(self._R, n)
         self.evaluations = 0
         self._memo = []
+        # (x_desired's bytes, b_1 + b_2 and its gradient there) of the last
+        # goal: the goal seldom changes between control steps.
+        self._desired_barrier = None
 
     # ------------------------------------------------------------ data
 
@@ -181,7 +184,11 @@ class VisualServoOcp:
             x_tilde = np.asarray(x_tilde, dtype=float)
             if x_tilde.shape != (4,) or not np.all(np.isfinite(x_tilde)):
                 raise ValueError(f"x_tilde must be 4 finite numbers, got {x_tilde!r}")
-        b, db = barrier_sum_and_gradient(x_desired, self.barrier)
+        key = x_desired.tobytes()
+        if self._desired_barrier is None or self._desired_barrier[0] != key:
+            b, db = barrier_sum_and_gradient(x_desired, self.barrier)
+            self._desired_barrier = (key, b, db)
+        _, b, db = self._desired_barrier
         if not np.isfinite(b[0]):
             raise ValueError(
                 f"x_desired = {x_desired!r} violates the barrier constraints"

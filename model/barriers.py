@@ -231,7 +231,7 @@ def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
     """
     c = np.atleast_2d(np.asarray(centroids, dtype=float))
     ranges = _column_ranges(c)
-    if ranges is not None and _fov_plateau(*ranges[0], *ranges[1], params):
+    if ranges is not None and _fov_plateau(*ranges, params):
         return np.ones(c.shape[0]), np.zeros_like(c)
     rho, grad_rho = _active_fov_ratio(c, params)
     L, dL_drho = bump_and_derivative(rho)
@@ -297,17 +297,18 @@ def _column_ranges(a):
     return low, high
 
 
-def _fov_plateau(x_low, x_high, y_low, y_high, params) -> bool:
-    """Whether every centroid within the bounds has ``rho_1 >= 1``: each
-    ratio of :func:`_active_fov_ratio` is monotone in a coordinate, so its
-    least value is at a bound, computed with the same arithmetic."""
+def _fov_plateau(low, high, params) -> bool:
+    """Whether every centroid within ``low = [x, y]`` and ``high`` has
+    ``rho_1 >= 1``: each ratio of :func:`_active_fov_ratio` is monotone in
+    a coordinate, so its least value is at a bound, computed with the same
+    arithmetic."""
     x_min, x_max, y_min, y_max = params.fov_bounds
     gamma_x, gamma_y = params.gamma
     return (
-        (x_low - x_min) / gamma_x >= 1.0
-        and (x_max - x_high) / gamma_x >= 1.0
-        and (y_low - y_min) / gamma_y >= 1.0
-        and (y_max - y_high) / gamma_y >= 1.0
+        (low[0] - x_min) / gamma_x >= 1.0
+        and (x_max - high[0]) / gamma_x >= 1.0
+        and (low[1] - y_min) / gamma_y >= 1.0
+        and (y_max - high[1]) / gamma_y >= 1.0
     )
 
 
@@ -332,9 +333,7 @@ def _on_plateau(x, params) -> bool:
     if ranges is None:
         return False
     low, high = ranges
-    return _fov_plateau(low[0], high[0], low[1], high[1], params) and _area_plateau(
-        low[2], high[2], params
-    )
+    return _fov_plateau(low, high, params) and _area_plateau(low[2], high[2], params)
 
 
 def _barrier_b_and_gradient(x, params):

@@ -84,9 +84,9 @@ def stage_costs_and_gradients(
     R = np.asarray(R, dtype=float)
     e = x - x_desired
     B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
-    F = (Q * e * e).sum(axis=1) + (R * nu * nu).sum(axis=1) + B_nu
-    dF_dx = 2.0 * Q * e
-    dF_dnu = 2.0 * R * nu + dB_nu
+    F = (e * e) @ Q + (nu * nu) @ R + B_nu
+    dF_dx = (2.0 * Q) * e
+    dF_dnu = (2.0 * R) * nu + dB_nu
     if state_barrier_on:
         if desired_barrier is None:
             b_des, db_des = barrier_sum_and_gradient(x_desired, barrier)
