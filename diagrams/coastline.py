@@ -40,7 +40,7 @@ from systems.contour_source import EvolvingContourSource
 from systems.level_camera_twist import LevelCameraTwist
 from systems.quadrotor_plant import QuadrotorPlant
 from systems.vs_nmpc import VisualServoMpcSystem
-from vision.contours import contour_at, num_contour_points
+from vision.contours import contour_at, num_contour_points, waterline_at
 from vision.rendering import GroundRenderer
 from vision.tracking import ContourFeatureTracker, FeatureFrame
 
@@ -86,7 +86,8 @@ def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario) -> FeatureFrame:
 
     The desired view: a straight, calm coast straight up the image (the
     drone's heading along the shore), the waterline ``waterline_offset``
-    from the image centre, the sea on the image's left, seen level from
+    from the image centre, the sea on the image's left (on its right over
+    a shoreline file, whose sea is on the right of travel), seen level from
     ``altitude``. Rendering that view with the camera's intrinsics and
     extracting it with the believed ones gives x~_des in the extractor's
     own conventions (vertex mean, reference vertices).
@@ -95,9 +96,12 @@ def DesiredCoastlineFrame(scenario: CoastlineTrackingScenario) -> FeatureFrame:
         ValueError: naming ``altitude`` and ``waterline_offset`` if that
             view shows no features.
     """
+    # A straight coast along W's -x has its sea at y < 0, on the right of
+    # a drone heading along +x.
     straight = dataclasses.replace(
         scenario.coastline,
-        direction=0.0,
+        shoreline_file="",
+        direction=0.0 if scenario.coastline.sea_on_left else math.pi,
         center_W=[0.0, 0.0],
         waves=[],
         shape_amplitude=0.0,
@@ -125,29 +129,47 @@ def DesiredCoastlineFeatures(scenario: CoastlineTrackingScenario) -> np.ndarray:
 
 
 def InitialCoastlineState(scenario: CoastlineTrackingScenario) -> np.ndarray:
-    """The plant's initial state: over the shore at ``initial_along_shore``,
-    ``initial_lateral_error`` landward of the desired view, yawed by
-    ``initial_yaw_error`` from the shore's mean direction, level, flying
-    forward at ``forward_speed`` (the run starts in flight, as the paper's
-    do)."""
+    """The plant's initial state: over the shore, ``initial_lateral_error``
+    landward of the desired view, yawed by ``initial_yaw_error`` from the
+    shore's direction, level, flying forward at ``forward_speed`` (the run
+    starts in flight, as the paper's do).
+
+    Over the generated coast, the start is at ``initial_along_shore`` from
+    its centre; over a shoreline file, above its first point, heading along
+    it.
+    """
     coastline = _seeded_coastline(scenario)
-    points, _ = contour_at(coastline, 0.0)
-    waterline = points[: coastline.num_waterline_points, :2]
-    tangent = np.array([math.cos(coastline.direction), math.sin(coastline.direction)])
-    normal = np.array([-tangent[1], tangent[0]])
-    center = np.asarray(coastline.center_W, dtype=float)
-    along = (waterline - center) @ tangent
-    i = int(np.argmin(np.abs(along - scenario.initial_along_shore)))
-    offset = float((waterline[i] - center) @ normal)
-    lateral = (
-        offset
-        + scenario.waterline_offset * scenario.altitude
+    waterline = waterline_at(coastline, 0.0)
+    if coastline.shoreline_file:
+        # At the file's first point, abscissa 0 (between two samples).
+        def at_start(values):
+            return np.array(
+                [np.interp(0.0, waterline.abscissa, column) for column in values.T]
+            )
+
+        point = at_start(waterline.points)
+        tangent = at_start(waterline.tangents)
+        tangent /= np.linalg.norm(tangent)
+        normal = np.array([tangent[1], -tangent[0]])  # the sea on the right
+    else:
+        i = int(np.argmin(np.abs(waterline.abscissa - scenario.initial_along_shore)))
+        point = waterline.points[i]
+        # Along the generated coast's mean direction.
+        tangent = np.array(
+            [math.cos(coastline.direction), math.sin(coastline.direction)]
+        )
+        normal = np.array([-tangent[1], tangent[0]])
+    # The desired view puts the waterline at image x = waterline_offset,
+    # the drone seaward of it if the sea is on the image's left.
+    side = 1.0 if coastline.sea_on_left else -1.0
+    seaward = (
+        side * scenario.waterline_offset * scenario.altitude
         - scenario.initial_lateral_error
     )
-    p = center + along[i] * tangent + lateral * normal
+    p = point + seaward * normal
     state = np.zeros(12)
     state[:3] = [p[0], p[1], scenario.altitude]
-    state[5] = coastline.direction + scenario.initial_yaw_error
+    state[5] = math.atan2(tangent[1], tangent[0]) + scenario.initial_yaw_error
     state[6:8] = scenario.forward_speed * np.array(
         [math.cos(state[5]), math.sin(state[5])]
     )

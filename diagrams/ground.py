@@ -23,7 +23,7 @@ from pydrake.geometry import (
 )
 from pydrake.math import RigidTransform, RotationMatrix
 
-from vision.contours import CoastlineConfig, contour_at
+from vision.contours import CoastlineConfig, shoreline_extent, waterline_at
 
 __all__ = ["AddCoastlineGround", "AddPlainGround", "write_sea_obj"]
 
@@ -33,11 +33,16 @@ _FIELD_RGBA = [0.42, 0.5, 0.38, 1.0]
 
 
 def write_sea_obj(config: CoastlineConfig, path: pathlib.Path, z: float = 0.0):
-    """Writes the sea at ``t = 0`` as a triangulated OBJ; returns ``path``."""
-    points, _ = contour_at(config, 0.0)
-    waterline = points[:-2, :2]
-    direction = np.array([np.cos(config.direction), np.sin(config.direction)])
-    normal = np.array([-direction[1], direction[0]])
+    """Writes the sea at ``t = 0`` as a triangulated OBJ; returns ``path``.
+
+    A strip from the waterline out to sea along the normal of the shore's
+    chord, as wide as half ``sea_extent``.
+    """
+    waterline = waterline_at(config, 0.0).points
+    if not config.sea_on_left:
+        waterline = waterline[::-1]  # the sea on the left of the strip
+    chord = waterline[-1] - waterline[0]
+    normal = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
     far = waterline + (config.sea_extent * 0.5) * normal
     vertices = np.vstack([waterline, far])
     n = waterline.shape[0]
@@ -74,13 +79,13 @@ def AddCoastlineGround(
     directory = pathlib.Path(directory or tempfile.mkdtemp(prefix="vs_nmpc_ground_"))
     directory.mkdir(parents=True, exist_ok=True)
     source_id = scene_graph.RegisterSource("ground")
-    center = np.asarray(config.center_W, dtype=float)
-    size = config.length + config.sea_extent
+    center, direction, length = shoreline_extent(config)
+    size = length + config.sea_extent
     _anchor(
         scene_graph,
         source_id,
         RigidTransform(
-            RotationMatrix.MakeZRotation(config.direction),
+            RotationMatrix.MakeZRotation(direction),
             [center[0], center[1], -0.35],
         ),
         Box(size, size, 0.1),

@@ -233,7 +233,20 @@ def _check_seeds(tree: dict, scenario: SensingAndControlConfig, origin: str):
             )
 
 
-def _load_document(scenario: SensingAndControlConfig, text: str, origin: str):
+def _resolve_files(tree: dict, base: pathlib.Path):
+    """Makes the tree's relative file names absolute, from ``base``."""
+    coastline = tree.get("coastline")
+    if isinstance(coastline, dict) and coastline.get("shoreline_file"):
+        path = pathlib.Path(str(coastline["shoreline_file"])).expanduser()
+        coastline["shoreline_file"] = str((base / path).resolve())
+
+
+def _load_document(
+    scenario: SensingAndControlConfig,
+    text: str,
+    origin: str,
+    base: pathlib.Path | None = None,
+):
     tree = _parse(text, origin)
     if tree is None:
         return scenario
@@ -241,6 +254,7 @@ def _load_document(scenario: SensingAndControlConfig, text: str, origin: str):
         tree, type(scenario), f"{type(scenario).__name__} ({origin})"
     )
     _check_seeds(tree, scenario, origin)
+    _resolve_files(tree, base or pathlib.Path.cwd())
     return yaml_load_typed(data=yaml.safe_dump(tree), defaults=scenario)
 
 
@@ -334,6 +348,9 @@ def LoadScenario(
         scenario_type: ``CoastlineTrackingScenario`` or
             ``DeformableTargetScenario`` (:mod:`diagrams.scenarios`).
 
+    A relative ``coastline.shoreline_file`` is taken from the scenario
+    file's folder (from the working folder in ``data``) and kept absolute.
+
     Raises:
         ValueError: naming the field, for an unknown key, a value of the
             wrong type or out of range, a size beyond :data:`SIZE_LIMITS`,
@@ -352,7 +369,7 @@ def LoadScenario(
             text = path.read_text()
         except (OSError, UnicodeDecodeError) as error:
             raise ValueError(f"scenario file {str(path)!r}: {error}") from None
-        scenario = _load_document(scenario, text, str(path))
+        scenario = _load_document(scenario, text, str(path), path.parent)
     for document in [data] if isinstance(data, str) else data or []:
         scenario = _load_document(scenario, document, "overrides")
     _check_sizes(scenario)

@@ -333,7 +333,9 @@ class CoastlineTrackingScenario(SensingAndControlConfig):
     altitude: float = 15.0  # initial and desired height above the water [m]
     waterline_offset: float = 0.0  # desired waterline image x [normalized]
     forward_speed: float = 1.5  # feed-forward along the coast [m/s]
-    initial_along_shore: float = -60.0  # start, along the shore from centre [m]
+    # Start along the generated shore from its centre [m]; a shoreline
+    # file starts at its first point.
+    initial_along_shore: float = -60.0
     initial_lateral_error: float = 5.0  # start, landward of the goal [m]
     initial_yaw_error: float = 0.3  # start, yaw from the shore's direction [rad]
     wind_W: list[float] = dataclasses.field(

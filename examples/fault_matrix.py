@@ -65,6 +65,7 @@ from diagrams.scenarios import CoastlineTrackingScenario
 from diagrams.simulation import RunScenario
 from model.status import FeatureStatus
 from systems.image_faults import FrameFault, ImageFaultSchedule
+from vision.contours import shoreline_extent
 
 COLUMNS = (
     "fault", "level", "seed", "completed", "success", "fov_violations",
@@ -452,8 +453,12 @@ def main(argv=None):
         duration = 8.0 if args.quick else 20.0
     seeds = args.seeds[:1] if args.quick else args.seeds
     base = _load(args.scenario, seeds[0], duration, args.set, [])
-    direction = base.coastline.direction
-    levels = fault_levels(duration, [-math.sin(direction), math.cos(direction)])
+    # The wind blows from the sea along the normal of the shore's chord.
+    _, direction, _ = shoreline_extent(base.coastline)
+    side = 1.0 if base.coastline.sea_on_left else -1.0
+    levels = fault_levels(
+        duration, [-side * math.sin(direction), side * math.cos(direction)]
+    )
     if args.faults:
         unknown = sorted(set(args.faults) - set(levels))
         if unknown:

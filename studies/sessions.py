@@ -37,7 +37,7 @@ from diagrams.scenarios import (
     SensingAndControlConfig,
 )
 from diagrams.simulation import RunScenario, SimulationResult
-from vision.contours import contour_at
+from vision.contours import waterline_at
 
 __all__ = [
     "DIAGRAMS",
@@ -319,18 +319,14 @@ def _error_metrics(result: SimulationResult) -> dict:
 
 def _shore_tangents(scenario, xy):
     """The unit tangents of the waterline (at rest: no waves, no tide),
-    oriented along the shore's direction, at the point nearest each of the
+    along the direction of travel, at the point nearest each of the
     ``(K, 2)`` positions."""
-    calm = dataclasses.replace(
-        scenario.coastline, seed=scenario.seed, waves=[], tide_amplitude=0.0
-    )
-    waterline = contour_at(calm, 0.0)[0][: calm.num_waterline_points, :2]
-    direction = np.gradient(waterline, axis=0)
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    coastline = dataclasses.replace(scenario.coastline, seed=scenario.seed)
+    waterline = waterline_at(coastline, 0.0)
     nearest = np.argmin(
-        np.sum((xy[:, None, :] - waterline[None, :, :]) ** 2, axis=2), axis=1
+        np.sum((xy[:, None, :] - waterline.rest[None, :, :]) ** 2, axis=2), axis=1
     )
-    return direction[nearest]
+    return waterline.tangents[nearest]
 
 
 def _vehicle_metrics(result: SimulationResult, scenario) -> dict:

@@ -73,23 +73,28 @@ def test_coastline_run_keeps_the_sea_in_view_and_converges(coastline_run):
     scenario, _, result = coastline_run
     assert result.termination == "completed"
     assert result.summary["simulated_time"] == pytest.approx(12.0)
-    # The sea stays in view: features in (almost) every frame, the normal
-    # status of a coastline is PARTIAL, and the barriers are never reached.
-    after_start = result.times > 0.2
-    assert np.all(np.isin(result.status[after_start], [FeatureStatus.PARTIAL]))
+    # The sea stays in view: the normal status of a coastline is PARTIAL.
+    # In the first second the drone banks hard (up to ~17 degrees) to take
+    # up the 5 m and the yaw, and a few frames are DEGENERATE (the tilted
+    # image does not cover the level window; the NMPC holds its plan).
+    # The barriers are never reached.
+    settled = result.times > 1.5
+    assert np.all(result.status[settled] == FeatureStatus.PARTIAL)
+    assert np.mean(result.status == FeatureStatus.PARTIAL) > 0.9
     assert result.summary["min_L1"] > 0.5
     assert result.summary["min_L2"] > 0.5
-    # The NMPC solved nearly every step.
-    assert np.mean(result.mpc_stats[:, 0]) > 0.95
+    # The NMPC solved every step it had features for.
+    has_features = result.status == FeatureStatus.PARTIAL
+    assert np.all(result.mpc_stats[has_features & settled, 0] == 1.0)
     e = result.errors
-    early = (result.times > 0.1) & (result.times < 2.0)
+    first = int(np.flatnonzero(np.isfinite(e.centroid_u))[0])
     late = result.times > 8.0
-    assert _mean_abs(e.centroid_u, late) < 0.5 * _mean_abs(e.centroid_u, early)
-    assert _mean_abs(e.angle, late) < 0.5 * _mean_abs(e.angle, early)
-    # Bounds on the last third (measured: 10.8 px, 0.16, 0.94 deg).
-    assert result.summary["tail_mean_abs_centroid_u"] < 25.0
-    assert result.summary["tail_mean_abs_area"] < 0.3
-    assert result.summary["tail_mean_abs_angle"] < 4.0
+    assert _mean_abs(e.centroid_u, late) < 0.2 * abs(e.centroid_u[first])
+    assert _mean_abs(e.angle, late) < 0.5 * abs(e.angle[first])
+    # Bounds on the last third (measured: 3.8 px, 0.05, 1.5 deg).
+    assert result.summary["tail_mean_abs_centroid_u"] < 10.0
+    assert result.summary["tail_mean_abs_area"] < 0.15
+    assert result.summary["tail_mean_abs_angle"] < 3.0
     # It flew along the coast, at its altitude.
     path = result.vehicle_state
     assert path[-1, 0] - path[0, 0] > 12.0

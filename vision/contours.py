@@ -7,11 +7,13 @@ time ``t`` is a pure function of ``(config, t)``:
 world W (a closed polygon, ``M`` fixed per scenario) and their velocity.
 
 - :class:`CoastlineConfig`: a shoreline of realistic shape over hundreds of
-  metres (a seeded, fractal sum of sinusoids along a mean direction), with
-  travelling waves and a slow tide moving the waterline. The waterline is an
-  open curve; the tracked region is the sea, so the polygon is the waterline
+  metres (a seeded, fractal sum of sinusoids along a mean direction, or a
+  polyline read from a CSV file), with travelling waves and a slow tide
+  moving the waterline along its local normals. The waterline is an open
+  curve; the tracked region is the sea, so the polygon is the waterline
   closed by two far-off corners on the sea side, big enough that the camera
-  always sees it filled.
+  always sees it filled. :func:`waterline_at` gives the waterline itself,
+  in the order of travel, with its tangents and sea-side normals.
 - :class:`DeformableTargetConfig`: a closed, star-shaped blob whose outline
   deforms (time-varying shape harmonics), rotates, translates and grows or
   shrinks. :data:`DEFORMABLE_TARGET_PRESETS` names five of them.
@@ -22,15 +24,22 @@ derivative of :func:`contour_at` in time.
 """
 
 import dataclasses
+import functools
 import math
+import pathlib
 
 import numpy as np
+from scipy import interpolate
 
 from model._validation import require
 
 __all__ = [
     "WaveTrain",
     "CoastlineConfig",
+    "Waterline",
+    "read_shoreline_file",
+    "waterline_at",
+    "shoreline_extent",
     "DeformableTargetConfig",
     "DEFORMABLE_TARGET_PRESETS",
     "deformable_target_preset",
@@ -77,13 +86,25 @@ def _default_waves():
 
 @dataclasses.dataclass
 class CoastlineConfig:
-    """A shoreline with waves and tide; the sea is on its left.
+    """A shoreline with waves and tide.
 
-    The mean shoreline passes through ``center_W`` along ``direction`` (the
-    tangent ``t = [cos, sin]`` in W); the sea lies along the normal ``n =
-    [-sin, cos]`` (left of ``t``). The waterline is ``p(xi) = center_W + xi t
-    + d(xi, t) n`` for ``xi`` in ``[-length/2, length/2]``, with ``d`` the sum
-    of a static fractal shape, the wave trains and the tide.
+    Generated (``shoreline_file`` empty): the mean shoreline passes through
+    ``center_W`` along ``direction`` (the tangent ``t = [cos, sin]`` in W);
+    the sea lies along the normal ``n = [-sin, cos]`` (left of ``t``). The
+    waterline is ``p(xi) = center_W + xi t + d(xi, t) n`` for ``xi`` in
+    ``[-length/2, length/2]``, with ``d`` the sum of a static fractal shape,
+    the wave trains and the tide.
+
+    From a file: ``shoreline_file`` is a CSV with the header ``x_m,y_m`` and
+    one point per row in W [m], in the direction of travel, with the land on
+    the left of it (so the sea on its right). Sparse points are fine (one
+    every 10-20 m): the source passes a cubic spline through them and
+    resamples it at ``num_waterline_points`` points equally spaced in arc
+    length, the shore running on straight for 100 m past each end (a camera
+    over the first point sees a shore, not its end). The waves and the tide
+    move each point along the curve's local sea-side normal, ``xi`` being
+    the arc length from the first point; ``center_W``, ``direction``,
+    ``length`` and the ``shape_*`` fields are not used.
     """
 
     seed: int = 0  # seeds the shape's amplitudes and phases, and the waves'
@@ -103,12 +124,26 @@ class CoastlineConfig:
     tide_amplitude: float = 4.0  # horizontal tidal excursion of the waterline [m]
     tide_period: float = 44714.0  # [s] (the semi-diurnal M2 tide)
     tide_phase: float = 0.0  # [rad]
+    shoreline_file: str = ""  # CSV of the shoreline, land on the left [m]
 
     def __post_init__(self):
         self.validate()
 
+    @property
+    def sea_on_left(self) -> bool:
+        """Whether the sea is on the left of the direction of travel (the
+        generated coast) or on its right (a shoreline file)."""
+        return not self.shoreline_file
+
     def validate(self):
         owner = "CoastlineConfig"
+        require(
+            isinstance(self.shoreline_file, str),
+            owner,
+            "shoreline_file",
+            self.shoreline_file,
+            "a file name (a string)",
+        )
         require(
             len(self.center_W) == 2 and _finite(self.center_W),
             owner,
@@ -171,16 +206,29 @@ class CoastlineConfig:
             self.num_waterline_points,
             "an integer >= 2",
         )
-        spacing = self.length / (self.num_waterline_points - 1)
-        require(
-            spacing <= self.shape_shortest_wavelength / 4,
-            owner,
-            "num_waterline_points",
-            self.num_waterline_points,
-            f"enough to sample shape_shortest_wavelength "
-            f"{self.shape_shortest_wavelength} m at 4 points or more "
-            f"(spacing {spacing:.3g} m)",
-        )
+        if self.shoreline_file:
+            spacing = _shoreline_curve(
+                self.shoreline_file, self.num_waterline_points
+            ).spacing
+            require(
+                spacing <= _MAX_FILE_SPACING,
+                owner,
+                "num_waterline_points",
+                self.num_waterline_points,
+                f"enough to resample {self.shoreline_file!r} every "
+                f"{_MAX_FILE_SPACING} m or less (spacing {spacing:.3g} m)",
+            )
+        else:
+            spacing = self.length / (self.num_waterline_points - 1)
+            require(
+                spacing <= self.shape_shortest_wavelength / 4,
+                owner,
+                "num_waterline_points",
+                self.num_waterline_points,
+                f"enough to sample shape_shortest_wavelength "
+                f"{self.shape_shortest_wavelength} m at 4 points or more "
+                f"(spacing {spacing:.3g} m)",
+            )
         for i, wave in enumerate(self.waves):
             wave.validate(f"{owner}.waves[{i}]")
         require(
@@ -382,20 +430,177 @@ def _coastline_shape_terms(config: CoastlineConfig):
     return 2.0 * np.pi / wavelengths, amplitudes, phases
 
 
-def _max_waterline_offset(config: CoastlineConfig) -> float:
-    """A bound on ``|d(xi, t)|``, the waterline's distance from the mean [m]."""
-    _, amplitudes, _ = _coastline_shape_terms(config)
-    return float(
-        np.sum(amplitudes)
-        + sum(w.amplitude for w in config.waves)
-        + config.tide_amplitude
+_MAX_FILE_SPACING = 1.5  # [m] between resampled points of a shoreline file
+_FILE_END_EXTENSION = 100.0  # straight shore past a file's ends [m]
+
+
+def read_shoreline_file(path: str | pathlib.Path) -> np.ndarray:
+    """The ``(K, 2)`` points of a shoreline CSV (header ``x_m,y_m``) [m].
+
+    Raises:
+        ValueError: naming the file, for a missing file, a wrong header, a
+            row that is not two finite numbers, fewer than 4 points, or two
+            consecutive points closer than 1 mm.
+    """
+    path = pathlib.Path(path)
+    if not path.is_file():
+        what = "is not a file" if path.exists() else "does not exist"
+        raise ValueError(f"coastline.shoreline_file {str(path)!r} {what}")
+    try:
+        lines = path.read_text().splitlines()
+    except (OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"coastline.shoreline_file {str(path)!r}: {error}") from None
+    rows = [line.strip() for line in lines if line.strip()]
+    header = [name.strip() for name in rows[0].split(",")] if rows else []
+    if header != ["x_m", "y_m"]:
+        raise ValueError(
+            f"coastline.shoreline_file {str(path)!r}: the header must be "
+            f"'x_m,y_m', got {rows[0] if rows else ''!r}"
+        )
+    points = []
+    for number, row in enumerate(rows[1:], start=2):
+        try:
+            values = [float(value) for value in row.split(",")]
+        except ValueError:
+            values = []
+        if len(values) != 2 or not _finite(values):
+            raise ValueError(
+                f"coastline.shoreline_file {str(path)!r}, row {number}: "
+                f"expected two finite numbers x_m,y_m, got {row!r}"
+            )
+        points.append(values)
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if points.shape[0] < 4:
+        raise ValueError(
+            f"coastline.shoreline_file {str(path)!r}: at least 4 points are "
+            f"needed, got {points.shape[0]}"
+        )
+    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if np.any(steps < 1e-3):
+        row = int(np.argmax(steps < 1e-3)) + 3
+        raise ValueError(
+            f"coastline.shoreline_file {str(path)!r}, row {row}: the point "
+            "repeats the one before it"
+        )
+    return points
+
+
+@dataclasses.dataclass(frozen=True)
+class _ShorelineCurve:
+    """A shoreline file, smoothed and resampled (at rest)."""
+
+    points: np.ndarray  # (K, 2), equally spaced along the curve [m]
+    tangents: np.ndarray  # (K, 2) unit, along the direction of travel
+    abscissa: np.ndarray  # (K,) arc length from the file's first point [m]
+
+    @property
+    def spacing(self) -> float:
+        return float(self.abscissa[1] - self.abscissa[0])
+
+    @property
+    def length(self) -> float:
+        """The file's polyline's length, smoothed [m]."""
+        return float(self.abscissa[-1] - self.abscissa[0] - 2 * _FILE_END_EXTENSION)
+
+
+def _first_self_crossing(points: np.ndarray) -> tuple[int, int] | None:
+    """Indices ``(i, j)`` of two non-adjacent segments of the open polyline
+    that cross, or None; vectorised over the segment pairs."""
+
+    def side(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (
+            q[..., 1] - p[..., 1]
+        ) * (r[..., 0] - p[..., 0])
+
+    a, b = points[:-1], points[1:]
+    for i in range(a.shape[0] - 2):
+        c, d = a[i + 2 :], b[i + 2 :]
+        s1 = side(a[i], b[i], c) * side(a[i], b[i], d)
+        s2 = side(c, d, a[i]) * side(c, d, b[i])
+        hits = np.flatnonzero((s1 < 0) & (s2 < 0))
+        if hits.size:
+            return i, i + 2 + int(hits[0])
+    return None
+
+
+@functools.lru_cache(maxsize=16)
+def _shoreline_curve_cached(path: str, mtime_ns: int, count: int) -> _ShorelineCurve:
+    del mtime_ns  # part of the key only: a changed file is read again
+    raw = read_shoreline_file(path)
+    chord = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(raw, axis=0), axis=1))]
     )
+    spline, _ = interpolate.splprep(raw.T, u=chord, k=3, s=0)
+    # Arc length of the spline on a fine grid, then equal-arc resampling.
+    fine = np.linspace(chord[0], chord[-1], 20 * max(count, raw.shape[0]))
+    fine_points = np.stack(interpolate.splev(fine, spline), axis=1)
+    arc = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(fine_points, axis=0), axis=1))]
+    )
+    length = float(arc[-1])
+    # Beyond its ends the shore runs on straight along its end tangents, so
+    # that a camera over the first point sees a shore, not the file's end.
+    extension = _FILE_END_EXTENSION
+    abscissa = np.linspace(-extension, length + extension, count)
+    inside = np.clip(abscissa, 0.0, length)
+    u = np.interp(inside, arc, fine)
+    points = np.stack(interpolate.splev(u, spline), axis=1)
+    derivative = np.stack(interpolate.splev(u, spline, der=1), axis=1)
+    tangents = derivative / np.linalg.norm(derivative, axis=1, keepdims=True)
+    beyond = (abscissa - inside)[:, None]
+    points += beyond * tangents
+    crossing = _first_self_crossing(points)
+    if crossing is not None:
+        raise ValueError(
+            f"coastline.shoreline_file {path!r}: the smoothed shoreline crosses "
+            f"itself near {np.round(points[crossing[0]], 1).tolist()} m"
+        )
+    return _ShorelineCurve(points, tangents, abscissa)
 
 
-def _coastline(config: CoastlineConfig, t: float):
-    k, amplitude, phase = _coastline_shape_terms(config)
-    xi = np.linspace(-config.length / 2, config.length / 2, config.num_waterline_points)
-    offset = np.sin(np.outer(xi, k) + phase) @ amplitude
+def _shoreline_curve(path: str, count: int) -> _ShorelineCurve:
+    resolved = pathlib.Path(path)
+    mtime = resolved.stat().st_mtime_ns if resolved.is_file() else 0
+    return _shoreline_curve_cached(str(resolved), mtime, int(count))
+
+
+def _max_waterline_offset(config: CoastlineConfig) -> float:
+    """A bound on ``|d(xi, t)|``, the waterline's distance from its rest
+    position [m]."""
+    shape = 0.0
+    if not config.shoreline_file:
+        shape = float(np.sum(_coastline_shape_terms(config)[1]))
+    return float(shape + sum(w.amplitude for w in config.waves) + config.tide_amplitude)
+
+
+@dataclasses.dataclass(frozen=True)
+class Waterline:
+    """A coastline's waterline at one time, in the direction of travel.
+
+    Attributes:
+        points: ``(K, 2)`` points in W [m], ``K = num_waterline_points``.
+        velocity: ``(K, 2)`` their velocities in W [m/s].
+        rest: ``(K, 2)`` the waterline without waves and tide [m].
+        tangents: ``(K, 2)`` unit tangents of the waterline at rest, along
+            the direction of travel.
+        sea_normals: ``(K, 2)`` unit normals of the waterline at rest,
+            towards the sea. (The waves and the tide move a shoreline
+            file's points along these; the generated coast's, along the
+            normal of its mean direction.)
+        abscissa: ``(K,)`` the along-shore coordinate ``xi`` [m].
+    """
+
+    points: np.ndarray
+    velocity: np.ndarray
+    rest: np.ndarray
+    tangents: np.ndarray
+    sea_normals: np.ndarray
+    abscissa: np.ndarray
+
+
+def _waterline_offsets(config: CoastlineConfig, xi: np.ndarray, t: float):
+    """``(d, dd/dt)``: the waves and the tide, seaward, at abscissae ``xi``."""
+    offset = np.zeros_like(xi)
     rate = np.zeros_like(xi)
     wave_phases = np.random.default_rng([config.seed, 1]).uniform(
         0.0, 2.0 * np.pi, len(config.waves)
@@ -414,18 +619,82 @@ def _coastline(config: CoastlineConfig, t: float):
         * omega_tide
         * math.cos(omega_tide * t + config.tide_phase)
     )
-    tangent = np.array([math.cos(config.direction), math.sin(config.direction)])
-    normal = np.array([-tangent[1], tangent[0]])
-    center = np.asarray(config.center_W, dtype=float)
-    waterline = center + np.outer(xi, tangent) + np.outer(offset, normal)
+    return offset, rate
+
+
+def waterline_at(config: CoastlineConfig, t: float) -> Waterline:
+    """The coastline's waterline at time ``t`` (:class:`Waterline`)."""
+    if not math.isfinite(t):
+        raise ValueError(f"t must be finite, got {t!r}")
+    if config.shoreline_file:
+        curve = _shoreline_curve(config.shoreline_file, config.num_waterline_points)
+        rest, tangents = curve.points, curve.tangents
+        # Land on the left of travel: the sea is on the right.
+        sea_normals = np.stack([tangents[:, 1], -tangents[:, 0]], axis=1)
+        xi = curve.abscissa
+        moves = sea_normals
+    else:
+        k, amplitude, phase = _coastline_shape_terms(config)
+        xi = np.linspace(
+            -config.length / 2, config.length / 2, config.num_waterline_points
+        )
+        tangent = np.array([math.cos(config.direction), math.sin(config.direction)])
+        normal = np.array([-tangent[1], tangent[0]])
+        shape = np.sin(np.outer(xi, k) + phase) @ amplitude
+        center = np.asarray(config.center_W, dtype=float)
+        rest = center + np.outer(xi, tangent) + np.outer(shape, normal)
+        moves = np.tile(normal, (xi.size, 1))
+        tangents = np.gradient(rest, axis=0)
+        tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+        sea_normals = np.stack([-tangents[:, 1], tangents[:, 0]], axis=1)
+    offset, rate = _waterline_offsets(config, xi, t)
+    return Waterline(
+        points=rest + offset[:, None] * moves,
+        velocity=rate[:, None] * moves,
+        rest=rest,
+        tangents=tangents,
+        sea_normals=sea_normals,
+        abscissa=xi,
+    )
+
+
+def shoreline_extent(config: CoastlineConfig):
+    """``(center_W, direction, length)``: the shoreline's mean frame, the
+    chord of a file's polyline or the generated coast's own fields."""
+    if not config.shoreline_file:
+        return (
+            np.asarray(config.center_W, dtype=float),
+            float(config.direction),
+            float(config.length),
+        )
+    curve = _shoreline_curve(config.shoreline_file, config.num_waterline_points)
+    chord = curve.points[-1] - curve.points[0]
+    return (
+        np.mean(curve.points, axis=0),
+        math.atan2(chord[1], chord[0]),
+        float(curve.abscissa[-1] - curve.abscissa[0]),
+    )
+
+
+def _coastline(config: CoastlineConfig, t: float):
+    waterline = waterline_at(config, t)
+    points, velocity = waterline.points, waterline.velocity
+    rest = waterline.rest
+    if not config.sea_on_left:
+        # Walk a waterline with the sea on its right backwards, so the sea
+        # is on the left of the polygon's boundary (counter-clockwise).
+        points, velocity, rest = points[::-1], velocity[::-1], rest[::-1]
+    # The sea-side corners, fixed, off both ends along the chord's normal.
+    chord = rest[-1] - rest[0]
+    seaward = np.array([-chord[1], chord[0]]) / np.linalg.norm(chord)
     sea_corners = np.array(
         [
-            center + xi[-1] * tangent + config.sea_extent * normal,
-            center + xi[0] * tangent + config.sea_extent * normal,
+            rest[-1] + config.sea_extent * seaward,
+            rest[0] + config.sea_extent * seaward,
         ]
     )
-    points = np.concatenate([waterline, sea_corners])
-    velocity = np.concatenate([np.outer(rate, normal), np.zeros((2, 2))])
+    points = np.concatenate([points, sea_corners])
+    velocity = np.concatenate([velocity, np.zeros((2, 2))])
     return points, velocity
 
 
