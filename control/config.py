@@ -66,6 +66,9 @@ class Fallback(enum.IntEnum):
     # A fresh solution of the relaxed OCP (no state barriers), steering an
     # infeasible state or start back into the constraint set.
     RECOVERY = 3
+    # The target out of view: a search twist towards where it should be
+    # (control.policy.TargetSearch).
+    SEARCH = 4
 
 
 def _check_weights(name, value, length):

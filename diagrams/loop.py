@@ -22,6 +22,7 @@ from pydrake.systems.primitives import (
 
 from control.moments_ibvs import MomentsIbvs
 from control.moments_nmpc import MomentGoal
+from control.policy import TargetSearch
 from diagrams.faults import AddDepthError, AddImageFaults, AddSolverFaults
 from diagrams.scenarios import SensingAndControlConfig
 from systems.camera import DownwardCamera
@@ -126,11 +127,17 @@ def AddSensingAndControl(
             f"controller {scenario.controller!r} needs the MomentsIbvs law of "
             f"the desired view"
         )
+    # Every controller searches alike for a target out of view.
+    search = TargetSearch(scenario.search, np.asarray(x_desired)[:2])
     if scenario.controller == "moments_ibvs":
         controller = builder.AddNamedSystem(
             "moments_ibvs",
             MomentsIbvsSystem(
-                moments_ibvs, N, scenario.mpc.barrier.params(field_of_view), period
+                moments_ibvs,
+                N,
+                scenario.mpc.barrier.params(field_of_view),
+                period,
+                search=search,
             ),
         )
     elif scenario.controller == "moments_nmpc":
@@ -142,7 +149,9 @@ def AddSensingAndControl(
         )
         controller = builder.AddNamedSystem(
             "moments_nmpc",
-            MomentsNmpcSystem(scenario.mpc, N, goal, field_of_view=field_of_view),
+            MomentsNmpcSystem(
+                scenario.mpc, N, goal, field_of_view=field_of_view, search=search
+            ),
         )
         builder.Connect(
             AddDepthError(builder, scenario, extractor.get_depth_output_port()),
@@ -152,7 +161,9 @@ def AddSensingAndControl(
     else:
         controller = builder.AddNamedSystem(
             "vs_nmpc",
-            VisualServoMpcSystem(scenario.mpc, N, field_of_view=field_of_view),
+            VisualServoMpcSystem(
+                scenario.mpc, N, field_of_view=field_of_view, search=search
+            ),
         )
         builder.Connect(
             extractor.get_state_output_port(), controller.get_state_input_port()

@@ -25,6 +25,7 @@ from pydrake.visualization import VisualizationConfig
 
 from control.config import BarrierConfig, MpcConfig
 from control.moments_ibvs import MomentsIbvsConfig
+from control.policy import SearchConfig
 from diagrams.faults import FaultsConfig
 from model._validation import require
 from model.camera import CameraIntrinsics
@@ -196,11 +197,10 @@ class SensingAndControlConfig:
     # Seeds the contour's shape and motion and the camera's texture and
     # noise (it overrides their own seeds).
     seed: int = 0
-    # The true camera; its intrinsics are the one source of the image
-    # geometry.
-    # The camera; flat colours by default (the loop's fast path: the
-    # extractor needs the region's pixels, not the ground's texture; set
-    # camera.texture for the textured image).
+    # The true camera, its intrinsics the one source of the image geometry;
+    # flat colours by default (the loop's fast path: the extractor needs
+    # the region's pixels, not the ground's texture; set camera.texture for
+    # the textured image).
     camera: DownwardCameraConfig = dataclasses.field(
         default_factory=lambda: DownwardCameraConfig(texture=False)
     )
@@ -217,6 +217,9 @@ class SensingAndControlConfig:
     controller: str = "vs_nmpc"
     # The moment IBVS's gains and limits; it runs every ``mpc.dt``.
     ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=MomentsIbvsConfig)
+    # With no target in view, every controller hovers (speed 0, the
+    # paper's) or searches for it (control.policy.SearchConfig).
+    search: SearchConfig = dataclasses.field(default_factory=SearchConfig)
     simulator: SimulatorConfig = dataclasses.field(
         default_factory=_free_camera_simulator
     )
@@ -326,6 +329,10 @@ class CoastlineTrackingScenario(SensingAndControlConfig):
     extractor: ExtractorConfig = dataclasses.field(default_factory=_coastline_extractor)
     mpc: MpcConfig = dataclasses.field(default_factory=_coastline_mpc)
     ibvs: MomentsIbvsConfig = dataclasses.field(default_factory=_coastline_ibvs)
+    # Out of view, fly towards the sea's side of the desired view.
+    search: SearchConfig = dataclasses.field(
+        default_factory=lambda: SearchConfig(speed=2.0)
+    )
     simulator: SimulatorConfig = dataclasses.field(default_factory=_quadrotor_simulator)
     coastline: CoastlineConfig = dataclasses.field(default_factory=CoastlineConfig)
     quadrotor: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams.iris)

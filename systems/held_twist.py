@@ -14,6 +14,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from control.config import STATS_FIELDS, Fallback
+from control.policy import TargetSearch
 from model.frames import level_twist_to_heading_command
 from model.status import FeatureStatus
 
@@ -38,15 +39,24 @@ class HeldTwistController(LeafSystem):
     of :data:`control.config.STATS_FIELDS`. Before the first update the
     twist is zero and the stats say HOVER.
 
-    A subclass declares its inputs, then calls :meth:`DeclareHeldOutputs`,
-    and implements :meth:`_ComputeTwist`.
+    A subclass declares its inputs, then calls :meth:`DeclareHeldOutputs`
+    with its ``vertices`` and ``status`` inputs, and implements
+    :meth:`_ComputeTwist`.
+
+    With no target in view (status without features, not DEGENERATE), a
+    controller given a ``search`` applies its search twist instead of
+    hovering, towards the image centroid of the last frame with features
+    (kept in the discrete state ``last_seen``), and reports ``fallback``
+    SEARCH.
 
     Args:
         update_period: the control period [s], positive.
+        search: the search for a target out of view; None hovers.
     """
 
-    def __init__(self, update_period: float):
+    def __init__(self, update_period: float, search: TargetSearch | None = None):
         super().__init__()
+        self._search = search
         if not (
             isinstance(update_period, int | float)
             and math.isfinite(update_period)
@@ -55,8 +65,12 @@ class HeldTwistController(LeafSystem):
             raise ValueError(f"update_period must be positive, got {update_period!r}")
         self.update_period = float(update_period)
 
-    def DeclareHeldOutputs(self):
-        """Declares the held state, the periodic update and the outputs."""
+    def DeclareHeldOutputs(self, vertices_port, status_port):
+        """Declares the held state, the periodic update and the outputs;
+        the search reads the given ``vertices`` and ``status`` inputs."""
+        self._target_vertices, self._target_status = vertices_port, status_port
+        # [x, y, seen]: the image centroid of the last frame with features.
+        self._last_seen = self.DeclareDiscreteState(3)
         held = np.zeros(6 + len(STATS_FIELDS))
         held[6 + STATS_FIELDS.index("fallback")] = float(Fallback.HOVER)
         self._held = self.DeclareDiscreteState(BasicVector(held))
@@ -105,12 +119,27 @@ class HeldTwistController(LeafSystem):
 
     def _Initialize(self, context, discrete_state):
         self._ResetController()
-        discrete_state.set_value(
-            self._held, context.get_discrete_state(self._held).value()
-        )
+        for group in (self._held, self._last_seen):
+            discrete_state.set_value(group, context.get_discrete_state(group).value())
 
     def _Update(self, context, discrete_state):
         nu, stats = self._ComputeTwist(context)
+        last_seen = context.get_discrete_state(self._last_seen).value()
+        vertices = self._target_vertices.Eval(context)
+        status = self._target_status
+        if self.StatusHasFeatures(status, context) and np.all(np.isfinite(vertices)):
+            centroid = vertices.reshape(-1, 2).mean(axis=0)
+            discrete_state.set_value(self._last_seen, [*centroid, 1.0])
+        elif self._search is not None and not (
+            status.HasValue(context)
+            and float(status.Eval(context)[0]) == FeatureStatus.DEGENERATE
+        ):
+            seen = last_seen[:2] if last_seen[2] else None
+            search = self._search.twist(seen)
+            if search is not None:
+                nu = search
+                stats = np.array(stats, dtype=float)
+                stats[STATS_FIELDS.index("fallback")] = float(Fallback.SEARCH)
         held = np.concatenate([nu, stats])
         if not np.all(np.isfinite(held)):
             held = np.zeros_like(held)

@@ -12,6 +12,7 @@ import numpy as np
 
 from control.config import STATS_FIELDS, Fallback
 from control.moments_ibvs import MomentsIbvs
+from control.policy import TargetSearch
 from model.barriers import (
     StateBarrierParams,
     constraint_L1_and_gradient,
@@ -49,6 +50,8 @@ class MomentsIbvsSystem(HeldTwistController):
         num_vertices: N.
         barrier: the constraints whose values the stats report.
         update_period: the control period [s].
+        search: the search for a target out of view
+            (:class:`systems.held_twist.HeldTwistController`); None hovers.
     """
 
     def __init__(
@@ -57,14 +60,15 @@ class MomentsIbvsSystem(HeldTwistController):
         num_vertices: int,
         barrier: StateBarrierParams,
         update_period: float = 0.05,
+        search: TargetSearch | None = None,
     ):
-        super().__init__(update_period)
+        super().__init__(update_period, search)
         self._controller = controller
         self._barrier = barrier
         self._N = int(num_vertices)
         self._vertices = self.DeclareVectorInputPort("vertices", 2 * self._N)
         self._status = self.DeclareVectorInputPort("status", 1)
-        self.DeclareHeldOutputs()
+        self.DeclareHeldOutputs(self._vertices, self._status)
 
     def get_vertices_input_port(self):
         return self._vertices

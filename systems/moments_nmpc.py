@@ -10,6 +10,7 @@ import numpy as np
 
 from control.config import MpcConfig
 from control.moments_nmpc import MomentGoal, MomentsNmpc
+from control.policy import TargetSearch
 from systems.held_twist import HeldTwistController
 
 __all__ = ["MomentsNmpcSystem"]
@@ -58,6 +59,8 @@ class MomentsNmpcSystem(HeldTwistController):
         field_of_view: ``[x_min, x_max, y_min, y_max]`` of the L1 barrier
             [normalized], from the camera's intrinsics; None for the full
             image of the authors' camera.
+        search: the search for a target out of view
+            (:class:`systems.held_twist.HeldTwistController`); None hovers.
     """
 
     def __init__(
@@ -66,9 +69,10 @@ class MomentsNmpcSystem(HeldTwistController):
         num_vertices: int,
         goal: MomentGoal,
         field_of_view=None,
+        search: TargetSearch | None = None,
     ):
         mpc = MomentsNmpc(config, goal, field_of_view)
-        super().__init__(mpc.config.dt)
+        super().__init__(mpc.config.dt, search)
         if isinstance(num_vertices, bool) or not (
             int(num_vertices) == num_vertices and num_vertices >= 3
         ):
@@ -80,7 +84,7 @@ class MomentsNmpcSystem(HeldTwistController):
         self._vertices = self.DeclareVectorInputPort("vertices", 2 * self._num_vertices)
         self._depth = self.DeclareVectorInputPort("depth", 1)
         self._status = self.DeclareVectorInputPort("status", 1)
-        self.DeclareHeldOutputs()
+        self.DeclareHeldOutputs(self._vertices, self._status)
 
     @property
     def mpc(self) -> MomentsNmpc:

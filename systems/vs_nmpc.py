@@ -10,6 +10,7 @@ import numpy as np
 
 from control.config import MpcConfig
 from control.mpc import VisualServoMpc
+from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
 from model.status import FeatureStatus
 from systems.held_twist import HeldTwistController
@@ -73,11 +74,19 @@ class VisualServoMpcSystem(HeldTwistController):
         field_of_view: ``[x_min, x_max, y_min, y_max]`` of the L1 barrier
             [normalized], from the camera's intrinsics; None for the full
             image of the authors' camera.
+        search: the search for a target out of view
+            (:class:`systems.held_twist.HeldTwistController`); None hovers.
     """
 
-    def __init__(self, config: MpcConfig, num_vertices: int, field_of_view=None):
+    def __init__(
+        self,
+        config: MpcConfig,
+        num_vertices: int,
+        field_of_view=None,
+        search: TargetSearch | None = None,
+    ):
         mpc = VisualServoMpc(config, field_of_view)
-        super().__init__(mpc.config.dt)
+        super().__init__(mpc.config.dt, search)
         if isinstance(num_vertices, bool) or not (
             int(num_vertices) == num_vertices and num_vertices >= 3
         ):
@@ -97,7 +106,7 @@ class VisualServoMpcSystem(HeldTwistController):
         self._vertex_tangents = self.DeclareVectorInputPort("vertex_tangents", N2)
         self._measured_twist = self.DeclareVectorInputPort("measured_twist", 6)
         self._feed_forward = self.DeclareVectorInputPort("feed_forward", 6)
-        self.DeclareHeldOutputs()
+        self.DeclareHeldOutputs(self._vertices, self._status)
 
     @property
     def mpc(self) -> VisualServoMpc:
