@@ -17,7 +17,8 @@ to the output folder:
   window or burst of blank frames ends, the time until the extractor's
   features are valid again, at the control period; the mean over the
   events; empty without such events, ``inf`` if never), then
-  ``valid_fraction``, ``failed_solves``, ``termination``, ``wall_time``
+  ``valid_fraction``, ``searches`` (control periods flying the search
+  twist towards the last sighting), ``failed_solves``, ``termination``, ``wall_time``
   [s], ``scenario_hash`` and ``error`` (a run that raised).
 - ``fault_matrix.png``: the success rate, the last-third mean |u| and |v|
   and the valid fraction of each fault and level.
@@ -70,7 +71,7 @@ from vision.contours import shoreline_extent
 COLUMNS = (
     "fault", "level", "seed", "completed", "success", "fov_violations",
     "mean_u", "mean_v", "mean_area", "mean_angle", "hovers", "reacquire_time",
-    "valid_fraction", "failed_solves", "termination", "wall_time",
+    "valid_fraction", "searches", "failed_solves", "termination", "wall_time",
     "scenario_hash", "error",
 )  # fmt: skip
 
@@ -209,6 +210,9 @@ def session_metrics(result, scenario) -> dict:
     after_start = times > 0
     stats = result.mpc_stats
     hovers = after_start & (stats[:, STATS_FIELDS.index("fallback")] == Fallback.HOVER)
+    searches = after_start & (
+        stats[:, STATS_FIELDS.index("fallback")] == Fallback.SEARCH
+    )
     failed = after_start & valid & (stats[:, STATS_FIELDS.index("success")] == 0)
     waits = []
     for end in _fault_ends(scenario, float(times[-1]) if times.size else 0.0):
@@ -225,6 +229,7 @@ def session_metrics(result, scenario) -> dict:
         "hovers": int(np.sum(hovers)),
         "reacquire_time": float(np.mean(waits)) if waits else math.nan,
         "valid_fraction": float(np.mean(valid)) if valid.size else 0.0,
+        "searches": int(np.sum(searches)),
         "failed_solves": int(np.sum(failed)),
         "termination": result.termination,
         "wall_time": result.wall_time,
@@ -322,7 +327,8 @@ def summarise(rows: list[dict], order=()) -> list[dict]:
         entry["success"] = np.mean([r["success"] == "True" for r in mine])
         for name in (
             "mean_u", "mean_v", "mean_area", "mean_angle", "valid_fraction",
-            "hovers", "failed_solves", "fov_violations", "reacquire_time",
+            "hovers", "searches", "failed_solves", "fov_violations",
+            "reacquire_time",
         ):  # fmt: skip
             values = np.array([_number(r[name]) for r in mine])
             finite = values[~np.isnan(values)]
@@ -377,16 +383,16 @@ def plot(table: list[dict], path: pathlib.Path):
 def _print_table(table):
     print(
         "| fault | level | runs | success | mean u [px] | mean v [px] | area | "
-        "angle [deg] | valid | hovers | failed solves | fov viol. | "
+        "angle [deg] | valid | hovers | searches | failed solves | fov viol. | "
         "reacquire [s] | errors |"
     )
-    print("|---" * 14 + "|")
+    print("|---" * 15 + "|")
     for e in table:
         print(
             f"| {e['fault']} | {e['level']} | {e['runs']} | {e['success']:.2f} | "
             f"{e['mean_u']:.1f} | {e['mean_v']:.1f} | {e['mean_area']:.3f} | "
             f"{e['mean_angle']:.2f} | {e['valid_fraction']:.3f} | "
-            f"{e['hovers']:.1f} | {e['failed_solves']:.1f} | "
+            f"{e['hovers']:.1f} | {e['searches']:.1f} | {e['failed_solves']:.1f} | "
             f"{e['fov_violations']:.1f} | {e['reacquire_time']:.2f} | "
             f"{e['errors']} |"
         )

@@ -256,7 +256,7 @@ def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
         ["--quick", "--scenario", str(scenario), "--output-dir", str(output)]
     )
     report = (output / "verification_report.md").read_text()
-    opening = report.split("## Glossary")[0]
+    opening = " ".join(report.split("## Glossary")[0].split())
     assert f"Configuration checked: the coastline scenario {scenario}." in opening
     assert "horizon 8" in opening and "Depth 12.0 m" in opening
     # The level window: 360 px / 300 px, less the coastline's 0.5 inset.

@@ -75,7 +75,8 @@ def test_quick_matrix_writes_the_csv_and_resumes(tmp_path):
     occlusion = rows["occlusion"]
     assert occlusion["mean_u"] == "" and occlusion["reacquire_time"] == ""
     assert float(occlusion["valid_fraction"]) < 0.5
-    assert float(occlusion["hovers"]) > 0
+    # Features lost, the controller searches towards the last sighting.
+    assert float(occlusion["searches"]) > 0
     assert (tmp_path / "fault_matrix.png").stat().st_size > 0
     again = _run(*args)
     assert again.stdout.startswith("0 runs of 0.6 s to do (4 done)")
