@@ -37,6 +37,7 @@ from diagrams.scenarios import (
     SensingAndControlConfig,
 )
 from diagrams.simulation import RunScenario, SimulationResult
+from model.status import FeatureStatus
 from vision.contours import waterline_at
 
 __all__ = [
@@ -182,6 +183,19 @@ class SessionRow:
     valid_fraction: float = math.nan  # of frames with a valid target [-]
     hovers: int = 0  # control steps whose fallback was HOVER
     recoveries: int = 0  # control steps whose fallback was RECOVERY
+    searches: int = 0  # control steps whose fallback was SEARCH
+    # The time of the first frame with features [s]; NaN if none had any.
+    first_view_time: float = math.nan
+    # Frames after the first sighting that lost the target or had its
+    # centroid outside the field of view (L1 <= 0).
+    fov_exits: int = 0
+    # The barriers' smallest values over the run (1 outside the margins,
+    # 0 on the constraint's boundary) [-].
+    min_L1: float = math.nan
+    min_L2: float = math.nan
+    # Mean |error| over the run's last 20 s (the whole run if shorter).
+    centroid_u_last_20s: float = math.nan  # [px]
+    centroid_v_last_20s: float = math.nan  # [px]
     # Of the frames with a valid target, those inside a barrier's margin
     # (L1 < 1 or L2 < 1) [-].
     barrier_margin_fraction: float = math.nan
@@ -314,6 +328,20 @@ def _error_metrics(result: SimulationResult) -> dict:
     fallback = result.mpc_stats[steps, _FALLBACK]
     metrics["hovers"] = int(np.sum(fallback == Fallback.HOVER))
     metrics["recoveries"] = int(np.sum(fallback == Fallback.RECOVERY))
+    metrics["searches"] = int(np.sum(fallback == Fallback.SEARCH))
+    seen = np.flatnonzero(valid)
+    if seen.size:
+        after = np.arange(result.times.size) >= seen[0]
+        lost = result.status == FeatureStatus.LOST
+        outside = np.nan_to_num(result.errors.L1, nan=1.0) <= 0.0
+        exits = after & (lost | outside)
+        metrics["first_view_time"] = float(result.times[seen[0]])
+        metrics["fov_exits"] = int(np.sum(exits))
+        metrics["min_L1"] = float(np.min(result.errors.L1[valid]))
+        metrics["min_L2"] = float(np.min(result.errors.L2[valid]))
+    last = result.times >= result.times[-1] - 20.0
+    for name in ("centroid_u", "centroid_v"):
+        metrics[f"{name}_last_20s"] = _mean(np.abs(getattr(result.errors, name)[last]))
     return metrics
 
 

@@ -128,3 +128,35 @@ def test_controller_comparison_smoke_run(tmp_path):
         assert np.isfinite(report["summary"][controller]["centroid_u"]["mean"])
     assert (tmp_path / "comparison.png").stat().st_size > 0
     assert "| moments_ibvs | angle [deg] |" in run.stdout
+    # The task metrics, per run.
+    for name in (
+        "along_shore_speed",
+        "altitude_error",
+        "altitude_error_max",
+        "valid_fraction",
+        "hovers",
+        "recoveries",
+        "fov_exits",
+        "barrier_margin_fraction",
+    ):
+        assert all(name in r for r in report["runs"]), name
+    assert all(r["altitude_error"] < 1.0 for r in report["runs"])
+
+
+def test_controller_comparison_on_a_deformable_target(tmp_path):
+    run = _run_example(
+        "compare_controllers.py", "--targets", "drifting_ellipse",
+        "--controllers", "vs_nmpc", "moments_ibvs", "--seeds", "0",
+        "--duration", "1.0", "--output-dir", str(tmp_path),
+    )  # fmt: skip
+    report = json.loads((tmp_path / "comparison.json").read_text())
+    assert {(r["target_preset"], r["controller"]) for r in report["runs"]} == {
+        ("drifting_ellipse", "vs_nmpc"),
+        ("drifting_ellipse", "moments_ibvs"),
+    }
+    assert set(report["summary"]) == {
+        "drifting_ellipse/vs_nmpc",
+        "drifting_ellipse/moments_ibvs",
+    }
+    assert "along_shore_speed" not in report["summary"]["drifting_ellipse/vs_nmpc"]
+    assert "| drifting_ellipse/moments_ibvs | angle [deg] |" in run.stdout

@@ -1,0 +1,191 @@
+"""The coastline loop's robustness checks, each against its pass mark.
+
+Runs the default coastline scenario and five variants of it on the study
+runner (a local Dask cluster by default, or --scheduler ADDRESS), seed by
+seed, and checks each against its mark:
+
+- ``long``: 120 s; the mean |u| and |v| over the last 20 s under 15 px,
+  and L2 (the area barrier) never 0.
+- ``inland``: the start 25 m landward of the desired view (no sea in the
+  image) and no yaw error; the sea in view within 10 s.
+- ``delay``: every image 100 ms late (``faults.image.latency``); and
+- ``wind``: a constant 3 N wind from the sea, landward: each of the four
+  mean errors (second half) at most twice the default run's (``default``,
+  the same seed and duration).
+- ``shoreline``: 60 s over the hand-drawn shore of
+  ``scenarios/coastline_cove.yaml``; the shore in view (frames with
+  features) in at least 95 % of frames, mean |u| and |v| (second half)
+  under 25 px.
+
+Writes ``checks.csv`` (one row per variant and seed, with every figure the
+marks use) and ``checks.md`` (the table with PASS or FAIL per mark) to the
+output folder, and the runs' rows to its ``rows/``, so a re-run resumes.
+Exit code 1 if a mark is failed.
+
+Examples:
+    python examples/coastline_checks.py
+    python examples/coastline_checks.py --seeds 0 1 2 --duration 30
+"""
+
+import argparse
+import math
+import pathlib
+import sys
+
+from studies.cli import HelpFormatter, add_cluster_arguments
+from studies.runner import PrepareSession, RunStudy
+from studies.sessions import Session
+from studies.table import ResultTable
+from vision.contours import CoastlineConfig, shoreline_extent
+
+REPOSITORY = pathlib.Path(__file__).resolve().parents[1]
+ERRORS = ("centroid_u", "centroid_v", "area", "angle")
+
+
+def _wind_from_the_sea(force: float) -> str:
+    """The override of a landward wind of ``force`` [N] on the default
+    coast (the sea on the left of its direction)."""
+    _, direction, _ = shoreline_extent(CoastlineConfig())
+    landward = [math.sin(direction), -math.cos(direction)]
+    return f"wind_W=[{force * landward[0]:.6g}, {force * landward[1]:.6g}, 0.0]"
+
+
+def Variants(duration: float) -> dict[str, Session]:
+    """The checks' sessions for seed 0, by variant (replace ``seed``)."""
+    cove = str(REPOSITORY / "scenarios" / "coastline_cove.yaml")
+    return {
+        "default": Session(duration=duration),
+        "long": Session(duration=120.0),
+        "inland": Session(
+            duration=duration,
+            overrides=["initial_lateral_error=25.0", "initial_yaw_error=0.0"],
+        ),
+        "delay": Session(duration=duration, overrides=["faults.image.latency=0.1"]),
+        "wind": Session(duration=duration, overrides=[_wind_from_the_sea(3.0)]),
+        "shoreline": Session(scenario_file=cove, duration=60.0),
+    }
+
+
+def Marks(variant: str, row, default) -> list[tuple[str, float, float, bool]]:
+    """``(mark, figure, bound, passed)`` for one run of a variant."""
+    marks = []
+    if variant == "long":
+        for name in ("centroid_u_last_20s", "centroid_v_last_20s"):
+            marks.append((f"{name} < 15 px", row[name], 15.0, row[name] < 15.0))
+        marks.append(("min_L2 > 0", row["min_L2"], 0.0, row["min_L2"] > 0.0))
+    elif variant == "inland":
+        time = row["first_view_time"]
+        marks.append(("first_view_time < 10 s", time, 10.0, time < 10.0))
+    elif variant in ("delay", "wind") and default is not None:
+        for name in ERRORS:
+            bound = 2.0 * default[name]
+            marks.append(
+                (f"{name} <= 2x default", row[name], bound, row[name] <= bound)
+            )
+    elif variant == "shoreline":
+        fraction = row["valid_fraction"]
+        marks.append(("valid_fraction >= 0.95", fraction, 0.95, fraction >= 0.95))
+        for name in ("centroid_u", "centroid_v"):
+            marks.append((f"{name} < 25 px", row[name], 25.0, row[name] < 25.0))
+    return marks
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=30.0,
+        help="simulated time of the default, inland, delay and wind runs [s]",
+    )
+    parser.add_argument(
+        "--output-dir",
+        type=pathlib.Path,
+        default=pathlib.Path("output/coastline_checks"),
+        help="the study folder",
+    )
+    add_cluster_arguments(parser)
+    args = parser.parse_args(argv)
+    if args.duration <= 0 or not math.isfinite(args.duration):
+        parser.error(f"--duration must be positive, got {args.duration}")
+    import dataclasses
+
+    import pandas as pd
+
+    variants = Variants(args.duration)
+    sessions = {
+        (name, seed): dataclasses.replace(session, seed=seed)
+        for name, session in variants.items()
+        for seed in args.seeds
+    }
+    RunStudy(
+        list(sessions.values()),
+        args.output_dir,
+        scheduler=args.scheduler,
+        workers=args.processes,
+        name="checks",
+    )
+    rows = ResultTable(args.output_dir).Read().set_index("session_id")
+    table, failed = [], False
+    for seed in args.seeds:
+        found = {}
+        for name in variants:
+            session_id = PrepareSession(sessions[(name, seed)]).session_id
+            if session_id in rows.index and rows.loc[session_id, "status"] == "ok":
+                found[name] = rows.loc[session_id]
+        for name in variants:
+            if name not in found:
+                table.append(dict(variant=name, seed=seed, mark="run", passed=False))
+                failed = True
+                continue
+            for mark, figure, bound, passed in Marks(
+                name, found[name], found.get("default")
+            ):
+                table.append(
+                    dict(
+                        variant=name,
+                        seed=seed,
+                        mark=mark,
+                        figure=float(figure),
+                        bound=float(bound),
+                        passed=bool(passed),
+                    )
+                )
+                failed |= not passed
+            if name == "default":
+                for metric in ERRORS:
+                    table.append(
+                        dict(
+                            variant=name,
+                            seed=seed,
+                            mark=f"{metric} (the reference)",
+                            figure=float(found[name][metric]),
+                            passed=True,
+                        )
+                    )
+    frame = pd.DataFrame(table)
+    frame.to_csv(args.output_dir / "checks.csv", index=False)
+    lines = [
+        f"# Coastline checks: seeds {args.seeds}",
+        "",
+        "| variant | seed | mark | figure | bound | result |",
+        "|---|---|---|---|---|---|",
+    ]
+    for _, r in frame.iterrows():
+        figure = "" if pd.isna(r.get("figure")) else f"{r['figure']:.4g}"
+        bound = "" if pd.isna(r.get("bound")) else f"{r['bound']:.4g}"
+        result = "PASS" if r["passed"] else "FAIL"
+        if str(r["mark"]).endswith("(the reference)"):
+            result = ""
+        lines.append(
+            f"| {r['variant']} | {r['seed']} | {r['mark']} | {figure} | {bound} "
+            f"| {result} |"
+        )
+    (args.output_dir / "checks.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
