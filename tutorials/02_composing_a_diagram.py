@@ -139,9 +139,10 @@ plt.show()
 
 # %% [markdown]
 # The autopilot tracks the command: after its shaping and the velocity
-# loop's settling, the velocity in H is the command, the yaw rate too, and
-# the drone tilts (pitches nose down) just enough to fly forward against
-# its drag.
+# loop's settling, the velocity in H is the command, the yaw rate too. The
+# drone pitches nose down (positive pitch in Drake's roll-pitch-yaw) just
+# enough to fly forward against its drag, and rolls left (negative roll)
+# into its left turn, as a positive yaw rate is.
 
 # %%
 settled = t > 5.0
@@ -149,6 +150,7 @@ np.testing.assert_allclose(v_H[settled].mean(axis=0), velocity_command[:3], atol
 np.testing.assert_allclose(states[settled, 11].mean(), velocity_command[3], atol=0.02)
 assert states[-1, 2] > hover.z + 1.0  # it climbed
 assert np.all(np.abs(states[:, 3:5]) < math.radians(30))  # within max_tilt
+assert states[settled, 4].min() > 0 and states[settled, 3].max() < 0
 
 # %% [markdown]
 # ## 2. A contour and the camera
