@@ -126,10 +126,11 @@ lemma2 = pd.DataFrame(rows)
 display(lemma2)
 
 # %% [markdown]
-# Near the desired polygon the paper's constant is safe; on the box
-# nearest the desired polygon it even exceeds the certified bound. Elsewhere
-# the map is steeper than the lemma says: a small polygon, one near the
-# image corner, and above all one whose angle feature is near its
+# On the smaller box around the desired polygon the paper's constant
+# holds: it exceeds even the certified bound. On the wider one the bracket
+# contains it (undecided; more sub-boxes would tighten the upper bound).
+# Elsewhere the map is steeper than the lemma says: a small polygon, one
+# near the image corner, and above all one whose angle feature is near its
 # singularity ($x_1 + x_2 - 2\bar x \to 0$, where $\tan a$ blows up).
 #
 # The sampled lower bound can be reproduced by hand: evaluate the compiled
@@ -169,8 +170,13 @@ plt.show()
 # %%
 assert np.all(lemma2["sampled lower"] <= lemma2["certified upper"])
 assert norms.max() <= lemma2["certified upper"][0]
-assert lemma2["verdict"][0] == "holds, conservatively"
-assert lemma2["verdict"].iloc[-1] == "FAILS"
+assert list(lemma2["verdict"]) == [
+    "holds, conservatively",
+    "undecided",
+    "FAILS",
+    "FAILS",
+    "FAILS",
+]
 assert lemma2["sampled lower"].iloc[-1] > 10 * paper  # near the singularity
 
 # %% [markdown]
