@@ -37,7 +37,8 @@ from diagrams.scenarios import (
     SensingAndControlConfig,
 )
 from diagrams.simulation import RunScenario, SimulationResult
-from vision.contours import contour_at
+from model.status import FeatureStatus
+from vision.contours import waterline_at
 
 __all__ = [
     "DIAGRAMS",
@@ -182,6 +183,19 @@ class SessionRow:
     valid_fraction: float = math.nan  # of frames with a valid target [-]
     hovers: int = 0  # control steps whose fallback was HOVER
     recoveries: int = 0  # control steps whose fallback was RECOVERY
+    searches: int = 0  # control steps whose fallback was SEARCH
+    # The time of the first frame with features [s]; NaN if none had any.
+    first_view_time: float = math.nan
+    # Frames after the first sighting that lost the target or had its
+    # centroid outside the field of view (L1 <= 0).
+    fov_exits: int = 0
+    # The barriers' smallest values over the run (1 outside the margins,
+    # 0 on the constraint's boundary) [-].
+    min_L1: float = math.nan
+    min_L2: float = math.nan
+    # Mean |error| over the run's last 20 s (the whole run if shorter).
+    centroid_u_last_20s: float = math.nan  # [px]
+    centroid_v_last_20s: float = math.nan  # [px]
     # Of the frames with a valid target, those inside a barrier's margin
     # (L1 < 1 or L2 < 1) [-].
     barrier_margin_fraction: float = math.nan
@@ -314,23 +328,33 @@ def _error_metrics(result: SimulationResult) -> dict:
     fallback = result.mpc_stats[steps, _FALLBACK]
     metrics["hovers"] = int(np.sum(fallback == Fallback.HOVER))
     metrics["recoveries"] = int(np.sum(fallback == Fallback.RECOVERY))
+    metrics["searches"] = int(np.sum(fallback == Fallback.SEARCH))
+    seen = np.flatnonzero(valid)
+    if seen.size:
+        after = np.arange(result.times.size) >= seen[0]
+        lost = result.status == FeatureStatus.LOST
+        outside = np.nan_to_num(result.errors.L1, nan=1.0) <= 0.0
+        exits = after & (lost | outside)
+        metrics["first_view_time"] = float(result.times[seen[0]])
+        metrics["fov_exits"] = int(np.sum(exits))
+        metrics["min_L1"] = float(np.min(result.errors.L1[valid]))
+        metrics["min_L2"] = float(np.min(result.errors.L2[valid]))
+    last = result.times >= result.times[-1] - 20.0
+    for name in ("centroid_u", "centroid_v"):
+        metrics[f"{name}_last_20s"] = _mean(np.abs(getattr(result.errors, name)[last]))
     return metrics
 
 
 def _shore_tangents(scenario, xy):
     """The unit tangents of the waterline (at rest: no waves, no tide),
-    oriented along the shore's direction, at the point nearest each of the
+    along the direction of travel, at the point nearest each of the
     ``(K, 2)`` positions."""
-    calm = dataclasses.replace(
-        scenario.coastline, seed=scenario.seed, waves=[], tide_amplitude=0.0
-    )
-    waterline = contour_at(calm, 0.0)[0][: calm.num_waterline_points, :2]
-    direction = np.gradient(waterline, axis=0)
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    coastline = dataclasses.replace(scenario.coastline, seed=scenario.seed)
+    waterline = waterline_at(coastline, 0.0)
     nearest = np.argmin(
-        np.sum((xy[:, None, :] - waterline[None, :, :]) ** 2, axis=2), axis=1
+        np.sum((xy[:, None, :] - waterline.rest[None, :, :]) ** 2, axis=2), axis=1
     )
-    return direction[nearest]
+    return waterline.tangents[nearest]
 
 
 def _vehicle_metrics(result: SimulationResult, scenario) -> dict:
