@@ -57,6 +57,7 @@ from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureExtractor
 from systems.free_camera import FreeFlyingCamera
 from systems.held_twist import HeldTwistController
+from systems.image_faults import ImageFaults, ImageFaultsConfig
 from systems.level_camera_twist import LevelCameraTwist
 from systems.meshcat_overlay import SceneOverlay
 from systems.moments_ibvs import MomentsIbvsSystem
@@ -64,7 +65,9 @@ from systems.moments_nmpc import MomentsNmpcSystem
 from systems.quadrotor_geometry import QuadrotorGeometry
 from systems.quadrotor_plant import QuadrotorPlant
 from systems.vs_nmpc import VisualServoMpcSystem
+from systems.wind import WindDisturbance
 from vision.contours import DeformableTargetConfig
+from vision.rendering import DownwardCameraConfig
 from vision.tracking import ExtractorConfig
 
 __all__ = [
@@ -102,9 +105,13 @@ def _meshcat() -> Meshcat:
 
 
 def _held_twist(N, M):
-    """The base of the controllers, with the outputs it declares for them."""
+    """The base of the controllers, with the outputs it declares for them
+    and the two inputs its search reads."""
     controller = HeldTwistController(0.05)
-    controller.DeclareHeldOutputs()
+    controller.DeclareHeldOutputs(
+        controller.DeclareVectorInputPort("vertices", 2 * N),
+        controller.DeclareVectorInputPort("status", 1),
+    )
     return controller
 
 
@@ -129,6 +136,9 @@ EXAMPLE_SYSTEMS = {
     ),
     "systems.free_camera.FreeFlyingCamera": lambda N, M: FreeFlyingCamera(),
     "systems.held_twist.HeldTwistController": _held_twist,
+    "systems.image_faults.ImageFaults": lambda N, M: ImageFaults(
+        ImageFaultsConfig(), DownwardCameraConfig(), seed=0
+    ),
     "systems.level_camera_twist.LevelCameraTwist": lambda N, M: LevelCameraTwist(),
     "systems.meshcat_overlay.SceneOverlay": lambda N, M: SceneOverlay(
         _meshcat(), M, CameraIntrinsics()
@@ -144,6 +154,7 @@ EXAMPLE_SYSTEMS = {
     "systems.vs_nmpc.VisualServoMpcSystem": lambda N, M: VisualServoMpcSystem(
         MpcConfig(solver="rti"), N
     ),
+    "systems.wind.WindDisturbance": lambda N, M: WindDisturbance(),
 }
 
 
