@@ -40,6 +40,7 @@ Two families of functions:
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pydrake.math as dmath
@@ -211,6 +212,8 @@ def bump_and_derivative(rho):
     value = np.where(rho >= 1.0, 1.0, 0.0)
     derivative = np.zeros_like(rho)
     inside = (rho > 0.0) & (rho < 1.0)
+    if not inside.any():
+        return value, derivative
     r = rho[inside]
     q = r / (r - 1.0)
     e = np.exp(-q * q)
@@ -226,7 +229,11 @@ def constraint_L1_and_gradient(centroids, params: StateBarrierParams):
     Returns:
         ``(L, dL)`` of shapes ``(n,)`` and ``(n, 2)``.
     """
-    rho, grad_rho = _active_fov_ratio(centroids, params)
+    c = np.atleast_2d(np.asarray(centroids, dtype=float))
+    ranges = _column_ranges(c)
+    if ranges is not None and _fov_plateau(*ranges, params):
+        return np.ones(c.shape[0]), np.zeros_like(c)
+    rho, grad_rho = _active_fov_ratio(c, params)
     L, dL_drho = bump_and_derivative(rho)
     return L, dL_drho[:, None] * grad_rho
 
@@ -264,6 +271,9 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
     """``L2`` and ``dL2/dsigma_bar`` for an ``(n,)`` array of log-areas;
     ``(0, 0)`` (violated) for a non-finite one."""
     sigma_bars = np.atleast_1d(np.asarray(sigma_bars, dtype=float))
+    ranges = _column_ranges(sigma_bars[:, None])
+    if ranges is not None and _area_plateau(ranges[0][0], ranges[1][0], params):
+        return np.ones(sigma_bars.shape), np.zeros(sigma_bars.shape)
     finite = np.isfinite(sigma_bars)
     sigma = np.exp(np.where(finite, sigma_bars, 0.0))
     a_min, a_max = params.area_bounds
@@ -276,8 +286,60 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
     return L, dL_drho * d_rho
 
 
+def _column_ranges(a):
+    """The column-wise minima and maxima of a non-empty 2-D float array, as
+    lists, or None when an entry is not finite."""
+    if not a.size:
+        return None
+    low, high = a.min(axis=0).tolist(), a.max(axis=0).tolist()
+    if not all(map(math.isfinite, low + high)):
+        return None
+    return low, high
+
+
+def _fov_plateau(low, high, params) -> bool:
+    """Whether every centroid within ``low = [x, y]`` and ``high`` has
+    ``rho_1 >= 1``: each ratio of :func:`_active_fov_ratio` is monotone in
+    a coordinate, so its least value is at a bound, computed with the same
+    arithmetic."""
+    x_min, x_max, y_min, y_max = params.fov_bounds
+    gamma_x, gamma_y = params.gamma
+    return (
+        (low[0] - x_min) / gamma_x >= 1.0
+        and (x_max - high[0]) / gamma_x >= 1.0
+        and (low[1] - y_min) / gamma_y >= 1.0
+        and (y_max - high[1]) / gamma_y >= 1.0
+    )
+
+
+def _area_plateau(low, high, params) -> bool:
+    """Whether every log-area within the bounds has ``rho_2 >= 1``.
+
+    Within a few ulp of ``rho_2 = 1`` the two sides agree (``L2`` is 1 and
+    its derivatives are 0 in floats for ``rho_2 > 0.96``), so ``math.exp``
+    and ``np.exp`` may differ there.
+    """
+    a_min, a_max = params.area_bounds
+    return (math.exp(low) - a_min) / params.delta >= 1.0 and (
+        a_max - math.exp(high)
+    ) / params.delta >= 1.0
+
+
+def _on_plateau(x, params) -> bool:
+    """Whether every one of ``(n, 4)`` states is finite with ``rho_1 >= 1``
+    and ``rho_2 >= 1``: there ``L1 = L2 = 1``, so ``b_1 + b_2 = 2`` and its
+    derivatives are zero."""
+    ranges = _column_ranges(x)
+    if ranges is None:
+        return False
+    low, high = ranges
+    return _fov_plateau(low, high, params) and _area_plateau(low[2], high[2], params)
+
+
 def _barrier_b_and_gradient(x, params):
     """``b_1 + b_2`` and its gradient w.r.t. x~ for ``(n, 4)`` states."""
+    if _on_plateau(x, params):
+        return np.full(x.shape[0], 2.0), np.zeros_like(x)
     L1, dL1 = constraint_L1_and_gradient(x[:, :2], params)
     L2, dL2 = constraint_L2_and_gradient(x[:, 2], params)
     # A state with a non-finite component is outside the constraint set.
@@ -324,11 +386,15 @@ def input_barrier_and_gradient(nu, nu_max):
     """
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
+    upper, lower = m - nu, m + nu
+    if upper.min() > 0.0 and lower.min() > 0.0:  # every |nu_p| < m_p
+        inverse_upper, inverse_lower = 1.0 / upper, 1.0 / lower
+        value = (inverse_upper + inverse_lower - 2.0 / m).sum(axis=1)
+        return value, inverse_upper * inverse_upper - inverse_lower * inverse_lower
     inside = np.all(np.abs(nu) < m, axis=1)
     value = np.full(nu.shape[0], np.inf)
     gradient = np.zeros_like(nu)
-    upper = m - nu[inside]
-    lower = m + nu[inside]
+    upper, lower = upper[inside], lower[inside]
     value[inside] = np.sum(-2.0 / m + 1.0 / upper + 1.0 / lower, axis=1)
     gradient[inside] = 1.0 / upper**2 - 1.0 / lower**2
     return value, gradient
@@ -381,6 +447,8 @@ def state_barrier_curvature(x_tilde, params: StateBarrierParams):
         non-finite component.
     """
     x = np.atleast_2d(np.asarray(x_tilde, dtype=float))
+    if _on_plateau(x, params):
+        return np.zeros((x.shape[0], 4, 4))
     # A state with a non-finite component is outside: evaluated at 0, zeroed.
     finite = np.all(np.isfinite(x), axis=1)
     x = np.where(finite[:, None], x, 0.0)
@@ -414,9 +482,12 @@ def input_barrier_hessian(nu, nu_max):
     """
     nu = np.atleast_2d(np.asarray(nu, dtype=float))
     m = np.asarray(nu_max, dtype=float)
+    upper, lower = m - nu, m + nu
+    if upper.min() > 0.0 and lower.min() > 0.0:  # every |nu_p| < m_p
+        return 2.0 / upper**3 + 2.0 / lower**3
     inside = np.all(np.abs(nu) < m, axis=1)
     hessian = np.zeros_like(nu)
-    hessian[inside] = 2.0 / (m - nu[inside]) ** 3 + 2.0 / (m + nu[inside]) ** 3
+    hessian[inside] = 2.0 / upper[inside] ** 3 + 2.0 / lower[inside] ** 3
     return hessian
 
 
