@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from model._validation import as_points, check_depth
+from model._validation import DEPTH_RANGE, as_points, check_depth
 from model.interaction import stacked_interaction_matrix
 from model.polygon import (
     MIN_AREA,
@@ -53,6 +53,13 @@ __all__ = [
     "euler_step_jacobians",
     "MAX_CLOSED_FORM_RATE",
 ]
+
+
+def _check_fast_depth(Z):
+    """:func:`check_depth` for the float-only functions, cheap for a float
+    in range (they run in the NMPC's inner loop)."""
+    if not (isinstance(Z, float) and DEPTH_RANGE[0] <= Z <= DEPTH_RANGE[1]):
+        check_depth(Z)
 
 
 def _feature_matrix(g_form):
@@ -303,12 +310,14 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     Args:
         s: ``(N, 2)`` vertices, normalized.
         nus: ``(n, 6)`` camera twists [m/s, rad/s].
-        Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
+        Z: depth [m], finite, in ``DEPTH_RANGE`` (else ``ValueError``);
+            dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
         motion_map: ``(2N, 2N)`` vertex motion map, or None.
 
     Returns:
         ``(n + 1, N, 2)`` vertices, starting with ``s``.
     """
+    _check_fast_depth(Z)
     s = np.asarray(s, dtype=float)
     nus = np.asarray(nus, dtype=float)
     K = _check_motion_map(motion_map, s.shape[0])
@@ -357,6 +366,7 @@ def vertex_sensitivities(
         ``(n + 1, n, c, 2N)``: ``[k, j, i]`` is ``d s_k / d nu_j[components[i]]``
         with ``s_k`` ordered ``[x_1, y_1, x_2, ...]``; zero for ``j >= k``.
     """
+    _check_fast_depth(Z)
     z = _as_complex(s_traj)
     nus = np.asarray(nus, dtype=float)
     n, N, m = nus.shape[0], z.shape[1], len(components)
@@ -493,6 +503,7 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=
         ValueError: for a degenerate polygon or a singular angle.
     """
     _feature_matrix(g_form)
+    _check_fast_depth(Z)
     increments = _exact_increments(_as_complex(s_traj), jacobians=False)[0]
     if g_form == "paper":
         increments[:, 2] = _paper_log_area_increment(
@@ -538,6 +549,7 @@ def state_increment_jacobians(
         ValueError: for a degenerate polygon or a singular angle.
     """
     _feature_matrix(g_form)
+    _check_fast_depth(Z)
     increments, by_s, by_next = _exact_increments(_as_complex(s_traj), True)
     d_s, d_s_next = by_s.view(np.float64), by_next.view(np.float64)
     d_nu = None
@@ -581,7 +593,8 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
     Args:
         s: ``(K, N, 2)`` (or ``(N, 2)``) vertices, float.
         nu: ``(K, 6)`` (or ``(6,)``) twists [m/s, rad/s].
-        Z: depth [m]; dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
+        Z: depth [m], finite, in ``DEPTH_RANGE`` (else ``ValueError``);
+            dt: step [s]; ds_dt: ``(N, 2)`` [1/s] or None.
         g_form: ``"exact"`` or ``"paper"``.
         motion_map: ``(2N, 2N)`` vertex motion map, or None.
 
@@ -594,6 +607,7 @@ def euler_step_jacobians(s, nu, Z, dt, ds_dt=None, g_form="exact", motion_map=No
             step (as :func:`model.polygon.polygon_state`).
     """
     _feature_matrix(g_form)
+    _check_fast_depth(Z)
     s = np.asarray(s, dtype=float).reshape(-1, *np.shape(s)[-2:])
     nu = np.asarray(nu, dtype=float).reshape(-1, 6)
     K, N, _ = s.shape
