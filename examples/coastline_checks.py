@@ -12,6 +12,10 @@ seed, and checks each against its mark:
 - ``wind``: a constant 3 N wind from the sea, landward: each of the four
   mean errors (second half) at most twice the default run's (``default``,
   the same seed and duration).
+- ``half_step``: the control period and prediction step halved (0.025 s)
+  and the horizon doubled (the same 0.5 s): each of the four mean errors
+  (second half) within 10 % of the default run's, as weights per unit
+  time promise.
 - ``shoreline``: 60 s over the hand-drawn shore of
   ``scenarios/coastline_cove.yaml``; the shore in view (frames with
   features) in at least 95 % of frames, mean |u| and |v| (second half)
@@ -62,6 +66,9 @@ def Variants(duration: float) -> dict[str, Session]:
         ),
         "delay": Session(duration=duration, overrides=["faults.image.latency=0.1"]),
         "wind": Session(duration=duration, overrides=[_wind_from_the_sea(3.0)]),
+        "half_step": Session(
+            duration=duration, overrides=["mpc.dt=0.025", "mpc.horizon=20"]
+        ),
         "shoreline": Session(scenario_file=cove, duration=60.0),
     }
 
@@ -82,6 +89,10 @@ def Marks(variant: str, row, default) -> list[tuple[str, float, float, bool]]:
             marks.append(
                 (f"{name} <= 2x default", row[name], bound, row[name] <= bound)
             )
+    elif variant == "half_step" and default is not None:
+        for name in ERRORS:
+            change = abs(row[name] - default[name]) / default[name]
+            marks.append((f"{name} within 10 % of default", change, 0.1, change <= 0.1))
     elif variant == "shoreline":
         fraction = row["valid_fraction"]
         marks.append(("valid_fraction >= 0.95", fraction, 0.95, fraction >= 0.95))
