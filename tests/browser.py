@@ -26,11 +26,14 @@ def chromium() -> str | None:
     return None
 
 
-def screenshot(html: pathlib.Path, size=(1000, 700), budget_ms=15000) -> np.ndarray:
+def screenshot(html: pathlib.Path, size=(500, 350), budget_ms=3000) -> np.ndarray:
     """Renders ``html`` in headless Chromium; returns the RGB screenshot.
 
     Chromium may write its screenshot and then not exit; the screenshot is
     taken once its file has stopped growing, and the browser is stopped.
+    On a loaded machine the software WebGL of a large window, or a long
+    virtual-time budget, can keep a replay from ever being drawn: hence the
+    small default window and budget.
     """
     executable = chromium()
     if executable is None:

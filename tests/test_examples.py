@@ -64,7 +64,7 @@ def test_coastline_smoke_run_writes_every_promised_file(coastline_output):
 @pytest.mark.skipif(chromium() is None, reason="needs chromium (.ci/run installs it)")
 def test_replay_renders_a_non_blank_canvas_in_chromium(coastline_output):
     output, _ = coastline_output
-    image = screenshot(output / "replay.html", budget_ms=2000).astype(float)
+    image = screenshot(output / "replay.html", budget_ms=1000).astype(float)
     assert image.reshape(-1, 3).std(axis=0).max() > 20
     r, g, b = image[..., 0], image[..., 1], image[..., 2]
     sea = (b > 120) & (b > r + 60)
