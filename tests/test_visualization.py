@@ -95,7 +95,8 @@ def test_static_html_renders_a_non_blank_canvas(tmp_path):
     diagram.ForcedPublish(context)
     html = tmp_path / "replay.html"
     html.write_text(meshcat.StaticHtml())
-    image = screenshot(html).astype(float)
+    # A small scene: a full-size window, for the thin contour to show.
+    image = screenshot(html, size=(1000, 700)).astype(float)
     # Not one flat colour, and the yellow contour shows.
     assert image.reshape(-1, 3).std(axis=0).max() > 20
     r, g, b = image[..., 0], image[..., 1], image[..., 2]
