@@ -15,6 +15,7 @@ import numpy as np
 __all__ = [
     "MAX_NORMALIZED_COORDINATE",
     "DEPTH_RANGE",
+    "all_finite",
     "as_points",
     "check_depth",
     "is_numeric",
@@ -33,6 +34,11 @@ DEPTH_RANGE = (1e-6, 1e6)
 
 # Array kinds of real numbers: float, signed and unsigned integers.
 _REAL_KINDS = "fiu"
+
+
+def all_finite(value) -> bool:
+    """True if every entry of ``value`` is a finite number."""
+    return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
 
 
 def is_numeric(a) -> bool:

@@ -16,12 +16,8 @@ from diagrams.coastline import (
 from diagrams.scenario_io import LoadScenario
 from diagrams.simulation import RunScenario
 from model.status import FeatureStatus
-from vision.contours import (
-    CoastlineConfig,
-    contour_at,
-    read_shoreline_file,
-    waterline_at,
-)
+from vision.contours import CoastlineConfig, contour_at, waterline_at
+from vision.shoreline import read_shoreline_file
 
 REPOSITORY = pathlib.Path(__file__).resolve().parents[1]
 COVE_SCENARIO = REPOSITORY / "scenarios" / "coastline_cove.yaml"

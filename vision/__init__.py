@@ -2,6 +2,8 @@
 
 - ``contours``: the evolving ground contours (coastline, deformable
   targets) as pure functions of time;
+- ``shoreline``: a shoreline file read, smoothed and resampled;
+- ``deformable_targets``: the deformable targets and their presets;
 - ``rendering``: the downward camera's image of the ground;
 - ``segmentation``, ``outline``, ``resampling``: from an image to the
   paper's ``N`` ordered vertices;
@@ -15,10 +17,12 @@ value types), never ``systems`` or ``diagrams``.
 
 __all__ = [
     "contours",
+    "deformable_targets",
     "outline",
     "rendering",
     "resampling",
     "segmentation",
+    "shoreline",
     "target_motion",
     "tracking",
 ]

@@ -13,10 +13,12 @@ world W (a closed polygon, ``M`` fixed per scenario) and their velocity.
   curve; the tracked region is the sea, so the polygon is the waterline
   closed by two far-off corners on the sea side, big enough that the camera
   always sees it filled. :func:`waterline_at` gives the waterline itself,
-  in the order of travel, with its tangents and sea-side normals.
+  in the order of travel, with its tangents and sea-side normals. The
+  shoreline file's reading and spline are ``vision/shoreline.py``'s.
 - :class:`DeformableTargetConfig`: a closed, star-shaped blob whose outline
   deforms (time-varying shape harmonics), rotates, translates and grows or
-  shrinks. :data:`DEFORMABLE_TARGET_PRESETS` names five of them.
+  shrinks. :data:`DEFORMABLE_TARGET_PRESETS` names five of them. They live
+  in ``vision/deformable_targets.py`` and are re-exported here.
 
 The velocity of a contour point is that of the point at a fixed curve
 parameter (the shoreline abscissa, or the blob's polar angle), the
@@ -24,20 +26,23 @@ derivative of :func:`contour_at` in time.
 """
 
 import dataclasses
-import functools
 import math
-import pathlib
 
 import numpy as np
-from scipy import interpolate
 
-from model._validation import require
+from model._validation import all_finite, require
+from vision.deformable_targets import (
+    DEFORMABLE_TARGET_PRESETS,
+    DeformableTargetConfig,
+    deformable_target_at,
+    deformable_target_preset,
+)
+from vision.shoreline import MAX_FILE_SPACING, shoreline_curve
 
 __all__ = [
     "WaveTrain",
     "CoastlineConfig",
     "Waterline",
-    "read_shoreline_file",
     "waterline_at",
     "shoreline_extent",
     "DeformableTargetConfig",
@@ -46,10 +51,6 @@ __all__ = [
     "num_contour_points",
     "contour_at",
 ]
-
-
-def _finite(value) -> bool:
-    return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
 
 
 @dataclasses.dataclass
@@ -70,7 +71,11 @@ class WaveTrain:
     def validate(self, owner: str = "WaveTrain"):
         for name in ("amplitude", "wavelength", "period", "direction"):
             require(
-                _finite(getattr(self, name)), owner, name, getattr(self, name), "finite"
+                all_finite(getattr(self, name)),
+                owner,
+                name,
+                getattr(self, name),
+                "finite",
             )
         require(self.amplitude >= 0, owner, "amplitude", self.amplitude, "non-negative")
         require(self.wavelength > 0, owner, "wavelength", self.wavelength, "positive")
@@ -145,7 +150,7 @@ class CoastlineConfig:
             "a file name (a string)",
         )
         require(
-            len(self.center_W) == 2 and _finite(self.center_W),
+            len(self.center_W) == 2 and all_finite(self.center_W),
             owner,
             "center_W",
             self.center_W,
@@ -164,7 +169,11 @@ class CoastlineConfig:
             "tide_phase",
         ):
             require(
-                _finite(getattr(self, name)), owner, name, getattr(self, name), "finite"
+                all_finite(getattr(self, name)),
+                owner,
+                name,
+                getattr(self, name),
+                "finite",
             )
         for name in (
             "length",
@@ -207,16 +216,16 @@ class CoastlineConfig:
             "an integer >= 2",
         )
         if self.shoreline_file:
-            spacing = _shoreline_curve(
+            spacing = shoreline_curve(
                 self.shoreline_file, self.num_waterline_points
             ).spacing
             require(
-                spacing <= _MAX_FILE_SPACING,
+                spacing <= MAX_FILE_SPACING,
                 owner,
                 "num_waterline_points",
                 self.num_waterline_points,
                 f"enough to resample {self.shoreline_file!r} every "
-                f"{_MAX_FILE_SPACING} m or less (spacing {spacing:.3g} m)",
+                f"{MAX_FILE_SPACING} m or less (spacing {spacing:.3g} m)",
             )
         else:
             spacing = self.length / (self.num_waterline_points - 1)
@@ -239,166 +248,6 @@ class CoastlineConfig:
             "more than twice the waterline's largest excursion "
             f"({_max_waterline_offset(self):.3g} m)",
         )
-
-
-@dataclasses.dataclass
-class DeformableTargetConfig:
-    """A closed blob that deforms, rotates, translates and breathes.
-
-    In polar form about its centre ``c(t) = center_W + velocity_W t``, with
-    the outline rotated by ``psi(t) = orientation + rotation_rate t``::
-
-        r(theta, t) = radius scale(t) (1 + sum_k a_k sin(k theta + phi_k
-                                                        + w_k t))
-        scale(t) = exp(growth_rate t) (1 + breathing_amplitude
-                                       sin(2 pi t / breathing_period))
-
-    for harmonics ``k = 2, 3, ...`` with amplitudes ``harmonic_amplitudes``,
-    seeded phases ``phi_k`` and rates ``w_k = deformation_rate`` times a
-    seeded factor in ``[0.5, 1.5]`` with a seeded sign.
-    """
-
-    seed: int = 0  # seeds the harmonics' phases and rates
-    center_W: list[float] = dataclasses.field(
-        default_factory=lambda: [0.0, 0.0]
-    )  # centre at t = 0 in W [m]
-    velocity_W: list[float] = dataclasses.field(
-        default_factory=lambda: [0.0, 0.0]
-    )  # translation in W [m/s]
-    radius: float = 4.0  # mean radius at t = 0 [m]
-    num_points: int = 180  # M, samples of the outline
-    orientation: float = 0.0  # outline rotation at t = 0 [rad]
-    rotation_rate: float = 0.0  # [rad/s]
-    harmonic_amplitudes: list[float] = dataclasses.field(
-        default_factory=lambda: [0.15, 0.08]
-    )  # a_k for k = 2, 3, ... [fraction of the radius]
-    deformation_rate: float = 0.5  # typical harmonic phase rate [rad/s]
-    growth_rate: float = 0.0  # exponential growth (negative: shrink) [1/s]
-    breathing_amplitude: float = 0.0  # [fraction of the radius]
-    breathing_period: float = 10.0  # [s]
-
-    def __post_init__(self):
-        self.validate()
-
-    def validate(self):
-        owner = "DeformableTargetConfig"
-        for name in ("center_W", "velocity_W"):
-            value = getattr(self, name)
-            require(
-                len(value) == 2 and _finite(value),
-                owner,
-                name,
-                value,
-                "two finite numbers",
-            )
-        for name in (
-            "radius",
-            "orientation",
-            "rotation_rate",
-            "deformation_rate",
-            "growth_rate",
-            "breathing_amplitude",
-            "breathing_period",
-        ):
-            require(
-                _finite(getattr(self, name)), owner, name, getattr(self, name), "finite"
-            )
-        require(self.radius > 0, owner, "radius", self.radius, "positive")
-        require(
-            self.breathing_period > 0,
-            owner,
-            "breathing_period",
-            self.breathing_period,
-            "positive",
-        )
-        require(
-            0 <= self.breathing_amplitude < 0.9,
-            owner,
-            "breathing_amplitude",
-            self.breathing_amplitude,
-            "in [0, 0.9)",
-        )
-        require(
-            int(self.num_points) == self.num_points and self.num_points >= 8,
-            owner,
-            "num_points",
-            self.num_points,
-            "an integer >= 8",
-        )
-        amplitudes = np.asarray(self.harmonic_amplitudes, dtype=float)
-        require(
-            _finite(amplitudes) and np.sum(np.abs(amplitudes)) < 0.9,
-            owner,
-            "harmonic_amplitudes",
-            self.harmonic_amplitudes,
-            "finite with sum(|a_k|) < 0.9 (a star-shaped outline)",
-        )
-        highest = len(amplitudes) + 1
-        require(
-            self.num_points >= 8 * highest,
-            owner,
-            "num_points",
-            self.num_points,
-            f"at least 8 per period of the highest harmonic ({highest})",
-        )
-
-
-DEFORMABLE_TARGET_PRESETS: dict[str, DeformableTargetConfig] = {
-    # Target 1: a slowly pulsing, gently lobed blob, nearly still.
-    "pulsing_blob": DeformableTargetConfig(
-        seed=1,
-        radius=4.0,
-        harmonic_amplitudes=[0.12, 0.06],
-        deformation_rate=0.4,
-        breathing_amplitude=0.15,
-        breathing_period=8.0,
-    ),
-    # Target 2: a rotating four-armed star.
-    "rotating_star": DeformableTargetConfig(
-        seed=2,
-        radius=4.5,
-        harmonic_amplitudes=[0.0, 0.0, 0.3],
-        deformation_rate=0.1,
-        rotation_rate=0.15,
-    ),
-    # Target 3: an elongated blob drifting across the ground.
-    "drifting_ellipse": DeformableTargetConfig(
-        seed=3,
-        radius=4.0,
-        harmonic_amplitudes=[0.3, 0.05],
-        deformation_rate=0.2,
-        velocity_W=[0.4, 0.2],
-        rotation_rate=0.05,
-    ),
-    # Target 4: an amoeba whose many lobes change quickly.
-    "wobbling_amoeba": DeformableTargetConfig(
-        seed=4,
-        radius=3.5,
-        harmonic_amplitudes=[0.12, 0.1, 0.08, 0.06],
-        deformation_rate=1.2,
-        velocity_W=[0.15, -0.1],
-    ),
-    # Target 5: a spreading spill: grows, drifts and deforms.
-    "spreading_spill": DeformableTargetConfig(
-        seed=5,
-        radius=3.0,
-        harmonic_amplitudes=[0.18, 0.1, 0.05],
-        deformation_rate=0.3,
-        growth_rate=0.02,
-        velocity_W=[0.2, 0.1],
-        rotation_rate=-0.05,
-    ),
-}
-
-
-def deformable_target_preset(name: str) -> DeformableTargetConfig:
-    """A copy of the named preset of :data:`DEFORMABLE_TARGET_PRESETS`."""
-    if name not in DEFORMABLE_TARGET_PRESETS:
-        raise ValueError(
-            f"unknown deformable target preset {name!r}; choose one of "
-            f"{sorted(DEFORMABLE_TARGET_PRESETS)}"
-        )
-    return dataclasses.replace(DEFORMABLE_TARGET_PRESETS[name])
 
 
 def num_contour_points(config: CoastlineConfig | DeformableTargetConfig) -> int:
@@ -428,140 +277,6 @@ def _coastline_shape_terms(config: CoastlineConfig):
     )
     phases = rng.uniform(0.0, 2.0 * np.pi, config.shape_components)
     return 2.0 * np.pi / wavelengths, amplitudes, phases
-
-
-_MAX_FILE_SPACING = 1.5  # [m] between resampled points of a shoreline file
-_FILE_END_EXTENSION = 100.0  # straight shore past a file's ends [m]
-
-
-def read_shoreline_file(path: str | pathlib.Path) -> np.ndarray:
-    """The ``(K, 2)`` points of a shoreline CSV (header ``x_m,y_m``) [m].
-
-    Raises:
-        ValueError: naming the file, for a missing file, a wrong header, a
-            row that is not two finite numbers, fewer than 4 points, or two
-            consecutive points closer than 1 mm.
-    """
-    path = pathlib.Path(path)
-    if not path.is_file():
-        what = "is not a file" if path.exists() else "does not exist"
-        raise ValueError(f"coastline.shoreline_file {str(path)!r} {what}")
-    try:
-        lines = path.read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as error:
-        raise ValueError(f"coastline.shoreline_file {str(path)!r}: {error}") from None
-    rows = [line.strip() for line in lines if line.strip()]
-    header = [name.strip() for name in rows[0].split(",")] if rows else []
-    if header != ["x_m", "y_m"]:
-        raise ValueError(
-            f"coastline.shoreline_file {str(path)!r}: the header must be "
-            f"'x_m,y_m', got {rows[0] if rows else ''!r}"
-        )
-    points = []
-    for number, row in enumerate(rows[1:], start=2):
-        try:
-            values = [float(value) for value in row.split(",")]
-        except ValueError:
-            values = []
-        if len(values) != 2 or not _finite(values):
-            raise ValueError(
-                f"coastline.shoreline_file {str(path)!r}, row {number}: "
-                f"expected two finite numbers x_m,y_m, got {row!r}"
-            )
-        points.append(values)
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    if points.shape[0] < 4:
-        raise ValueError(
-            f"coastline.shoreline_file {str(path)!r}: at least 4 points are "
-            f"needed, got {points.shape[0]}"
-        )
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    if np.any(steps < 1e-3):
-        row = int(np.argmax(steps < 1e-3)) + 3
-        raise ValueError(
-            f"coastline.shoreline_file {str(path)!r}, row {row}: the point "
-            "repeats the one before it"
-        )
-    return points
-
-
-@dataclasses.dataclass(frozen=True)
-class _ShorelineCurve:
-    """A shoreline file, smoothed and resampled (at rest)."""
-
-    points: np.ndarray  # (K, 2), equally spaced along the curve [m]
-    tangents: np.ndarray  # (K, 2) unit, along the direction of travel
-    abscissa: np.ndarray  # (K,) arc length from the file's first point [m]
-
-    @property
-    def spacing(self) -> float:
-        return float(self.abscissa[1] - self.abscissa[0])
-
-    @property
-    def length(self) -> float:
-        """The file's polyline's length, smoothed [m]."""
-        return float(self.abscissa[-1] - self.abscissa[0] - 2 * _FILE_END_EXTENSION)
-
-
-def _first_self_crossing(points: np.ndarray) -> tuple[int, int] | None:
-    """Indices ``(i, j)`` of two non-adjacent segments of the open polyline
-    that cross, or None; vectorised over the segment pairs."""
-
-    def side(p, q, r):
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (
-            q[..., 1] - p[..., 1]
-        ) * (r[..., 0] - p[..., 0])
-
-    a, b = points[:-1], points[1:]
-    for i in range(a.shape[0] - 2):
-        c, d = a[i + 2 :], b[i + 2 :]
-        s1 = side(a[i], b[i], c) * side(a[i], b[i], d)
-        s2 = side(c, d, a[i]) * side(c, d, b[i])
-        hits = np.flatnonzero((s1 < 0) & (s2 < 0))
-        if hits.size:
-            return i, i + 2 + int(hits[0])
-    return None
-
-
-@functools.lru_cache(maxsize=16)
-def _shoreline_curve_cached(path: str, mtime_ns: int, count: int) -> _ShorelineCurve:
-    del mtime_ns  # part of the key only: a changed file is read again
-    raw = read_shoreline_file(path)
-    chord = np.concatenate(
-        [[0.0], np.cumsum(np.linalg.norm(np.diff(raw, axis=0), axis=1))]
-    )
-    spline, _ = interpolate.splprep(raw.T, u=chord, k=3, s=0)
-    # Arc length of the spline on a fine grid, then equal-arc resampling.
-    fine = np.linspace(chord[0], chord[-1], 20 * max(count, raw.shape[0]))
-    fine_points = np.stack(interpolate.splev(fine, spline), axis=1)
-    arc = np.concatenate(
-        [[0.0], np.cumsum(np.linalg.norm(np.diff(fine_points, axis=0), axis=1))]
-    )
-    length = float(arc[-1])
-    # Beyond its ends the shore runs on straight along its end tangents, so
-    # that a camera over the first point sees a shore, not the file's end.
-    extension = _FILE_END_EXTENSION
-    abscissa = np.linspace(-extension, length + extension, count)
-    inside = np.clip(abscissa, 0.0, length)
-    u = np.interp(inside, arc, fine)
-    points = np.stack(interpolate.splev(u, spline), axis=1)
-    derivative = np.stack(interpolate.splev(u, spline, der=1), axis=1)
-    tangents = derivative / np.linalg.norm(derivative, axis=1, keepdims=True)
-    beyond = (abscissa - inside)[:, None]
-    points += beyond * tangents
-    crossing = _first_self_crossing(points)
-    if crossing is not None:
-        raise ValueError(
-            f"coastline.shoreline_file {path!r}: the smoothed shoreline crosses "
-            f"itself near {np.round(points[crossing[0]], 1).tolist()} m"
-        )
-    return _ShorelineCurve(points, tangents, abscissa)
-
-
-def _shoreline_curve(path: str, count: int) -> _ShorelineCurve:
-    resolved = pathlib.Path(path)
-    mtime = resolved.stat().st_mtime_ns if resolved.is_file() else 0
-    return _shoreline_curve_cached(str(resolved), mtime, int(count))
 
 
 def _max_waterline_offset(config: CoastlineConfig) -> float:
@@ -627,7 +342,7 @@ def waterline_at(config: CoastlineConfig, t: float) -> Waterline:
     if not math.isfinite(t):
         raise ValueError(f"t must be finite, got {t!r}")
     if config.shoreline_file:
-        curve = _shoreline_curve(config.shoreline_file, config.num_waterline_points)
+        curve = shoreline_curve(config.shoreline_file, config.num_waterline_points)
         rest, tangents = curve.points, curve.tangents
         # Land on the left of travel: the sea is on the right.
         sea_normals = np.stack([tangents[:, 1], -tangents[:, 0]], axis=1)
@@ -667,7 +382,7 @@ def shoreline_extent(config: CoastlineConfig):
             float(config.direction),
             float(config.length),
         )
-    curve = _shoreline_curve(config.shoreline_file, config.num_waterline_points)
+    curve = shoreline_curve(config.shoreline_file, config.num_waterline_points)
     chord = curve.points[-1] - curve.points[0]
     return (
         np.mean(curve.points, axis=0),
@@ -698,51 +413,6 @@ def _coastline(config: CoastlineConfig, t: float):
     return points, velocity
 
 
-def _harmonic_terms(config: DeformableTargetConfig):
-    """Seeded ``(orders, phases, rates)`` of the shape harmonics."""
-    count = len(config.harmonic_amplitudes)
-    rng = np.random.default_rng([config.seed, 2])
-    phases = rng.uniform(0.0, 2.0 * np.pi, count)
-    rates = (
-        config.deformation_rate
-        * rng.uniform(0.5, 1.5, count)
-        * rng.choice([-1.0, 1.0], count)
-    )
-    return np.arange(2, count + 2), phases, rates
-
-
-def _deformable_target(config: DeformableTargetConfig, t: float):
-    orders, phases, rates = _harmonic_terms(config)
-    amplitudes = np.asarray(config.harmonic_amplitudes, dtype=float)
-    theta = np.linspace(0.0, 2.0 * np.pi, config.num_points, endpoint=False)
-    argument = np.outer(theta, orders) + phases + rates * t
-    shape = 1.0 + np.sin(argument) @ amplitudes
-    shape_rate = np.cos(argument) @ (amplitudes * rates)
-    omega_b = 2.0 * np.pi / config.breathing_period
-    breathing = 1.0 + config.breathing_amplitude * math.sin(omega_b * t)
-    growth = math.exp(config.growth_rate * t)
-    scale = growth * breathing
-    scale_rate = growth * (
-        config.growth_rate * breathing
-        + config.breathing_amplitude * omega_b * math.cos(omega_b * t)
-    )
-    r = config.radius * scale * shape
-    r_rate = config.radius * (scale_rate * shape + scale * shape_rate)
-    psi = config.orientation + config.rotation_rate * t
-    direction = np.stack([np.cos(theta + psi), np.sin(theta + psi)], axis=1)
-    perpendicular = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
-    center = (
-        np.asarray(config.center_W, float) + np.asarray(config.velocity_W, float) * t
-    )
-    points = center + r[:, None] * direction
-    velocity = (
-        np.asarray(config.velocity_W, float)
-        + r_rate[:, None] * direction
-        + (config.rotation_rate * r)[:, None] * perpendicular
-    )
-    return points, velocity
-
-
 def contour_at(config: CoastlineConfig | DeformableTargetConfig, t: float):
     """The scenario's contour at time ``t`` and its velocity.
 
@@ -760,7 +430,7 @@ def contour_at(config: CoastlineConfig | DeformableTargetConfig, t: float):
     if isinstance(config, CoastlineConfig):
         points, velocity = _coastline(config, t)
     elif isinstance(config, DeformableTargetConfig):
-        points, velocity = _deformable_target(config, t)
+        points, velocity = deformable_target_at(config, t)
     else:
         raise TypeError(f"not a contour scenario: {type(config).__name__}")
     zeros = np.zeros((points.shape[0], 1))
