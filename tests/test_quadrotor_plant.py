@@ -446,10 +446,7 @@ def test_float_fast_path_equals_the_generic_derivatives():
     """The closed loop's scalar-Python path against the generic one
     (Drake's RollPitchYaw maps), at random states with full inertia, drag
     and wind, to rounding."""
-    from systems.quadrotor_plant import (
-        _float_time_derivatives,
-        _generic_time_derivatives,
-    )
+    from model.quadrotor import _float_time_derivatives, _generic_time_derivatives
 
     rng = np.random.default_rng(7)
     params = QuadrotorParams(
