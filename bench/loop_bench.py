@@ -126,13 +126,13 @@ def _median_ms(function, number, repeats):
 def parts():
     from pydrake.math import RigidTransform, RollPitchYaw
 
-    from diagrams.scenarios import CoastlineTrackingScenario
-    from systems.cascaded_pid import (
+    from control.cascaded_pid import (
         CascadedPidGains,
         _float_cascaded_pid_outputs,
         _generic_cascaded_pid_outputs,
     )
-    from systems.quadrotor_plant import (
+    from diagrams.scenarios import CoastlineTrackingScenario
+    from model.quadrotor import (
         QuadrotorParams,
         _float_time_derivatives,
         _generic_time_derivatives,

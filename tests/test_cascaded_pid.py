@@ -396,7 +396,7 @@ def test_float_fast_path_equals_the_generic_controller():
     """The closed loop's scalar-Python path against the generic one, at
     random controller and plant states (saturations included), to
     rounding."""
-    from systems.cascaded_pid import (
+    from control.cascaded_pid import (
         _float_cascaded_pid_outputs,
         _generic_cascaded_pid_outputs,
     )

@@ -1,0 +1,383 @@
+"""An ArduPilot-style cascaded P/PID velocity controller for the quadrotor.
+
+The paper's drone flies ArduPilot in velocity mode (sections "Multirotor
+Low-Level Control" and "Multirotor Under-actuation" of the paper): the
+NMPC's velocity, mapped to the heading frame H
+by ``model.frames.level_twist_to_heading_command``, is tracked by cascaded
+loops, as ArduCopter's ``AC_PosControl`` and ``AC_AttitudeControl``:
+
+1. the command is shaped by a first-order reference model whose
+   acceleration is limited (ArduPilot's input shaping and PSC_ACC*_MAX),
+   giving a reference velocity ``v_ref_H`` and its acceleration
+   ``a_ref_H``;
+2. velocity PI in H plus feed-forward ``a_ref_H`` and the plant's drag at
+   ``v_ref_H`` -> desired acceleration ``a_des_H``;
+3. ``a_des_H`` -> desired roll, pitch (limited to ``max_tilt``) and
+   collective thrust (with ArduPilot's tilt "angle boost");
+4. attitude P on roll and pitch, yaw commanded as a rate -> desired body
+   rates ``w_des_B`` (limited);
+5. body-rate PID (derivative filtered) -> angular acceleration -> torques
+   ``tau_B = I alpha``;
+6. the mixer, the inverse of the plant's rotor allocation -> four
+   propeller forces, saturated to the rotor limits.
+
+All maths is scalar-generic (``float``, ``AutoDiffXd``, ``Expression``):
+limits use ``pydrake.math.min/max``.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.math import RollPitchYaw_
+
+from model.frames import rotation_z, scalar_type
+from model.quadrotor import saturate
+
+__all__ = [
+    "CASCADED_PID_STATE_FIELDS",
+    "CascadedPidGains",
+    "cascaded_pid_outputs",
+]
+
+# The controller's state's layout.
+CASCADED_PID_STATE_FIELDS = (
+    # Shaped reference velocity, in H [m/s].
+    "v_ref_x", "v_ref_y", "v_ref_z",
+    # Integral terms of the velocity loop, in H [m/s^2].
+    "i_vel_x", "i_vel_y", "i_vel_z",
+    # Integral terms of the rate loop, in B [rad/s^2].
+    "i_rate_x", "i_rate_y", "i_rate_z",
+    # Low-pass filtered body-rate error, for the D term [rad/s].
+    "filtered_rate_error_x", "filtered_rate_error_y",
+    "filtered_rate_error_z",
+)  # fmt: skip
+
+# Rate at which an integral term beyond its limit is pulled back
+# (back-calculation anti-windup) [1/s].
+_ANTI_WINDUP_RATE = 10.0
+
+
+@dataclasses.dataclass
+class CascadedPidGains:
+    """Gains and limits of the cascaded controller
+    (``systems.cascaded_pid.CascadedPidController_``).
+
+    The defaults are tuned for ``QuadrotorParams.iris()`` (1.5 kg, thrust
+    to weight 1.9, no motor lag modelled). The loops are separated in
+    bandwidth by about 3x, inner to outer:
+
+    - rate loop: ``kp = 25 /s`` (closed-loop poles near -50 /s with the
+      D filter), ``ki = kp`` (PI zero at 1 /s, a slow pole with a small
+      residue), a light D (0.02) filtered at 20 ms (the role of
+      ArduPilot's ATC_RAT_*_FLTD); yaw ``kp = 6 /s``, ``ki = 1 /s^2`` (zero at
+      0.17 /s, so a 0.5 rad/s step overshoots ~2 %);
+    - attitude P: 8 /s (ArduPilot's ATC_ANG_RLL_P default is 4.5 with
+      real motor lag; no lag here allows more);
+    - velocity: ``kp = 3 /s`` horizontally (ArduPilot PSC_VELXY_P = 2)
+      and 5 /s vertically (PSC_VELZ_P = 5), ``ki = 2 /s^2`` and
+      ``4 /s^2``, at or below critical damping of the disturbance
+      response (``ki <= kp^2 / 4``), so a gust of 20 % of the weight is
+      rejected within 0.1 m/s in ~3 s;
+    - input shaping: 0.4 s horizontally and 0.3 s vertically, so a
+      1 m/s step asks at most ~2.5 m/s^2 (about 15 deg of tilt) and
+      ~3.3 m/s^2 vertically, clear of the rotor limits;
+    - limits: 30 deg tilt in roll and in pitch (ArduPilot ANGLE_MAX),
+      200 deg/s roll and pitch rate, 90 deg/s yaw rate, integral terms
+      at 5 m/s^2 and 10 rad/s^2 (ArduPilot's IMAX).
+
+    Raises:
+        ValueError: naming the field, if a value is not finite, a gain is
+            negative, or a time constant or limit is not positive.
+    """
+
+    velocity_shaping_time_constant_xy: float = 0.4  # [s]
+    velocity_shaping_time_constant_z: float = 0.3  # [s]
+    # Limits of the shaped reference's acceleration, horizontal (each axis)
+    # and vertical (ArduPilot's PSC_ACCXY_MAX, PSC_ACCZ_MAX) [m/s^2].
+    max_acceleration_xy: float = 2.5
+    max_acceleration_z: float = 3.5
+    velocity_kp_xy: float = 3.0  # [1/s]
+    velocity_ki_xy: float = 2.0  # [1/s^2]
+    velocity_kp_z: float = 5.0  # [1/s]
+    velocity_ki_z: float = 4.0  # [1/s^2]
+    velocity_integral_limit: float = 5.0  # |integral term| [m/s^2]
+    max_tilt: float = math.radians(30.0)  # roll and pitch, each [rad]
+    attitude_kp: float = 8.0  # roll and pitch angle -> rate [1/s]
+    max_roll_pitch_rate: float = math.radians(200.0)  # [rad/s]
+    max_yaw_rate: float = math.radians(90.0)  # [rad/s]
+    rate_kp_roll_pitch: float = 25.0  # [1/s]
+    rate_ki_roll_pitch: float = 25.0  # [1/s^2]
+    rate_kd_roll_pitch: float = 0.02  # [-]
+    rate_kp_yaw: float = 6.0  # [1/s]
+    rate_ki_yaw: float = 1.0  # [1/s^2]
+    rate_kd_yaw: float = 0.0  # [-]
+    rate_derivative_filter_time_constant: float = 0.02  # [s]
+    rate_integral_limit: float = 10.0  # |integral term| [rad/s^2]
+
+    def __post_init__(self):
+        self.validate()
+
+    def validate(self):
+        """Checks every field (see the class docstring).
+
+        Raises:
+            ValueError: naming the first bad field.
+        """
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(
+                    f"CascadedPidGains.{field.name} must be finite, got {value!r}"
+                )
+            strictly = (
+                "time_constant" in field.name
+                or "limit" in field.name
+                or field.name.startswith("max_")
+                or field.name.endswith("_kp")
+                or "_kp_" in field.name
+            )
+            if value < 0 or (strictly and value == 0):
+                raise ValueError(
+                    f"CascadedPidGains.{field.name} must be "
+                    f"{'positive' if strictly else 'non-negative'}, "
+                    f"got {value!r}"
+                )
+        if self.max_tilt >= math.pi / 2:
+            raise ValueError(
+                f"CascadedPidGains.max_tilt must be below pi/2, got {self.max_tilt!r}"
+            )
+
+
+def _anti_windup(integral, limit):
+    """Back-calculation: pulls an integral term back inside +-limit."""
+    return -_ANTI_WINDUP_RATE * (integral - saturate(integral, -limit, limit))
+
+
+def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
+    """The controller's output and its state's time derivative.
+
+    Args:
+        controller_state: ``(12,)`` in :data:`CASCADED_PID_STATE_FIELDS` layout.
+        command: ``(4,)`` ``[vx_H, vy_H, vz_H, yaw_rate]`` [m/s, rad/s].
+        plant_state: ``(12,)`` in ``model.quadrotor.STATE_FIELDS`` layout.
+        gains: the :class:`CascadedPidGains`.
+        params: the plant's ``QuadrotorParams`` (the model the
+            feed-forward and the mixer invert).
+
+    Returns:
+        ``(propeller_force (4,), controller_state_dot (12,))``.
+    """
+    if scalar_type(controller_state, command, plant_state) is float:
+        return _float_cascaded_pid_outputs(
+            controller_state, command, plant_state, gains, params
+        )
+    return _generic_cascaded_pid_outputs(
+        controller_state, command, plant_state, gains, params
+    )
+
+
+def _clip(value, lower, upper):
+    return min(max(value, lower), upper)
+
+
+def _float_cascaded_pid_outputs(controller_state, command, plant_state, g, params):
+    """:func:`cascaded_pid_outputs` for float data, in scalar Python (the
+    closed loop's hot path; equal to the generic form to rounding,
+    tests/test_cascaded_pid.py). The body rates are ``E(roll, pitch)
+    rpyDt``, as Drake's ``RollPitchYaw`` maps them."""
+    cs = [float(v) for v in controller_state]
+    cmd = [float(v) for v in command]
+    _, _, _, roll, pitch, yaw, vx, vy, vz, rd, pd, yd = (float(v) for v in plant_state)
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    tau_shape = (
+        g.velocity_shaping_time_constant_xy,
+        g.velocity_shaping_time_constant_xy,
+        g.velocity_shaping_time_constant_z,
+    )
+    kp_vel = (g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z)
+    ki_vel = (g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z)
+    a_max = (g.max_acceleration_xy, g.max_acceleration_xy, g.max_acceleration_z)
+    drag = (params.drag_x, params.drag_y, params.drag_z)
+    v_H = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
+    a_ref, i_vel_dot, a_des = [], [], []
+    for k in range(3):
+        v_ref, i_vel = cs[k], cs[3 + k]
+        a_ref.append(_clip((cmd[k] - v_ref) / tau_shape[k], -a_max[k], a_max[k]))
+        error = v_ref - v_H[k]
+        a_des.append(
+            a_ref[k] + drag[k] / params.mass * v_ref + kp_vel[k] * error + i_vel
+        )
+        limit = g.velocity_integral_limit
+        i_vel_dot.append(
+            ki_vel[k] * error
+            - _ANTI_WINDUP_RATE * (i_vel - _clip(i_vel, -limit, limit))
+        )
+    f0, f1, f2 = a_des[0], a_des[1], a_des[2] + params.gravity
+    pitch_des = _clip(math.atan2(f0, f2), -g.max_tilt, g.max_tilt)
+    roll_des = _clip(
+        math.atan2(-f1, math.sqrt(f0 * f0 + f2 * f2)), -g.max_tilt, g.max_tilt
+    )
+    cos_tilt = _clip(cr * cp, math.cos(g.max_tilt) ** 2, 1.0)
+    thrust = params.mass * f2 / cos_tilt
+    r_des = g.attitude_kp * (roll_des - roll)
+    p_des = g.attitude_kp * (pitch_des - pitch)
+    y_des = _clip(cmd[3], -g.max_yaw_rate, g.max_yaw_rate)
+    w_des = (
+        _clip(r_des - y_des * sp, -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
+        _clip(
+            p_des * cr + y_des * sr * cp,
+            -g.max_roll_pitch_rate,
+            g.max_roll_pitch_rate,
+        ),
+        _clip(-p_des * sr + y_des * cr * cp, -g.max_yaw_rate, g.max_yaw_rate),
+    )
+    w_B = (rd - yd * sp, pd * cr + yd * sr * cp, -pd * sr + yd * cr * cp)
+    kp_rate = (g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw)
+    ki_rate = (g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw)
+    kd_rate = (g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw)
+    tau_d = g.rate_derivative_filter_time_constant
+    limit = g.rate_integral_limit
+    filtered_dot, i_rate_dot, alpha = [], [], []
+    for k in range(3):
+        error = w_des[k] - w_B[k]
+        i_rate, filtered = cs[6 + k], cs[9 + k]
+        filtered_dot.append((error - filtered) / tau_d)
+        alpha.append(kp_rate[k] * error + i_rate + kd_rate[k] * filtered_dot[k])
+        i_rate_dot.append(
+            ki_rate[k] * error
+            - _ANTI_WINDUP_RATE * (i_rate - _clip(i_rate, -limit, limit))
+        )
+    p = params
+    tau = (
+        p.inertia_xx * alpha[0] + p.inertia_xy * alpha[1] + p.inertia_xz * alpha[2],
+        p.inertia_xy * alpha[0] + p.inertia_yy * alpha[1] + p.inertia_yz * alpha[2],
+        p.inertia_xz * alpha[0] + p.inertia_yz * alpha[1] + p.inertia_zz * alpha[2],
+    )
+    kF, kM, L = p.force_constant, p.moment_constant, p.arm_length
+    collective = thrust / (4.0 * kF)
+    roll_part = tau[0] / (2.0 * L * kF)
+    pitch_part = tau[1] / (2.0 * L * kF)
+    yaw_part = tau[2] / (4.0 * kM)
+    lower, upper = p.min_propeller_force, p.max_propeller_force
+    u = np.array(
+        [
+            _clip(collective - pitch_part + yaw_part, lower, upper),
+            _clip(collective + roll_part - yaw_part, lower, upper),
+            _clip(collective + pitch_part + yaw_part, lower, upper),
+            _clip(collective - roll_part - yaw_part, lower, upper),
+        ]
+    )
+    return u, np.array([*a_ref, *i_vel_dot, *i_rate_dot, *filtered_dot])
+
+
+def _generic_cascaded_pid_outputs(
+    controller_state, command, plant_state, gains, params
+):
+    """:func:`cascaded_pid_outputs` for any scalar type."""
+    roll, pitch, yaw = plant_state[3:6]
+    g = gains
+    rpy = RollPitchYaw_[scalar_type(controller_state, command, plant_state)](
+        plant_state[3:6]
+    )
+    v_ref_H = controller_state[0:3]
+    i_vel_H = controller_state[3:6]
+    i_rate_B = controller_state[6:9]
+    filtered_rate_error_B = controller_state[9:12]
+
+    # 1. Input shaping of the commanded velocity.
+    tau_shape = np.array(
+        [
+            g.velocity_shaping_time_constant_xy,
+            g.velocity_shaping_time_constant_xy,
+            g.velocity_shaping_time_constant_z,
+        ]
+    )
+    a_max = (g.max_acceleration_xy, g.max_acceleration_xy, g.max_acceleration_z)
+    a_ref_H = np.array(
+        [
+            saturate([a], -limit, limit)[0]
+            for a, limit in zip(
+                (np.asarray(command[0:3]) - v_ref_H) / tau_shape, a_max, strict=True
+            )
+        ]
+    )
+
+    # 2. Velocity PI + feed-forward in H (yaw-only rotation of W).
+    R_WH = rotation_z(yaw)
+    v_WB_H = R_WH.T @ plant_state[6:9]
+    velocity_error_H = v_ref_H - v_WB_H
+    kp_vel = np.array([g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z])
+    ki_vel = np.array([g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z])
+    drag_per_mass = np.array([params.drag_x, params.drag_y, params.drag_z])
+    drag_per_mass = drag_per_mass / params.mass
+    a_des_H = a_ref_H + drag_per_mass * v_ref_H + kp_vel * velocity_error_H + i_vel_H
+    i_vel_H_dot = ki_vel * velocity_error_H + _anti_windup(
+        i_vel_H, g.velocity_integral_limit
+    )
+
+    # 3. Desired roll and pitch tilt the thrust along a_des_H + g z_H:
+    # z_B = [cr sp, -sr, cr cp] in H.
+    f_H = a_des_H + np.array([0.0, 0.0, params.gravity])
+    pitch_des = np.arctan2(f_H[0], f_H[2])
+    roll_des = np.arctan2(-f_H[1], np.sqrt(f_H[0] ** 2 + f_H[2] ** 2))
+    roll_des, pitch_des = saturate([roll_des, pitch_des], -g.max_tilt, g.max_tilt)
+    # Collective thrust, boosted by the actual tilt (ArduPilot's angle
+    # boost), floored at the boost of the tilt limit in both axes.
+    cos_tilt = saturate([np.cos(roll) * np.cos(pitch)], math.cos(g.max_tilt) ** 2, 1.0)[
+        0
+    ]
+    thrust = params.mass * f_H[2] / cos_tilt
+
+    # 4. Attitude P, yaw as a rate; the Euler-rate target mapped to B.
+    rpyDt_des = np.array(
+        [
+            g.attitude_kp * (roll_des - roll),
+            g.attitude_kp * (pitch_des - pitch),
+            saturate([command[3]], -g.max_yaw_rate, g.max_yaw_rate)[0],
+        ]
+    )
+    w_des_B = rpy.CalcAngularVelocityInChildFromRpyDt(rpyDt_des)
+    w_des_B = np.concatenate(
+        [
+            saturate(w_des_B[0:2], -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
+            saturate(w_des_B[2:3], -g.max_yaw_rate, g.max_yaw_rate),
+        ]
+    )
+
+    # 5. Body-rate PID; D on the low-pass filtered error.
+    w_WB_B = rpy.CalcAngularVelocityInChildFromRpyDt(plant_state[9:12])
+    rate_error_B = w_des_B - w_WB_B
+    tau_d = g.rate_derivative_filter_time_constant
+    filtered_rate_error_dot = (rate_error_B - filtered_rate_error_B) / tau_d
+    kp_rate = np.array([g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw])
+    ki_rate = np.array([g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw])
+    kd_rate = np.array([g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw])
+    alpha_des_B = kp_rate * rate_error_B + i_rate_B + kd_rate * filtered_rate_error_dot
+    i_rate_B_dot = ki_rate * rate_error_B + _anti_windup(
+        i_rate_B, g.rate_integral_limit
+    )
+    tau_B = params.inertia() @ alpha_des_B
+
+    # 6. Mixer: the inverse of the plant's allocation
+    # [T, Mx, My, Mz] = [kF sum(u), L kF (u1 - u3), L kF (u2 - u0),
+    #                    kM (u0 - u1 + u2 - u3)].
+    kF, kM, L = params.force_constant, params.moment_constant, params.arm_length
+    collective = thrust / (4.0 * kF)
+    roll_part = tau_B[0] / (2.0 * L * kF)
+    pitch_part = tau_B[1] / (2.0 * L * kF)
+    yaw_part = tau_B[2] / (4.0 * kM)
+    u = np.array(
+        [
+            collective - pitch_part + yaw_part,
+            collective + roll_part - yaw_part,
+            collective + pitch_part + yaw_part,
+            collective - roll_part - yaw_part,
+        ]
+    )
+    u = saturate(u, params.min_propeller_force, params.max_propeller_force)
+    return u, np.concatenate(
+        [a_ref_H, i_vel_H_dot, i_rate_B_dot, filtered_rate_error_dot]
+    )
