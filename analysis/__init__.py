@@ -4,7 +4,8 @@ Symbolic derivations (``symbolic_g``), interval arithmetic (``interval``,
 ``evaluate``), Lipschitz bounds (``lipschitz``, ``stage_cost_bounds``), the
 terminal set (``terminal_set``), closed loops and the disturbance
 (``closed_loop``, ``disturbance``), stability (``hover``, ``stability``),
-typed findings collected by ``report`` and rendered by ``markdown``.
+typed findings collected by ``report`` and rendered by ``markdown`` (with
+``markdown_derivation``, ``markdown_closed_loop`` and ``markdown_blocks``).
 """
 
 __all__: list[str] = []
