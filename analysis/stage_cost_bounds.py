@@ -26,14 +26,14 @@ import functools
 
 import numpy as np
 
-from analysis.config import VerificationConfig
-from analysis.interval import Interval
-from analysis.lipschitz import (
+from analysis.bracket import (
     NORM_ROUNDING_INFLATION,
     LipschitzBounds,
     branch_and_bound,
     local_maximise,
 )
+from analysis.config import VerificationConfig
+from analysis.interval import Interval
 from model.barriers import barrier_sum_and_gradient
 from model.cost import stage_costs_and_gradients
 
