@@ -14,8 +14,9 @@ seed, and checks each against its mark:
   the same seed and duration).
 - ``half_step``: the control period and prediction step halved (0.025 s)
   and the horizon doubled (the same 0.5 s): each of the four mean errors
-  (second half) within 10 % of the default run's, as weights per unit
-  time promise.
+  (second half) within 10 % of the default run's (of 1 px, 0.01, 0.2 deg
+  where the default's error is below those), as weights per unit time
+  promise.
 - ``shoreline``: 60 s over the hand-drawn shore of
   ``scenarios/coastline_cove.yaml``; the shore in view (frames with
   features) in at least 95 % of frames, mean |u| and |v| (second half)
@@ -44,6 +45,8 @@ from vision.contours import CoastlineConfig, shoreline_extent
 
 REPOSITORY = pathlib.Path(__file__).resolve().parents[1]
 ERRORS = ("centroid_u", "centroid_v", "area", "angle")
+# Below these the errors are compared absolutely [px, px, -, deg].
+NOISE_FLOOR = {"centroid_u": 1.0, "centroid_v": 1.0, "area": 0.01, "angle": 0.2}
 
 
 def _wind_from_the_sea(force: float) -> str:
@@ -91,7 +94,10 @@ def Marks(variant: str, row, default) -> list[tuple[str, float, float, bool]]:
             )
     elif variant == "half_step" and default is not None:
         for name in ERRORS:
-            change = abs(row[name] - default[name]) / default[name]
+            # Relative, but an error at the noise floor (v is zero by
+            # construction on a straight shore) is compared absolutely.
+            difference = abs(row[name] - default[name])
+            change = difference / max(abs(default[name]), NOISE_FLOOR[name])
             marks.append((f"{name} within 10 % of default", change, 0.1, change <= 0.1))
     elif variant == "shoreline":
         fraction = row["valid_fraction"]
