@@ -14,7 +14,7 @@ multirotor) ``vx, vy, vz, wz``, and ``wx = wy = 0``.
 :class:`VisualServoOcp` evaluates the cost, its gradient by an adjoint
 (reverse) recursion, and a Gauss-Newton Hessian by forward sensitivities,
 all vectorised numpy from the closed-form Jacobians of the Euler step
-(``model.prediction.euler_step_jacobians``). The solvers of
+(``model.fast_increments.euler_step_jacobians``). The solvers of
 :mod:`control.rti` and :mod:`control.nlp` take it.
 """
 
@@ -35,12 +35,8 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.cost import stage_costs_and_gradients
-from model.prediction import (
-    state_increment_jacobians,
-    state_increments,
-    vertex_rollout,
-    vertex_sensitivities,
-)
+from model.fast_increments import state_increment_jacobians, state_increments
+from model.fast_prediction import vertex_rollout, vertex_sensitivities
 
 __all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
 
@@ -351,7 +347,7 @@ class VisualServoOcp:
 
     def _state_jacobian(self, evaluation: _Evaluation, data: OcpData):
         """``d x~_k / d U`` by forward sensitivities: the vertices'
-        (``model.prediction.vertex_sensitivities``) through the increments'
+        (``model.fast_prediction.vertex_sensitivities``) through the increments'
         Jacobians, summed over the steps; ``(n dof, (n + 1) 4)``, column
         ``4 k + a`` the derivative of ``x~_k[a]``."""
         n, m = self.horizon, self.dof

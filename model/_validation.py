@@ -18,6 +18,8 @@ __all__ = [
     "all_finite",
     "as_points",
     "check_depth",
+    "check_fast_depth",
+    "check_motion_map",
     "is_numeric",
     "require",
 ]
@@ -120,6 +122,27 @@ def check_depth(Z, name: str = "Z"):
                 f"positive, in [{low:g}, {high:g}] m, got {Z!r}"
             )
     return Z
+
+
+def check_fast_depth(Z):
+    """:func:`check_depth` for the float-only functions, cheap for a float
+    in range (they run in the NMPC's inner loop)."""
+    if not (isinstance(Z, float) and DEPTH_RANGE[0] <= Z <= DEPTH_RANGE[1]):
+        check_depth(Z)
+
+
+def check_motion_map(motion_map, N):
+    """A ``(2N, 2N)`` vertex motion map as a float array (None stays None),
+    or ``ValueError``."""
+    if motion_map is None:
+        return None
+    K = np.asarray(motion_map, dtype=float)
+    if K.shape != (2 * N, 2 * N) or not np.all(np.isfinite(K)):
+        raise ValueError(
+            f"motion_map must be a finite ({2 * N}, {2 * N}) array for {N} "
+            f"vertices, got shape {K.shape}"
+        )
+    return K
 
 
 def require(condition, owner: str, field: str, value, what: str):

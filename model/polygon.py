@@ -40,6 +40,7 @@ __all__ = [
     "polygon_state_gradient",
     "feature_interaction_matrix",
     "paper_feature_interaction_matrix",
+    "select_feature_matrix",
     "exact_feature_interaction_matrix_by_chain_rule",
 ]
 
@@ -334,6 +335,17 @@ def paper_feature_interaction_matrix(s, Z):
         zero,
     ]
     return np.array([row1, row2, row3, row4])
+
+
+def select_feature_matrix(g_form):
+    """:func:`feature_interaction_matrix` for ``"exact"``,
+    :func:`paper_feature_interaction_matrix` for ``"paper"``, else
+    ``ValueError``."""
+    if g_form == "exact":
+        return feature_interaction_matrix
+    if g_form == "paper":
+        return paper_feature_interaction_matrix
+    raise ValueError(f"g_form must be 'exact' or 'paper', got {g_form!r}")
 
 
 def exact_feature_interaction_matrix_by_chain_rule(s, Z):

@@ -10,17 +10,14 @@ from model.clipped_region import (
     clipped_vertex_velocities,
     vertex_motion_map,
 )
+from model.fast_increments import euler_step_jacobians, state_increments
+from model.fast_prediction import vertex_rollout
 from model.polygon import (
     feature_interaction_matrix,
     polygon_state,
     polygon_state_gradient,
 )
-from model.prediction import (
-    euler_step,
-    euler_step_jacobians,
-    state_increments,
-    vertex_rollout,
-)
+from model.prediction import euler_step
 
 Z = 12.0
 

@@ -33,14 +33,13 @@ from diagrams.scenario_io import LoadScenario, overrides_to_yaml
 from diagrams.scenarios import CoastlineTrackingScenario
 from diagrams.simulation import RunScenario
 from model.camera import CameraIntrinsics
-from model.polygon import polygon_state
-from model.prediction import (
+from model.fast_increments import (
     euler_step_jacobians,
     state_increment_jacobians,
     state_increments,
-    vertex_rollout,
-    vertex_sensitivities,
 )
+from model.fast_prediction import vertex_rollout, vertex_sensitivities
+from model.polygon import polygon_state
 from model.status import FeatureStatus
 from systems.camera_view_recorder import CameraViewRecorder
 from systems.vs_nmpc import VisualServoMpcSystem

@@ -20,15 +20,11 @@ from model.barriers import (
     state_barrier_and_gradient,
     state_barrier_curvature,
 )
+from model.fast_increments import euler_step_jacobians, state_increments
+from model.fast_prediction import vertex_rollout
 from model.frames import level_twist_to_heading_command
 from model.polygon import polygon_state
-from model.prediction import (
-    euler_step,
-    euler_step_jacobians,
-    rollout,
-    state_increments,
-    vertex_rollout,
-)
+from model.prediction import euler_step, rollout
 from model.status import FeatureStatus
 from systems.vs_nmpc import VisualServoMpcSystem
 
