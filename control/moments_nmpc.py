@@ -62,6 +62,7 @@ import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
 from control.mpc import PredictiveController
+from control.ocp import change_penalty, change_penalty_hessian
 from model._validation import as_points, check_depth
 from model.barriers import (
     StateBarrierParams,
@@ -277,24 +278,11 @@ class MomentsOcp:
 
     def _change_hessian(self):
         """The constant Hessian of the R_delta term, ``(n dof, n dof)``."""
-        n, m = self.horizon, self.dof
-        if not self._R_delta.size:
-            return np.zeros((n * m, n * m))
-        D = np.eye(n) - np.eye(n, k=-1)
-        return 2.0 * np.kron(D.T @ D, np.diag(self._R_delta))
+        return change_penalty_hessian(self._R_delta, self.horizon, self.dof)
 
     def _change_terms(self, U, data: MomentsOcpData):
         """The R_delta term and its gradient w.r.t. U."""
-        if not self._R_delta.size:
-            return 0.0, 0.0
-        previous = (
-            np.zeros(self.dof) if data.previous_twist is None else data.previous_twist
-        )
-        D = np.diff(np.vstack([previous, U]), axis=0)
-        weighted = self._R_delta * D
-        gradient = 2.0 * weighted
-        gradient[:-1] -= 2.0 * weighted[1:]
-        return float(np.sum(weighted * D)), gradient
+        return change_penalty(U, data.previous_twist, self._R_delta)
 
     def _trajectory(self, U, data: MomentsOcpData):
         """The ``(n + 1, 4)`` predicted features of a plan (linear model)."""

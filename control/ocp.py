@@ -38,7 +38,38 @@ from model.cost import stage_costs_and_gradients
 from model.fast_increments import state_increment_jacobians, state_increments
 from model.fast_prediction import vertex_rollout, vertex_sensitivities
 
-__all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
+__all__ = [
+    "OcpData",
+    "SolverOutcome",
+    "VisualServoOcp",
+    "change_penalty",
+    "change_penalty_hessian",
+]
+
+
+def change_penalty_hessian(R_delta, horizon: int, dof: int):
+    """The constant Hessian of the R_delta change penalty,
+    ``(horizon dof, horizon dof)``; zero without R_delta."""
+    n, m = horizon, dof
+    if not R_delta.size:
+        return np.zeros((n * m, n * m))
+    # sum_i (u_i - u_{i-1})' R_d (u_i - u_{i-1}), u_{-1} given.
+    D = np.eye(n) - np.eye(n, k=-1)
+    return 2.0 * np.kron(D.T @ D, np.diag(R_delta))
+
+
+def change_penalty(U, previous_twist, R_delta):
+    """The R_delta change penalty of the ``(n, dof)`` plan ``U`` from
+    ``previous_twist`` (zero for None) and its gradient w.r.t. U;
+    ``(0.0, 0.0)`` without R_delta."""
+    if not R_delta.size:
+        return 0.0, 0.0
+    previous = np.zeros(U.shape[1]) if previous_twist is None else previous_twist
+    D = np.diff(np.vstack([previous, U]), axis=0)
+    weighted = R_delta * D
+    gradient = 2.0 * weighted
+    gradient[:-1] -= 2.0 * weighted[1:]
+    return float(np.sum(weighted * D)), gradient
 
 
 @dataclasses.dataclass
@@ -205,26 +236,11 @@ class VisualServoOcp:
 
     def _change_hessian(self):
         """The constant Hessian of the R_delta term, ``(n dof, n dof)``."""
-        n, m = self.horizon, self.dof
-        H = np.zeros((n * m, n * m))
-        if not self._R_delta.size:
-            return H
-        # sum_i (u_i - u_{i-1})' R_d (u_i - u_{i-1}), u_{-1} given.
-        D = np.eye(n) - np.eye(n, k=-1)
-        return 2.0 * np.kron(D.T @ D, np.diag(self._R_delta))
+        return change_penalty_hessian(self._R_delta, self.horizon, self.dof)
 
     def _change_terms(self, U, data: OcpData):
         """The R_delta term and its gradient w.r.t. U."""
-        if not self._R_delta.size:
-            return 0.0, 0.0
-        previous = (
-            np.zeros(self.dof) if data.previous_twist is None else data.previous_twist
-        )
-        D = np.diff(np.vstack([previous, U]), axis=0)
-        weighted = self._R_delta * D
-        gradient = 2.0 * weighted
-        gradient[:-1] -= 2.0 * weighted[1:]
-        return float(np.sum(weighted * D)), gradient
+        return change_penalty(U, data.previous_twist, self._R_delta)
 
     def constraint_values(self, data: OcpData):
         """``(L1, L2)`` at the measured state (0 outside the constraints)."""
