@@ -267,7 +267,7 @@ def _paper_statistics():
 
 def test_paper_statistics_runs_and_a_second_call_runs_nothing(tmp_path, capsys):
     example = _paper_statistics()
-    argv = ["--study", "coastline", "--sessions", "2", "--duration", "2"]
+    argv = ["--study", "coastline", "--sessions", "2", "--duration", "5"]
     argv += ["--processes", "2", "--output-dir", str(tmp_path)]
     assert example.main(argv) == 0
     out = capsys.readouterr().out
