@@ -22,12 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.containers import namedview
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform_, RollPitchYaw_
+from pydrake.math import RollPitchYaw_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from model.frames import R_BC, scalar_type
+from systems._body_pose import declare_state_and_pose_outputs
 
 __all__ = [
     "FreeFlyingCameraState",
@@ -100,14 +100,7 @@ def FreeFlyingCamera_(T):
             LeafSystem_[T].__init__(self, converter=converter)
             self.hold_roll_pitch = bool(hold_roll_pitch)
             self._camera_twist = self.DeclareVectorInputPort("camera_twist", 6)
-            state_index = self.DeclareContinuousState(6)
-            self._state = self.DeclareStateOutputPort("state", state_index)
-            self._X_WB = self.DeclareAbstractOutputPort(
-                "X_WB",
-                lambda: AbstractValue.Make(RigidTransform_[T]()),
-                self._CalcPose,
-                prerequisites_of_calc={self.xc_ticket()},
-            )
+            self._state, self._X_WB = declare_state_and_pose_outputs(self, T, 6)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.hold_roll_pitch, converter=converter)
@@ -126,12 +119,6 @@ def FreeFlyingCamera_(T):
             nu_C = self._camera_twist.Eval(context)
             derivatives.get_mutable_vector().SetFromVector(
                 free_camera_time_derivatives(state, nu_C, self.hold_roll_pitch)
-            )
-
-        def _CalcPose(self, context, output):
-            state = context.get_continuous_state_vector().CopyToVector()
-            output.set_value(
-                RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])
             )
 
     return Impl

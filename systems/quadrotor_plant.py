@@ -27,8 +27,6 @@ import dataclasses
 
 import numpy as np
 from pydrake.common.containers import namedview
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform_, RollPitchYaw_
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -40,6 +38,7 @@ from model.quadrotor import (
     quadrotor_time_derivatives,
     saturate,
 )
+from systems._body_pose import declare_state_and_pose_outputs
 
 __all__ = [
     "QuadrotorParams",
@@ -107,14 +106,7 @@ def QuadrotorPlant_(T):
             self._disturbance_force_W = self.DeclareVectorInputPort(
                 "disturbance_force_W", 3
             )
-            state_index = self.DeclareContinuousState(12)
-            self._state = self.DeclareStateOutputPort("state", state_index)
-            self._X_WB = self.DeclareAbstractOutputPort(
-                "X_WB",
-                lambda: AbstractValue.Make(RigidTransform_[T]()),
-                self._CalcPose,
-                prerequisites_of_calc={self.xc_ticket()},
-            )
+            self._state, self._X_WB = declare_state_and_pose_outputs(self, T, 12)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.params, converter=converter)
@@ -153,12 +145,6 @@ def QuadrotorPlant_(T):
                 quadrotor_time_derivatives(
                     state, u, physical, self.params, f_disturbance_W
                 )
-            )
-
-        def _CalcPose(self, context, output):
-            state = context.get_continuous_state_vector().CopyToVector()
-            output.set_value(
-                RigidTransform_[T](RollPitchYaw_[T](state[3:6]), state[0:3])
             )
 
     return Impl
