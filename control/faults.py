@@ -29,13 +29,12 @@ plan, then hover (control/policy.py).
 
 import dataclasses
 import enum
-import math
 import numbers
 
 import numpy as np
 
 from control.ocp import SolverOutcome
-from model._validation import require
+from model._validation import is_real, require
 
 __all__ = [
     "FaultStream",
@@ -45,6 +44,7 @@ __all__ = [
     "SolverFaultsConfig",
     "InjectedSolverException",
     "SolverFaultInjector",
+    "check_time_span",
     "check_windows",
 ]
 
@@ -63,14 +63,6 @@ class FaultStream(enum.IntEnum):
     SOLVER_EXCEPTION = 22
     GUSTS = 31
     TURBULENCE = 32
-
-
-def _is_real(value) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
 
 
 def _is_count(value, minimum: int) -> bool:
@@ -95,7 +87,7 @@ class FaultRateConfig:
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
         require(
-            _is_real(self.rate) and 0 <= self.rate <= 1,
+            is_real(self.rate) and 0 <= self.rate <= 1,
             owner,
             "rate",
             self.rate,
@@ -115,6 +107,19 @@ class FaultRateConfig:
         return self.rate > 0
 
 
+def check_time_span(start, duration, owner: str):
+    """Validates ``owner.start`` (finite, >= 0) and ``owner.duration``
+    (finite, positive), in seconds: the span of a window or of a gust."""
+    require(is_real(start) and start >= 0, owner, "start", start, "finite and >= 0 [s]")
+    require(
+        is_real(duration) and duration > 0,
+        owner,
+        "duration",
+        duration,
+        "finite and positive [s]",
+    )
+
+
 @dataclasses.dataclass
 class TimeWindowConfig:
     """A window of time: from ``start`` for ``duration``.
@@ -127,20 +132,7 @@ class TimeWindowConfig:
 
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
-        require(
-            _is_real(self.start) and self.start >= 0,
-            owner,
-            "start",
-            self.start,
-            "finite and >= 0 [s]",
-        )
-        require(
-            _is_real(self.duration) and self.duration > 0,
-            owner,
-            "duration",
-            self.duration,
-            "finite and positive [s]",
-        )
+        check_time_span(self.start, self.duration, owner)
 
     def contains(self, t: float) -> bool:
         """True for ``start <= t < start + duration``."""
@@ -268,7 +260,7 @@ class SolverFaultInjector:
 
     def __init__(self, config: SolverFaultsConfig, period: float, seed: int):
         require(
-            _is_real(period) and period > 0,
+            is_real(period) and period > 0,
             "SolverFaultInjector",
             "period",
             period,

@@ -8,6 +8,7 @@ checked as such; complex numbers, strings and booleans are refused.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -21,6 +22,7 @@ __all__ = [
     "check_fast_depth",
     "check_motion_map",
     "is_numeric",
+    "is_real",
     "require",
 ]
 
@@ -46,6 +48,15 @@ def all_finite(value) -> bool:
 def is_numeric(a) -> bool:
     """True for arrays of plain numbers (not ``AutoDiffXd`` or symbolic)."""
     return np.asarray(a).dtype != object
+
+
+def is_real(value) -> bool:
+    """True for a finite real number (not a boolean): a configuration scalar."""
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
 
 
 def _as_real_array(a, name: str):

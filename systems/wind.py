@@ -37,8 +37,8 @@ import numbers
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from control.faults import FaultStream
-from model._validation import require
+from control.faults import FaultStream, check_time_span
+from model._validation import is_real, require
 
 __all__ = [
     "GustConfig",
@@ -50,17 +50,9 @@ __all__ = [
 ]
 
 
-def _is_real(value) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
-
-
 def _is_force(value) -> bool:
     return isinstance(value, list | tuple | np.ndarray) and (
-        len(value) == 3 and all(_is_real(v) for v in value)
+        len(value) == 3 and all(is_real(v) for v in value)
     )
 
 
@@ -77,20 +69,7 @@ class GustConfig:
 
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
-        require(
-            _is_real(self.start) and self.start >= 0,
-            owner,
-            "start",
-            self.start,
-            "finite and >= 0 [s]",
-        )
-        require(
-            _is_real(self.duration) and self.duration > 0,
-            owner,
-            "duration",
-            self.duration,
-            "finite and positive [s]",
-        )
+        check_time_span(self.start, self.duration, owner)
         require(
             _is_force(self.peak_force_W),
             owner,
@@ -133,10 +112,10 @@ class GustsConfig:
         for name in ("rate", "peak_force"):
             value = getattr(self, name)
             require(
-                _is_real(value) and value >= 0, owner, name, value, "finite and >= 0"
+                is_real(value) and value >= 0, owner, name, value, "finite and >= 0"
             )
         require(
-            _is_real(self.duration) and self.duration > 0,
+            is_real(self.duration) and self.duration > 0,
             owner,
             "duration",
             self.duration,
@@ -173,7 +152,7 @@ class TurbulenceConfig:
         )
         for name in ("correlation_time", "sample_period"):
             value = getattr(self, name)
-            require(_is_real(value) and value > 0, owner, name, value, "positive [s]")
+            require(is_real(value) and value > 0, owner, name, value, "positive [s]")
 
     @property
     def active(self) -> bool:
