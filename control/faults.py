@@ -44,6 +44,7 @@ __all__ = [
     "SolverFaultsConfig",
     "InjectedSolverException",
     "SolverFaultInjector",
+    "check_rates",
     "check_time_span",
     "check_windows",
 ]
@@ -105,6 +106,21 @@ class FaultRateConfig:
     def active(self) -> bool:
         """True when the fault hits any event."""
         return self.rate > 0
+
+
+def check_rates(config, owner: str, fields):
+    """Validates the :class:`FaultRateConfig` fields ``fields`` of
+    ``config``, naming ``owner.field`` in the error."""
+    for field in fields:
+        value = getattr(config, field)
+        require(
+            isinstance(value, FaultRateConfig),
+            owner,
+            field,
+            value,
+            "a FaultRateConfig",
+        )
+        value.validate(f"{owner}.{field}")
 
 
 def check_time_span(start, duration, owner: str):
@@ -225,16 +241,7 @@ class SolverFaultsConfig:
 
     def __post_init__(self):
         owner = "SolverFaultsConfig"
-        for name in ("failure", "exception"):
-            value = getattr(self, name)
-            require(
-                isinstance(value, FaultRateConfig),
-                owner,
-                name,
-                value,
-                "a FaultRateConfig",
-            )
-            value.validate(f"{owner}.{name}")
+        check_rates(self, owner, ("failure", "exception"))
         check_windows(self.outages, owner, "outages")
 
     @property

@@ -60,6 +60,7 @@ from control.faults import (
     FaultStream,
     SeededFaultProcess,
     TimeWindowConfig,
+    check_rates,
     check_windows,
 )
 from model._validation import require
@@ -104,16 +105,7 @@ class ImageFaultsConfig:
 
     def __post_init__(self):
         owner = "ImageFaultsConfig"
-        for name in ("dropped", "stale", "blank"):
-            value = getattr(self, name)
-            require(
-                isinstance(value, FaultRateConfig),
-                owner,
-                name,
-                value,
-                "a FaultRateConfig",
-            )
-            value.validate(f"{owner}.{name}")
+        check_rates(self, owner, ("dropped", "stale", "blank"))
         require(
             isinstance(self.stale_age, numbers.Integral)
             and not isinstance(self.stale_age, bool)
