@@ -16,13 +16,13 @@ import pathlib
 import signal
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, StartMeshcat
 
 from diagrams.loop import ClosedLoopDiagram
 from diagrams.outputs import RunFolder, WriteRunOutputs, WrittenRun
-from diagrams.scenario_io import overrides_to_yaml
+from diagrams.scenario_io import LoadScenario, overrides_to_yaml
 from diagrams.scenarios import SensingAndControlConfig
 from diagrams.simulation import RunScenario, SimulationResult
 from vision.contours import contour_at
@@ -37,6 +37,7 @@ __all__ = [
     "print_summary",
     "report_error",
     "RunExample",
+    "LoadAndRunExample",
 ]
 
 # A run that failed (see diagrams.simulation.RunSimulation).
@@ -279,3 +280,39 @@ def RunExample(
         print(f"error: the run failed: {written.termination}", file=sys.stderr)
         return EXIT_FAILED
     return 0
+
+
+def LoadAndRunExample(
+    args: argparse.Namespace,
+    scenario_type: type[SensingAndControlConfig],
+    make_diagram: Callable[..., ClosedLoopDiagram],
+    title: Callable[[SensingAndControlConfig], str],
+    extra_overrides: Sequence[str] = (),
+) -> int:
+    """The ``main()`` of both closed-loop examples after parsing: loads the
+    scenario, checks the output folder, starts Meshcat and runs
+    :func:`RunExample`; returns its exit code.
+
+    Args:
+        args: the parsed :func:`add_common_arguments` flags.
+        scenario_type: the scenario's class.
+        make_diagram: as :func:`RunExample` takes it.
+        title: the figures' title, from the loaded scenario.
+        extra_overrides: YAML lines of the example's own flags, applied
+            after ``--set``.
+
+    Returns:
+        :data:`EXIT_USAGE` for a bad scenario or output folder, else what
+        :func:`RunExample` returns.
+    """
+    try:
+        scenario = LoadScenario(
+            filename=args.scenario,
+            data=[*scenario_overrides(args), *extra_overrides],
+            scenario_type=scenario_type,
+        )
+        folder = RunFolder(args.output_dir, overwrite=args.overwrite)
+    except ValueError as error:
+        return report_error(error, args.debug)
+    meshcat = None if args.no_meshcat else StartMeshcat()
+    return RunExample(make_diagram, scenario, folder, args, meshcat, title(scenario))

@@ -29,18 +29,12 @@ Examples:
 
 import sys
 
-from pydrake.geometry import StartMeshcat
-
 from diagrams.cli import (
     ExampleArgumentParser,
-    RunExample,
+    LoadAndRunExample,
     add_common_arguments,
-    report_error,
-    scenario_overrides,
 )
 from diagrams.coastline import MakeCoastlineTrackingDiagram
-from diagrams.outputs import RunFolder
-from diagrams.scenario_io import LoadScenario
 from diagrams.scenarios import CoastlineTrackingScenario
 
 
@@ -48,23 +42,11 @@ def main(argv=None):
     parser = ExampleArgumentParser(__doc__)
     add_common_arguments(parser, "output/coastline", CoastlineTrackingScenario)
     args = parser.parse_args(argv)
-    try:
-        scenario = LoadScenario(
-            filename=args.scenario,
-            data=scenario_overrides(args),
-            scenario_type=CoastlineTrackingScenario,
-        )
-        folder = RunFolder(args.output_dir, overwrite=args.overwrite)
-    except ValueError as error:
-        return report_error(error, args.debug)
-    meshcat = None if args.no_meshcat else StartMeshcat()
-    return RunExample(
-        MakeCoastlineTrackingDiagram,
-        scenario,
-        folder,
+    return LoadAndRunExample(
         args,
-        meshcat,
-        "coastline tracking (VS-NMPC with barrier costs)",
+        CoastlineTrackingScenario,
+        MakeCoastlineTrackingDiagram,
+        lambda scenario: "coastline tracking (VS-NMPC with barrier costs)",
     )
 
 

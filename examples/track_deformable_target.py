@@ -19,18 +19,12 @@ Examples:
 
 import sys
 
-from pydrake.geometry import StartMeshcat
-
 from diagrams.cli import (
     ExampleArgumentParser,
-    RunExample,
+    LoadAndRunExample,
     add_common_arguments,
-    report_error,
-    scenario_overrides,
 )
 from diagrams.deformable import MakeDeformableTargetDiagram
-from diagrams.outputs import RunFolder
-from diagrams.scenario_io import LoadScenario
 from diagrams.scenarios import DeformableTargetScenario
 from vision.contours import DEFORMABLE_TARGET_PRESETS
 
@@ -45,26 +39,12 @@ def main(argv=None):
     )
     add_common_arguments(parser, "output/deformable_target", DeformableTargetScenario)
     args = parser.parse_args(argv)
-    try:
-        overrides = scenario_overrides(args)
-        if args.target:
-            overrides.append(f"target_preset: {args.target}")
-        scenario = LoadScenario(
-            filename=args.scenario,
-            data=overrides,
-            scenario_type=DeformableTargetScenario,
-        )
-        folder = RunFolder(args.output_dir, overwrite=args.overwrite)
-    except ValueError as error:
-        return report_error(error, args.debug)
-    meshcat = None if args.no_meshcat else StartMeshcat()
-    return RunExample(
-        MakeDeformableTargetDiagram,
-        scenario,
-        folder,
+    return LoadAndRunExample(
         args,
-        meshcat,
-        f"deformable target '{scenario.target_preset}' (free camera)",
+        DeformableTargetScenario,
+        MakeDeformableTargetDiagram,
+        lambda scenario: f"deformable target '{scenario.target_preset}' (free camera)",
+        [f"target_preset: {args.target}"] if args.target else [],
     )
 
 
