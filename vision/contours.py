@@ -199,22 +199,12 @@ class CoastlineConfig:
             self.shape_longest_wavelength,
             "at least shape_shortest_wavelength",
         )
-        require(
-            int(self.shape_components) == self.shape_components
-            and self.shape_components >= 1,
-            owner,
-            "shape_components",
-            self.shape_components,
-            "a positive integer",
-        )
-        require(
-            int(self.num_waterline_points) == self.num_waterline_points
-            and self.num_waterline_points >= 2,
-            owner,
-            "num_waterline_points",
-            self.num_waterline_points,
-            "an integer >= 2",
-        )
+        for name, minimum, what in (
+            ("shape_components", 1, "a positive integer"),
+            ("num_waterline_points", 2, "an integer >= 2"),
+        ):
+            value = getattr(self, name)
+            require(int(value) == value and value >= minimum, owner, name, value, what)
         if self.shoreline_file:
             spacing = shoreline_curve(
                 self.shoreline_file, self.num_waterline_points
