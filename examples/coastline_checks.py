@@ -37,10 +37,9 @@ import math
 import pathlib
 import sys
 
-from studies.cli import HelpFormatter, add_cluster_arguments
-from studies.runner import PrepareSession, RunStudy
+from studies.cli import HelpFormatter, RunStudyRows, add_cluster_arguments
+from studies.runner import PrepareSession
 from studies.sessions import Session
-from studies.table import ResultTable
 from vision.contours import CoastlineConfig, shoreline_extent
 
 REPOSITORY = pathlib.Path(__file__).resolve().parents[1]
@@ -136,14 +135,7 @@ def main(argv=None):
         for name, session in variants.items()
         for seed in args.seeds
     }
-    RunStudy(
-        list(sessions.values()),
-        args.output_dir,
-        scheduler=args.scheduler,
-        workers=args.processes,
-        name="checks",
-    )
-    rows = ResultTable(args.output_dir).Read().set_index("session_id")
+    rows = RunStudyRows(sessions.values(), args, "checks")
     table, failed = [], False
     for seed in args.seeds:
         found = {}

@@ -29,10 +29,9 @@ import sys
 
 import numpy as np
 
-from studies.cli import HelpFormatter, add_cluster_arguments
-from studies.runner import PrepareSession, RunStudy
+from studies.cli import HelpFormatter, RunStudyRows, add_cluster_arguments
+from studies.runner import PrepareSession
 from studies.sessions import Session
-from studies.table import ResultTable
 
 # The base design: per unit time, the autopilot's lag in the prediction.
 BASE_Q = np.array([52000.0, 1000.0, 2000.0, 7200.0])
@@ -118,14 +117,7 @@ def main(argv=None):
         for name, overrides in grid
         for seed in args.seeds
     }
-    RunStudy(
-        list(sessions.values()),
-        args.output_dir,
-        scheduler=args.scheduler,
-        workers=args.processes,
-        name="tuning",
-    )
-    rows = ResultTable(args.output_dir).Read().set_index("session_id")
+    rows = RunStudyRows(sessions.values(), args, "tuning")
     table = []
     for name, overrides in grid:
         ids = [PrepareSession(sessions[(name, s)]).session_id for s in args.seeds]

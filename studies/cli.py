@@ -2,9 +2,10 @@
 
 import argparse
 
-from studies.runner import AvailableCores
+from studies.runner import AvailableCores, RunStudy
+from studies.table import ResultTable
 
-__all__ = ["HelpFormatter", "add_cluster_arguments"]
+__all__ = ["HelpFormatter", "add_cluster_arguments", "RunStudyRows"]
 
 
 class HelpFormatter(
@@ -29,3 +30,17 @@ def add_cluster_arguments(parser: argparse.ArgumentParser):
         help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786); "
         "None starts a local one",
     )
+
+
+def RunStudyRows(sessions, args: argparse.Namespace, name: str):
+    """Runs ``sessions`` into ``args.output_dir`` on the cluster of
+    :func:`add_cluster_arguments`'s flags; returns the folder's result
+    table (a ``pandas.DataFrame``) indexed by ``session_id``."""
+    RunStudy(
+        list(sessions),
+        args.output_dir,
+        scheduler=args.scheduler,
+        workers=args.processes,
+        name=name,
+    )
+    return ResultTable(args.output_dir).Read().set_index("session_id")
