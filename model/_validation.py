@@ -24,6 +24,7 @@ __all__ = [
     "is_numeric",
     "is_real",
     "require",
+    "require_finite_fields",
 ]
 
 # The largest |coordinate| of an image point [normalized]: a ray 1e6 times
@@ -162,3 +163,10 @@ def require(condition, owner: str, field: str, value, what: str):
     check."""
     if not condition:
         raise ValueError(f"{owner}.{field} must be {what}, got {value!r}")
+
+
+def require_finite_fields(config, owner: str, names):
+    """:func:`require` that each field ``names`` of ``config`` is finite."""
+    for name in names:
+        value = getattr(config, name)
+        require(all_finite(value), owner, name, value, "finite")

@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from model._validation import all_finite, require
+from model._validation import all_finite, require, require_finite_fields
 from vision.deformable_targets import (
     DEFORMABLE_TARGET_PRESETS,
     DeformableTargetConfig,
@@ -69,14 +69,11 @@ class WaveTrain:
     direction: float = 0.5  # propagation angle from the shore normal [rad]
 
     def validate(self, owner: str = "WaveTrain"):
-        for name in ("amplitude", "wavelength", "period", "direction"):
-            require(
-                all_finite(getattr(self, name)),
-                owner,
-                name,
-                getattr(self, name),
-                "finite",
-            )
+        require_finite_fields(
+            self,
+            owner,
+            ("amplitude", "wavelength", "period", "direction"),
+        )
         require(self.amplitude >= 0, owner, "amplitude", self.amplitude, "non-negative")
         require(self.wavelength > 0, owner, "wavelength", self.wavelength, "positive")
         require(self.period > 0, owner, "period", self.period, "positive")
@@ -156,25 +153,22 @@ class CoastlineConfig:
             self.center_W,
             "two finite numbers",
         )
-        for name in (
-            "direction",
-            "length",
-            "sea_extent",
-            "shape_amplitude",
-            "shape_longest_wavelength",
-            "shape_shortest_wavelength",
-            "shape_spectral_exponent",
-            "tide_amplitude",
-            "tide_period",
-            "tide_phase",
-        ):
-            require(
-                all_finite(getattr(self, name)),
-                owner,
-                name,
-                getattr(self, name),
-                "finite",
-            )
+        require_finite_fields(
+            self,
+            owner,
+            (
+                "direction",
+                "length",
+                "sea_extent",
+                "shape_amplitude",
+                "shape_longest_wavelength",
+                "shape_shortest_wavelength",
+                "shape_spectral_exponent",
+                "tide_amplitude",
+                "tide_period",
+                "tide_phase",
+            ),
+        )
         for name in (
             "length",
             "sea_extent",

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from model._validation import all_finite, require
+from model._validation import all_finite, require, require_finite_fields
 
 __all__ = [
     "DeformableTargetConfig",
@@ -68,22 +68,19 @@ class DeformableTargetConfig:
                 value,
                 "two finite numbers",
             )
-        for name in (
-            "radius",
-            "orientation",
-            "rotation_rate",
-            "deformation_rate",
-            "growth_rate",
-            "breathing_amplitude",
-            "breathing_period",
-        ):
-            require(
-                all_finite(getattr(self, name)),
-                owner,
-                name,
-                getattr(self, name),
-                "finite",
-            )
+        require_finite_fields(
+            self,
+            owner,
+            (
+                "radius",
+                "orientation",
+                "rotation_rate",
+                "deformation_rate",
+                "growth_rate",
+                "breathing_amplitude",
+                "breathing_period",
+            ),
+        )
         require(self.radius > 0, owner, "radius", self.radius, "positive")
         require(
             self.breathing_period > 0,
