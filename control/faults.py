@@ -44,6 +44,7 @@ __all__ = [
     "SolverFaultsConfig",
     "InjectedSolverException",
     "SolverFaultInjector",
+    "check_config_list",
     "check_rates",
     "check_time_span",
     "check_windows",
@@ -162,16 +163,22 @@ def check_windows(windows, owner: str, field: str):
         ValueError: naming ``owner.field[i].start`` (or ``duration``) of the
             first bad window.
     """
-    require(isinstance(windows, list), owner, field, windows, "a list of windows")
-    for i, window in enumerate(windows):
+    check_config_list(windows, TimeWindowConfig, owner, field, "a list of windows")
+
+
+def check_config_list(items, item_type: type, owner: str, field: str, what: str):
+    """Validates ``owner.field``, a list (``what`` in the error) of
+    ``item_type`` configs, each by its ``validate("owner.field[i]")``."""
+    require(isinstance(items, list), owner, field, items, what)
+    for i, item in enumerate(items):
         require(
-            isinstance(window, TimeWindowConfig),
+            isinstance(item, item_type),
             owner,
             f"{field}[{i}]",
-            window,
-            "a TimeWindowConfig",
+            item,
+            f"a {item_type.__name__}",
         )
-        window.validate(f"{owner}.{field}[{i}]")
+        item.validate(f"{owner}.{field}[{i}]")
 
 
 class SeededFaultProcess:

@@ -37,7 +37,7 @@ import numbers
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from control.faults import FaultStream, check_time_span
+from control.faults import FaultStream, check_config_list, check_time_span
 from model._validation import is_real, require
 
 __all__ = [
@@ -93,22 +93,9 @@ class GustsConfig:
 
     def __post_init__(self):
         owner = "GustsConfig"
-        require(
-            isinstance(self.schedule, list),
-            owner,
-            "schedule",
-            self.schedule,
-            "a list of GustConfig",
+        check_config_list(
+            self.schedule, GustConfig, owner, "schedule", "a list of GustConfig"
         )
-        for i, gust in enumerate(self.schedule):
-            require(
-                isinstance(gust, GustConfig),
-                owner,
-                f"schedule[{i}]",
-                gust,
-                "a GustConfig",
-            )
-            gust.validate(f"{owner}.schedule[{i}]")
         for name in ("rate", "peak_force"):
             value = getattr(self, name)
             require(
