@@ -18,7 +18,17 @@ from control.policy import TargetSearch
 from model.frames import level_twist_to_heading_command
 from model.status import FeatureStatus
 
-__all__ = ["HeldTwistController"]
+__all__ = ["HeldTwistController", "CheckNumVertices"]
+
+
+def CheckNumVertices(num_vertices) -> int:
+    """``num_vertices`` as an int, or ``ValueError`` unless it is an integer
+    >= 3 (the polygon of the NMPC systems)."""
+    if isinstance(num_vertices, bool) or not (
+        int(num_vertices) == num_vertices and num_vertices >= 3
+    ):
+        raise ValueError(f"num_vertices must be an integer >= 3, got {num_vertices!r}")
+    return int(num_vertices)
 
 
 class HeldTwistController(LeafSystem):

@@ -11,7 +11,7 @@ import numpy as np
 from control.config import MpcConfig
 from control.moments_nmpc import MomentGoal, MomentsNmpc
 from control.policy import TargetSearch
-from systems.held_twist import HeldTwistController
+from systems.held_twist import CheckNumVertices, HeldTwistController
 
 __all__ = ["MomentsNmpcSystem"]
 
@@ -73,14 +73,8 @@ class MomentsNmpcSystem(HeldTwistController):
     ):
         mpc = MomentsNmpc(config, goal, field_of_view)
         super().__init__(mpc.config.dt, search)
-        if isinstance(num_vertices, bool) or not (
-            int(num_vertices) == num_vertices and num_vertices >= 3
-        ):
-            raise ValueError(
-                f"num_vertices must be an integer >= 3, got {num_vertices!r}"
-            )
         self._mpc = mpc
-        self._num_vertices = int(num_vertices)
+        self._num_vertices = CheckNumVertices(num_vertices)
         self._vertices = self.DeclareVectorInputPort("vertices", 2 * self._num_vertices)
         self._depth = self.DeclareVectorInputPort("depth", 1)
         self._status = self.DeclareVectorInputPort("status", 1)

@@ -13,7 +13,7 @@ from control.mpc import VisualServoMpc
 from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
 from model.status import FeatureStatus
-from systems.held_twist import HeldTwistController
+from systems.held_twist import CheckNumVertices, HeldTwistController
 
 __all__ = ["VisualServoMpcSystem"]
 
@@ -87,14 +87,8 @@ class VisualServoMpcSystem(HeldTwistController):
     ):
         mpc = VisualServoMpc(config, field_of_view)
         super().__init__(mpc.config.dt, search)
-        if isinstance(num_vertices, bool) or not (
-            int(num_vertices) == num_vertices and num_vertices >= 3
-        ):
-            raise ValueError(
-                f"num_vertices must be an integer >= 3, got {num_vertices!r}"
-            )
         self._mpc = mpc
-        self._num_vertices = int(num_vertices)
+        self._num_vertices = CheckNumVertices(num_vertices)
         N2 = 2 * self._num_vertices
         self._vertices = self.DeclareVectorInputPort("vertices", N2)
         self._state = self.DeclareVectorInputPort("state", 4)
