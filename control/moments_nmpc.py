@@ -62,7 +62,11 @@ import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
 from control.mpc import PredictiveController
-from control.ocp import change_penalty, change_penalty_hessian
+from control.ocp import (
+    change_penalty,
+    change_penalty_hessian,
+    stage_and_change_weights,
+)
 from model._validation import as_points, check_depth
 from model.barriers import (
     StateBarrierParams,
@@ -200,11 +204,7 @@ class MomentsOcp:
         self._Q = scale**2 * np.asarray(config.Q, dtype=float)
         self._P = scale**2 * np.asarray(config.P, dtype=float)
         self._R = np.asarray(config.R, dtype=float)
-        self._stage_weight = config.dt if config.weighting == "per_time" else 1.0
-        self._R_delta = np.asarray(config.R_delta, dtype=float)
-        if self._R_delta.size:
-            per_step = 1.0 / config.dt if config.weighting == "per_time" else 1.0
-            self._R_delta = self._R_delta * per_step
+        self._stage_weight, self._R_delta = stage_and_change_weights(config)
         self._delta_hessian = self._change_hessian()
         self._log_area_offset = math.log(goal.area) + 2.0 * math.log(goal.depth)
         b, db = self._barrier_terms(self._desired[None, :])

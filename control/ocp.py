@@ -44,7 +44,20 @@ __all__ = [
     "VisualServoOcp",
     "change_penalty",
     "change_penalty_hessian",
+    "stage_and_change_weights",
 ]
+
+
+def stage_and_change_weights(config: MpcConfig):
+    """``(stage_weight, R_delta)`` of ``config``: the stages' weight, 1 per
+    step or dt per unit time, and R_delta as an array, per unit time
+    (divided by dt) with that weighting."""
+    stage_weight = config.dt if config.weighting == "per_time" else 1.0
+    R_delta = np.asarray(config.R_delta, dtype=float)
+    if R_delta.size:
+        per_step = 1.0 / config.dt if config.weighting == "per_time" else 1.0
+        R_delta = R_delta * per_step
+    return stage_weight, R_delta
 
 
 def change_penalty_hessian(R_delta, horizon: int, dof: int):
@@ -140,12 +153,7 @@ class VisualServoOcp:
         self._Q = np.asarray(config.Q, dtype=float)
         self._R = np.asarray(config.R, dtype=float)
         self._P = np.asarray(config.P, dtype=float)
-        # The stages' weight: 1 per step, or dt per unit time.
-        self._stage_weight = config.dt if config.weighting == "per_time" else 1.0
-        self._R_delta = np.asarray(config.R_delta, dtype=float)
-        if self._R_delta.size:
-            per_step = 1.0 / config.dt if config.weighting == "per_time" else 1.0
-            self._R_delta = self._R_delta * per_step
+        self._stage_weight, self._R_delta = stage_and_change_weights(config)
         self._delta_hessian = self._change_hessian()
         # The actuation lag: the twist made follows the command through a
         # first-order lag, made = T U + decay made_0 (identity without one).
