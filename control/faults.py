@@ -29,13 +29,12 @@ plan, then hover (control/policy.py).
 
 import dataclasses
 import enum
-import math
 import numbers
 
 import numpy as np
 
 from control.ocp import SolverOutcome
-from model._validation import require
+from model._validation import is_real, require
 
 __all__ = [
     "FaultStream",
@@ -45,6 +44,9 @@ __all__ = [
     "SolverFaultsConfig",
     "InjectedSolverException",
     "SolverFaultInjector",
+    "check_config_list",
+    "check_rates",
+    "check_time_span",
     "check_windows",
 ]
 
@@ -63,14 +65,6 @@ class FaultStream(enum.IntEnum):
     SOLVER_EXCEPTION = 22
     GUSTS = 31
     TURBULENCE = 32
-
-
-def _is_real(value) -> bool:
-    return (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
 
 
 def _is_count(value, minimum: int) -> bool:
@@ -95,7 +89,7 @@ class FaultRateConfig:
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
         require(
-            _is_real(self.rate) and 0 <= self.rate <= 1,
+            is_real(self.rate) and 0 <= self.rate <= 1,
             owner,
             "rate",
             self.rate,
@@ -115,6 +109,34 @@ class FaultRateConfig:
         return self.rate > 0
 
 
+def check_rates(config, owner: str, fields):
+    """Validates the :class:`FaultRateConfig` fields ``fields`` of
+    ``config``, naming ``owner.field`` in the error."""
+    for field in fields:
+        value = getattr(config, field)
+        require(
+            isinstance(value, FaultRateConfig),
+            owner,
+            field,
+            value,
+            "a FaultRateConfig",
+        )
+        value.validate(f"{owner}.{field}")
+
+
+def check_time_span(start, duration, owner: str):
+    """Validates ``owner.start`` (finite, >= 0) and ``owner.duration``
+    (finite, positive), in seconds: the span of a window or of a gust."""
+    require(is_real(start) and start >= 0, owner, "start", start, "finite and >= 0 [s]")
+    require(
+        is_real(duration) and duration > 0,
+        owner,
+        "duration",
+        duration,
+        "finite and positive [s]",
+    )
+
+
 @dataclasses.dataclass
 class TimeWindowConfig:
     """A window of time: from ``start`` for ``duration``.
@@ -127,20 +149,7 @@ class TimeWindowConfig:
 
     def validate(self, owner: str):
         """Raises ``ValueError`` naming ``owner.field`` for a bad value."""
-        require(
-            _is_real(self.start) and self.start >= 0,
-            owner,
-            "start",
-            self.start,
-            "finite and >= 0 [s]",
-        )
-        require(
-            _is_real(self.duration) and self.duration > 0,
-            owner,
-            "duration",
-            self.duration,
-            "finite and positive [s]",
-        )
+        check_time_span(self.start, self.duration, owner)
 
     def contains(self, t: float) -> bool:
         """True for ``start <= t < start + duration``."""
@@ -154,16 +163,22 @@ def check_windows(windows, owner: str, field: str):
         ValueError: naming ``owner.field[i].start`` (or ``duration``) of the
             first bad window.
     """
-    require(isinstance(windows, list), owner, field, windows, "a list of windows")
-    for i, window in enumerate(windows):
+    check_config_list(windows, TimeWindowConfig, owner, field, "a list of windows")
+
+
+def check_config_list(items, item_type: type, owner: str, field: str, what: str):
+    """Validates ``owner.field``, a list (``what`` in the error) of
+    ``item_type`` configs, each by its ``validate("owner.field[i]")``."""
+    require(isinstance(items, list), owner, field, items, what)
+    for i, item in enumerate(items):
         require(
-            isinstance(window, TimeWindowConfig),
+            isinstance(item, item_type),
             owner,
             f"{field}[{i}]",
-            window,
-            "a TimeWindowConfig",
+            item,
+            f"a {item_type.__name__}",
         )
-        window.validate(f"{owner}.{field}[{i}]")
+        item.validate(f"{owner}.{field}[{i}]")
 
 
 class SeededFaultProcess:
@@ -233,16 +248,7 @@ class SolverFaultsConfig:
 
     def __post_init__(self):
         owner = "SolverFaultsConfig"
-        for name in ("failure", "exception"):
-            value = getattr(self, name)
-            require(
-                isinstance(value, FaultRateConfig),
-                owner,
-                name,
-                value,
-                "a FaultRateConfig",
-            )
-            value.validate(f"{owner}.{name}")
+        check_rates(self, owner, ("failure", "exception"))
         check_windows(self.outages, owner, "outages")
 
     @property
@@ -268,7 +274,7 @@ class SolverFaultInjector:
 
     def __init__(self, config: SolverFaultsConfig, period: float, seed: int):
         require(
-            _is_real(period) and period > 0,
+            is_real(period) and period > 0,
             "SolverFaultInjector",
             "period",
             period,

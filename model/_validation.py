@@ -8,6 +8,7 @@ checked as such; complex numbers, strings and booleans are refused.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -21,7 +22,9 @@ __all__ = [
     "check_fast_depth",
     "check_motion_map",
     "is_numeric",
+    "is_real",
     "require",
+    "require_finite_fields",
 ]
 
 # The largest |coordinate| of an image point [normalized]: a ray 1e6 times
@@ -46,6 +49,15 @@ def all_finite(value) -> bool:
 def is_numeric(a) -> bool:
     """True for arrays of plain numbers (not ``AutoDiffXd`` or symbolic)."""
     return np.asarray(a).dtype != object
+
+
+def is_real(value) -> bool:
+    """True for a finite real number (not a boolean): a configuration scalar."""
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
 
 
 def _as_real_array(a, name: str):
@@ -151,3 +163,10 @@ def require(condition, owner: str, field: str, value, what: str):
     check."""
     if not condition:
         raise ValueError(f"{owner}.{field} must be {what}, got {value!r}")
+
+
+def require_finite_fields(config, owner: str, names):
+    """:func:`require` that each field ``names`` of ``config`` is finite."""
+    for name in names:
+        value = getattr(config, name)
+        require(all_finite(value), owner, name, value, "finite")
