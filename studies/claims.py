@@ -196,7 +196,8 @@ def MemoryClaims(rows: pd.DataFrame, figure: str) -> list[Claim]:
         measured = (
             f"median {_bytes(np.median(vs))} (VS-NMPC, {vs.size} sessions) "
             f"against {_bytes(np.median(moments))} (image-moment NMPC, "
-            f"{moments.size} sessions): {100 * reduction:+.1f} % less"
+            f"{moments.size} sessions): {100 * abs(reduction):.1f} % "
+            f"{'less' if reduction >= 0 else 'more'}"
         )
         claims.append(Claim(claim, measured, verdict, rule, figure))
     return claims
