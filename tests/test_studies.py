@@ -232,7 +232,7 @@ def test_claims_follow_from_the_numbers():
     )
     column = "controller_peak_memory"
     memory = MemoryClaims(_rows([80.0], [100.0], column), "f")[0]
-    assert memory.verdict == "reproduced" and "+20.0 %" in memory.measured
+    assert memory.verdict == "reproduced" and "20.0 % less" in memory.measured
     assert MemoryClaims(_rows([120.0], [100.0], column), "f")[0].verdict == "refuted"
     # The other memory figure has no rows here.
     assert MemoryClaims(_rows([1.0], [1.0], column), "f")[1].verdict == "not measured"
