@@ -19,8 +19,13 @@ searches step back from an infinite cost.
 
 With ``MpcConfig.deterministic`` the solvers stop by ``max_iterations``
 alone, so that a run is the same on any machine; otherwise also at the
-wall time ``max_solve_time``.
+wall time ``max_solve_time``: IPOPT by its ``max_wall_time``; SNOPT, whose
+"Time limit" was measured overrunning a 0.04 s cap at p99 1.15 s, by the
+cost itself: past the deadline it returns its last value with a zero
+gradient, on which SNOPT stops at once, and the solve is a failure.
 """
+
+import time
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
@@ -82,6 +87,11 @@ class NlpSolver:
         self._program.AddCost(self._Cost, self._v)
         self._solver, self._options = _solver_and_options(ocp.config)
         self._is_ipopt = ocp.config.solver == "ipopt"
+        # SNOPT's wall-time cap (perf_counter deadline), None without one.
+        self._capped = not (self._is_ipopt or ocp.config.deterministic)
+        self._deadline: float | None = None
+        self._timed_out = False
+        self._last_cost = 0.0
 
     def _plan(self, v):
         """The ``(n, dof)`` plan of the variables ``v``."""
@@ -89,11 +99,19 @@ class NlpSolver:
 
     def _Cost(self, v):
         """The NLP cost for Drake: floats in, ``AutoDiffXd`` out."""
+        if self._deadline is not None and time.perf_counter() > self._deadline:
+            # Flat from here: the solver stops, and solve() reports it.
+            self._timed_out = True
+            if v.dtype != object:
+                return self._last_cost
+            return AutoDiffXd(self._last_cost, np.zeros(ExtractGradient(v).shape[1]))
         if v.dtype != object:
-            return self._ocp.cost(self._plan(v), self._data)
+            self._last_cost = self._ocp.cost(self._plan(v), self._data)
+            return self._last_cost
         J, gradient = self._ocp.cost_and_gradient(
             self._plan(ExtractValue(v).reshape(-1)), self._data
         )
+        self._last_cost = J
         return AutoDiffXd(J, (gradient.reshape(-1) @ self._map) @ ExtractGradient(v))
 
     def solve(self, U0, data: OcpData) -> SolverOutcome:
@@ -108,13 +126,21 @@ class NlpSolver:
         H = self._ocp.gauss_newton(U0, data)[2]
         self._map = np.linalg.inv(np.linalg.cholesky(H)).T
         self._start = U0.reshape(-1).copy()
-        result = self._solver.Solve(
-            self._program, np.zeros(self._start.size), self._options
-        )
+        self._timed_out = False
+        cap = self._ocp.config.max_solve_time
+        self._deadline = time.perf_counter() + cap if self._capped else None
+        try:
+            result = self._solver.Solve(
+                self._program, np.zeros(self._start.size), self._options
+            )
+        finally:
+            self._deadline = None
         U = self._plan(result.GetSolution(self._v))
         details = result.get_solver_details()
         if self._is_ipopt:
             message = details.ConvertStatusToString()
         else:
             message = f"SNOPT info {details.info}"
+        if self._timed_out:
+            return SolverOutcome(U, False, 0, f"over max_solve_time {cap:g} s")
         return SolverOutcome(U, result.is_success(), 0, message)

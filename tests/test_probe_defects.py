@@ -165,6 +165,21 @@ def test_ipopt_and_snopt_stop_by_iterations_alone_unless_told_otherwise():
         assert options[cap] == 0.04
 
 
+def test_snopt_stops_at_its_wall_time_cap_and_says_so():
+    """Not deterministic, SNOPT overran its "Time limit" (p99 1.15 s of a
+    0.04 s cap); the cost goes flat past the deadline, and SNOPT stops."""
+    free = VisualServoMpc(MpcConfig(solver="snopt"))
+    _, reference = free.solve(SQUARE, 2.0, DESIRED)
+    assert reference.success and reference.cost_evaluations > 10
+    capped = VisualServoMpc(
+        MpcConfig(solver="snopt", deterministic=False, max_solve_time=1e-9)
+    )
+    nu, stats = capped.solve(SQUARE, 2.0, DESIRED)
+    assert not stats.success and "over max_solve_time" in stats.solver_status
+    assert stats.cost_evaluations <= 3
+    assert stats.fallback != Fallback.NONE and np.all(np.isfinite(nu))
+
+
 def test_the_ipopt_scenario_flies_on_real_solutions():
     scenario = LoadScenario(
         filename=SCENARIOS / "coastline_ipopt.yaml", data="duration: 1.2"
