@@ -33,9 +33,12 @@ Examples:
 """
 
 import argparse
+import dataclasses
 import math
 import pathlib
 import sys
+
+import pandas as pd
 
 from studies.cli import HelpFormatter, RunStudyRows, add_cluster_arguments
 from studies.runner import PrepareSession
@@ -125,10 +128,6 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.duration <= 0 or not math.isfinite(args.duration):
         parser.error(f"--duration must be positive, got {args.duration}")
-    import dataclasses
-
-    import pandas as pd
-
     variants = Variants(args.duration)
     sessions = {
         (name, seed): dataclasses.replace(session, seed=seed)

@@ -59,7 +59,7 @@ import time
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed
 
-from control.config import STATS_FIELDS, Fallback
+from control.config import STATS_FIELDS
 from diagrams.coastline import MakeCoastlineTrackingDiagram
 from diagrams.scenario_io import LoadScenario, overrides_to_yaml
 from diagrams.scenarios import CoastlineTrackingScenario
@@ -75,6 +75,7 @@ from studies.fault_table import (
     read_rows,
     summarise,
 )
+from studies.sessions import FallbackCounts
 from systems.image_faults import FrameFault, ImageFaultSchedule
 from vision.contours import shoreline_extent
 
@@ -208,10 +209,7 @@ def session_metrics(result, scenario) -> dict:
     # The first sample is the controller's state before its first update.
     after_start = times > 0
     stats = result.mpc_stats
-    hovers = after_start & (stats[:, STATS_FIELDS.index("fallback")] == Fallback.HOVER)
-    searches = after_start & (
-        stats[:, STATS_FIELDS.index("fallback")] == Fallback.SEARCH
-    )
+    fallbacks = FallbackCounts(result)
     failed = after_start & valid & (stats[:, STATS_FIELDS.index("success")] == 0)
     waits = []
     for end in _fault_ends(scenario, float(times[-1]) if times.size else 0.0):
@@ -225,10 +223,10 @@ def session_metrics(result, scenario) -> dict:
         "mean_v": summary.get("tail_mean_abs_centroid_v", math.nan),
         "mean_area": summary.get("tail_mean_abs_area", math.nan),
         "mean_angle": summary.get("tail_mean_abs_angle", math.nan),
-        "hovers": int(np.sum(hovers)),
+        "hovers": fallbacks["hovers"],
         "reacquire_time": float(np.mean(waits)) if waits else math.nan,
         "valid_fraction": float(np.mean(valid)) if valid.size else 0.0,
-        "searches": int(np.sum(searches)),
+        "searches": fallbacks["searches"],
         "failed_solves": int(np.sum(failed)),
         "termination": result.termination,
         "wall_time": result.wall_time,

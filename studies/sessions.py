@@ -52,6 +52,7 @@ __all__ = [
     "SessionId",
     "RunSession",
     "FailedRow",
+    "FallbackCounts",
 ]
 
 # The diagram of a session: its scenario type and its factory.
@@ -313,6 +314,18 @@ def _mean(values) -> float:
     return float(np.mean(values)) if values.size else math.nan
 
 
+def FallbackCounts(result: SimulationResult) -> dict[str, int]:
+    """The control steps of a run that hovered, recovered (the relaxed OCP)
+    and searched for the target: ``{"hovers", "recoveries", "searches"}``."""
+    steps = result.times > 0.0  # the sample at t = 0 precedes the first step
+    fallback = result.mpc_stats[steps, _FALLBACK]
+    return {
+        "hovers": int(np.sum(fallback == Fallback.HOVER)),
+        "recoveries": int(np.sum(fallback == Fallback.RECOVERY)),
+        "searches": int(np.sum(fallback == Fallback.SEARCH)),
+    }
+
+
 def _error_metrics(result: SimulationResult) -> dict:
     second_half = result.times >= 0.5 * result.times[-1]
     metrics = {}
@@ -324,11 +337,7 @@ def _error_metrics(result: SimulationResult) -> dict:
     inside = (result.errors.L1[valid] < 1.0) | (result.errors.L2[valid] < 1.0)
     metrics["barrier_margin_fraction"] = _mean(inside)
     metrics["valid_fraction"] = float(result.summary["valid_fraction"])
-    steps = result.times > 0.0  # the sample at t = 0 precedes the first step
-    fallback = result.mpc_stats[steps, _FALLBACK]
-    metrics["hovers"] = int(np.sum(fallback == Fallback.HOVER))
-    metrics["recoveries"] = int(np.sum(fallback == Fallback.RECOVERY))
-    metrics["searches"] = int(np.sum(fallback == Fallback.SEARCH))
+    metrics.update(FallbackCounts(result))
     seen = np.flatnonzero(valid)
     if seen.size:
         after = np.arange(result.times.size) >= seen[0]
