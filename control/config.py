@@ -23,6 +23,7 @@ __all__ = [
     "SOLVERS",
     "QP_SOLVERS",
     "G_FORMS",
+    "ANGLE_ERRORS",
     "WEIGHTINGS",
     "Fallback",
     "BarrierConfig",
@@ -55,6 +56,10 @@ SOLVERS = ("ipopt", "snopt", "rti")
 WEIGHTINGS = ("per_step", "per_time")
 QP_SOLVERS = ("osqp", "clarabel", "newton")
 G_FORMS = ("exact", "paper")
+# How the tan(a) error is weighted: "tangent" (the paper's Q_4 on it) or
+# "angle" (Q_4 rescaled each solve to the angle error's cost,
+# model.cost.angle_weight_scale).
+ANGLE_ERRORS = ("tangent", "angle")
 
 
 class Fallback(enum.IntEnum):
@@ -192,6 +197,12 @@ class MpcConfig:
     qp_solver: str = "newton"
     # g(x~; s): "exact" or "paper" (row 3 as printed; see docs/design.md).
     g_form: str = "exact"
+    # "tangent": Q_4 and P_4 weigh the tan(a) error, as the paper's; "angle":
+    # each solve rescales them so that the measured error costs what its
+    # angle error (mod 180 degrees) does, Q_4 at the goal and less towards
+    # a = +-90 degrees, where tan(a) is ill-conditioned
+    # (model.cost.angle_weight_scale).
+    angle_error: str = "tangent"
     # Shifted-plan fallbacks before the hover twist [solves].
     max_consecutive_failures: int = 3
     # How the stage costs add up: "per_step" (the paper's sum over the
@@ -265,6 +276,7 @@ class MpcConfig:
             ("solver", SOLVERS),
             ("qp_solver", QP_SOLVERS),
             ("g_form", G_FORMS),
+            ("angle_error", ANGLE_ERRORS),
             ("weighting", WEIGHTINGS),
         ):
             if getattr(self, name) not in allowed:

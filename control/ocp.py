@@ -34,7 +34,7 @@ from model.barriers import (
     input_barrier_hessian,
     state_barrier_curvature,
 )
-from model.cost import stage_costs_and_gradients
+from model.cost import angle_weight_scale, stage_costs_and_gradients
 from model.fast_increments import state_increment_jacobians, state_increments
 from model.fast_prediction import vertex_rollout, vertex_sensitivities
 
@@ -108,6 +108,9 @@ class OcpData:
     # (6,) a twist added to every command downstream (the coastline's
     # forward flight), which the prediction includes; None for none.
     feed_forward: np.ndarray | None = None
+    # The factor on the tan(a) error's weights (MpcConfig.angle_error);
+    # None until the first evaluation sets it from ``state``.
+    angle_scale: float | None = None
 
 
 class _Evaluation(NamedTuple):
@@ -330,13 +333,34 @@ class VisualServoOcp:
             J = math.inf
         return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "")
 
+    def _angle_scale(self, data: OcpData) -> float:
+        """The factor on the tan(a) error's weights for this OCP's data."""
+        if data.angle_scale is None:
+            data.angle_scale = 1.0
+            if self.config.angle_error == "angle" and data.state is not None:
+                data.angle_scale = angle_weight_scale(
+                    float(data.state[3]), float(data.x_desired[3])
+                )
+        return data.angle_scale
+
+    def _weights(self, data: OcpData):
+        """``(Q, P)`` for this OCP's data (the tan(a) entries rescaled)."""
+        scale = self._angle_scale(data)
+        if scale == 1.0:
+            return self._Q, self._P
+        Q, P = self._Q.copy(), self._P.copy()
+        Q[3] *= scale
+        P[3] *= scale
+        return Q, P
+
     def _terms(self, U, x_traj, data: OcpData):
         """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
+        Q, P = self._weights(data)
         F, dF_dx, dF_dU = stage_costs_and_gradients(
             x_traj[:-1],
             U,
             data.x_desired,
-            self._Q,
+            Q,
             self._R,
             self.barrier,
             self.nu_max,
@@ -346,10 +370,10 @@ class VisualServoOcp:
         w = self._stage_weight
         e_n = x_traj[-1] - data.x_desired
         change, dchange_dU = self._change_terms(U, data)
-        J = float(w * np.sum(F) + np.sum(self._P * e_n * e_n) + change)
+        J = float(w * np.sum(F) + np.sum(P * e_n * e_n) + change)
         dJ_dx = np.empty_like(x_traj)
         dJ_dx[:-1] = w * dF_dx
-        dJ_dx[-1] = 2.0 * self._P * e_n
+        dJ_dx[-1] = 2.0 * P * e_n
         return J, dJ_dx, w * dF_dU + dchange_dU
 
     def evaluate(self, U, data: OcpData):
@@ -441,12 +465,17 @@ class VisualServoOcp:
         curvature = None
         if not data.relaxed:
             curvature = state_barrier_curvature(evaluation.x_traj[:-1], self.barrier)
+        state_weights = self._state_weights
+        scale = self._angle_scale(data)
+        if scale != 1.0:
+            state_weights = state_weights.copy()
+            state_weights[3::4] *= scale
         if curvature is None or not curvature.any():
-            H = (Jx * self._state_weights) @ Jx.T
+            H = (Jx * state_weights) @ Jx.T
         else:
             # The barriers' curvature couples the components of a state.
             W = np.zeros((self.horizon + 1, 4, 4))
-            W[:, np.arange(4), np.arange(4)] = self._state_weights.reshape(-1, 4)
+            W[:, np.arange(4), np.arange(4)] = state_weights.reshape(-1, 4)
             W[:-1] += self._stage_weight * curvature
             JW = np.einsum("pka,kab->pkb", Jx.reshape(Jx.shape[0], -1, 4), W)
             H = JW.reshape(Jx.shape) @ Jx.T
