@@ -20,6 +20,10 @@ from model.status import FeatureStatus
 
 __all__ = ["HeldTwistController", "CheckNumVertices"]
 
+# Not exported (the API guide lists what a module exports, and this base
+# has no ports of its own): HeldMpcController, the predictive controllers'
+# base.
+
 
 def CheckNumVertices(num_vertices) -> int:
     """``num_vertices`` as an int, or ``ValueError`` unless it is an integer
@@ -97,6 +101,12 @@ class HeldTwistController(LeafSystem):
             "stats", len(STATS_FIELDS), self._CalcStats, prerequisites_of_calc=ticket
         )
 
+    def get_vertices_input_port(self):
+        return self._target_vertices
+
+    def get_status_input_port(self):
+        return self._target_status
+
     def get_camera_twist_output_port(self):
         return self._twist_port
 
@@ -165,3 +175,37 @@ class HeldTwistController(LeafSystem):
 
     def _CalcStats(self, context, output):
         output.SetFromVector(context.get_discrete_state(self._held).value()[6:])
+
+
+class HeldMpcController(HeldTwistController):
+    """A :class:`HeldTwistController` that runs a pure predictive controller
+    (``control.mpc.VisualServoMpc``, ``control.moments_nmpc.MomentsNmpc``).
+
+    The controller's ``config.dt`` is the control period; an
+    initialization event calls its ``reset()`` (its warm start lives in
+    it, not in the Context, so one system serves one simulation at a
+    time). A subclass declares its inputs, among them ``vertices`` (``2N``),
+    ``depth`` and ``status``, then calls :meth:`DeclareHeldOutputs`.
+
+    Args:
+        mpc: the pure controller.
+        num_vertices: N, the fixed vertex count of the extractor
+            (:func:`CheckNumVertices`).
+        search: the search for a target out of view; None hovers.
+    """
+
+    def __init__(self, mpc, num_vertices: int, search: TargetSearch | None = None):
+        super().__init__(mpc.config.dt, search)
+        self._mpc = mpc
+        self._num_vertices = CheckNumVertices(num_vertices)
+
+    @property
+    def mpc(self):
+        """The pure controller the system runs."""
+        return self._mpc
+
+    def get_depth_input_port(self):
+        return self.GetInputPort("depth")
+
+    def _ResetController(self):
+        self._mpc.reset()

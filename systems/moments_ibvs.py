@@ -70,12 +70,6 @@ class MomentsIbvsSystem(HeldTwistController):
         self._status = self.DeclareVectorInputPort("status", 1)
         self.DeclareHeldOutputs(self._vertices, self._status)
 
-    def get_vertices_input_port(self):
-        return self._vertices
-
-    def get_status_input_port(self):
-        return self._status
-
     def _ComputeTwist(self, context):
         start = time.perf_counter()
         vertices = self._vertices.Eval(context).reshape(self._N, 2)

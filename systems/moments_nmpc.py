@@ -11,12 +11,12 @@ import numpy as np
 from control.config import MpcConfig
 from control.moments_nmpc import MomentGoal, MomentsNmpc
 from control.policy import TargetSearch
-from systems.held_twist import CheckNumVertices, HeldTwistController
+from systems.held_twist import HeldMpcController
 
 __all__ = ["MomentsNmpcSystem"]
 
 
-class MomentsNmpcSystem(HeldTwistController):
+class MomentsNmpcSystem(HeldMpcController):
     """The image-moment NMPC as a Drake system, in the VS-NMPC's place.
 
     .. pydrake_system::
@@ -71,31 +71,11 @@ class MomentsNmpcSystem(HeldTwistController):
         field_of_view=None,
         search: TargetSearch | None = None,
     ):
-        mpc = MomentsNmpc(config, goal, field_of_view)
-        super().__init__(mpc.config.dt, search)
-        self._mpc = mpc
-        self._num_vertices = CheckNumVertices(num_vertices)
+        super().__init__(MomentsNmpc(config, goal, field_of_view), num_vertices, search)
         self._vertices = self.DeclareVectorInputPort("vertices", 2 * self._num_vertices)
         self._depth = self.DeclareVectorInputPort("depth", 1)
         self._status = self.DeclareVectorInputPort("status", 1)
         self.DeclareHeldOutputs(self._vertices, self._status)
-
-    @property
-    def mpc(self) -> MomentsNmpc:
-        """The pure controller the system runs."""
-        return self._mpc
-
-    def get_vertices_input_port(self):
-        return self._vertices
-
-    def get_depth_input_port(self):
-        return self._depth
-
-    def get_status_input_port(self):
-        return self._status
-
-    def _ResetController(self):
-        self._mpc.reset()
 
     def _ComputeTwist(self, context):
         vertices = self._vertices.Eval(context).reshape(self._num_vertices, 2)

@@ -13,12 +13,12 @@ from control.mpc import VisualServoMpc
 from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
 from model.status import FeatureStatus
-from systems.held_twist import CheckNumVertices, HeldTwistController
+from systems.held_twist import HeldMpcController
 
 __all__ = ["VisualServoMpcSystem"]
 
 
-class VisualServoMpcSystem(HeldTwistController):
+class VisualServoMpcSystem(HeldMpcController):
     """The NMPC as a Drake system: a periodic solve, output held between.
 
     .. pydrake_system::
@@ -85,10 +85,7 @@ class VisualServoMpcSystem(HeldTwistController):
         field_of_view=None,
         search: TargetSearch | None = None,
     ):
-        mpc = VisualServoMpc(config, field_of_view)
-        super().__init__(mpc.config.dt, search)
-        self._mpc = mpc
-        self._num_vertices = CheckNumVertices(num_vertices)
+        super().__init__(VisualServoMpc(config, field_of_view), num_vertices, search)
         N2 = 2 * self._num_vertices
         self._vertices = self.DeclareVectorInputPort("vertices", N2)
         self._state = self.DeclareVectorInputPort("state", 4)
@@ -102,22 +99,8 @@ class VisualServoMpcSystem(HeldTwistController):
         self._feed_forward = self.DeclareVectorInputPort("feed_forward", 6)
         self.DeclareHeldOutputs(self._vertices, self._status)
 
-    @property
-    def mpc(self) -> VisualServoMpc:
-        """The pure controller the system runs."""
-        return self._mpc
-
-    def get_vertices_input_port(self):
-        return self._vertices
-
     def get_state_input_port(self):
         return self._state
-
-    def get_depth_input_port(self):
-        return self._depth
-
-    def get_status_input_port(self):
-        return self._status
 
     def get_x_desired_input_port(self):
         return self._x_desired
@@ -151,9 +134,6 @@ class VisualServoMpcSystem(HeldTwistController):
             else np.zeros(kinds.size * 2)
         )
         return vertex_motion_map(kinds, tangents.reshape(-1, 2))
-
-    def _ResetController(self):
-        self._mpc.reset()
 
     def _ComputeTwist(self, context):
         N = self._num_vertices
