@@ -53,14 +53,12 @@ class MomentsNmpcSystem(HeldMpcController):
     Args:
         config: an :class:`control.config.MpcConfig` (``dof = 4``); its
             ``dt`` is the control period.
-        num_vertices: N, the fixed vertex count of the extractor.
+        num_vertices, search: see
+            :class:`systems.held_twist.HeldMpcController`.
         goal: the desired moment features (``MomentGoal.FromView`` of the
             desired view).
-        field_of_view: ``[x_min, x_max, y_min, y_max]`` of the L1 barrier
-            [normalized], from the camera's intrinsics; None for the full
-            image of the authors' camera.
-        search: the search for a target out of view
-            (:class:`systems.held_twist.HeldTwistController`); None hovers.
+        field_of_view: the L1 barrier's, as
+            :class:`systems.vs_nmpc.VisualServoMpcSystem`'s.
     """
 
     def __init__(

@@ -70,12 +70,11 @@ class VisualServoMpcSystem(HeldMpcController):
     Args:
         config: an :class:`control.config.MpcConfig`; its ``dt`` is the
             control period.
-        num_vertices: N, the fixed vertex count of the extractor.
+        num_vertices, search: see
+            :class:`systems.held_twist.HeldMpcController`.
         field_of_view: ``[x_min, x_max, y_min, y_max]`` of the L1 barrier
             [normalized], from the camera's intrinsics; None for the full
             image of the authors' camera.
-        search: the search for a target out of view
-            (:class:`systems.held_twist.HeldTwistController`); None hovers.
     """
 
     def __init__(
