@@ -127,13 +127,26 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
     return np.tile(m, num_vertices)
 
 
-class RawTargetMotion:
-    """The paper's raw target-motion estimate, with its memory.
+@dataclasses.dataclass(frozen=True)
+class _Polygon:
+    """One frame's polygon, as the estimators remember it."""
 
-    The estimate is updated between two consecutive polygons with the same
-    reference vertices and held otherwise: after :meth:`interrupt` (a frame
-    without features), on a re-anchored polygon and when time has not
-    advanced. Before any update it is zero.
+    vertices: np.ndarray  # (N, 2) [normalized]
+    depth: float  # [m]
+    time: float  # [s]
+    motion_map: np.ndarray | None  # (2N, 2N), or None for material points
+
+
+class _PolygonPairEstimator:
+    """The estimators' shared memory and ``reset`` / ``interrupt`` /
+    ``update`` interface.
+
+    Each frame's polygon is kept; a polygon that follows the previous one
+    with the same reference vertices and a later time makes a pair, and the
+    subclass's :meth:`_pair` updates the estimate from it. Any other
+    polygon (the first, the first after :meth:`interrupt`, a re-anchored
+    one, or one whose time has not advanced) goes to :meth:`_start`
+    instead. Before any update the estimate is zero.
 
     Args:
         num_vertices: ``N``.
@@ -146,7 +159,7 @@ class RawTargetMotion:
     def reset(self):
         """Forgets every polygon; the estimate is zero."""
         self.estimate = np.zeros(2 * self.num_vertices)
-        self._previous = None  # (vertices, depth, time)
+        self._previous = None
 
     def interrupt(self):
         """A frame without features: the next polygon starts a new pair."""
@@ -174,23 +187,48 @@ class RawTargetMotion:
                 window cuts, or None.
 
         Returns:
-            ``(2N,)`` the estimate ``ds/dt``, the centroid's motion for every
-            vertex [1/s].
+            ``(2N,)`` the estimate ``ds/dt`` [1/s].
         """
-        previous = self._previous
-        if previous is not None and not reanchored and time > previous[2]:
-            rate = raw_target_motion(
-                vertices,
-                previous[0],
-                time - previous[2],
-                depth,
-                previous[1],
-                camera_twist,
-                motion_map,
-            )
-            self.estimate = uniform_material_motion(rate, motion_map, self.num_vertices)
-        self._previous = (vertices, depth, time)
+        polygon = _Polygon(np.asarray(vertices, dtype=float), depth, time, motion_map)
+        previous, self._previous = self._previous, polygon
+        if previous is None or reanchored or not time > previous.time:
+            self._start(polygon)
+        else:
+            self.estimate = self._pair(previous, polygon, camera_twist)
         return self.estimate
+
+    def _start(self, polygon: _Polygon):
+        """A polygon that starts a new pair; the estimate is held."""
+
+    def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
+        """The new ``(2N,)`` estimate from two consecutive polygons."""
+        raise NotImplementedError
+
+
+class RawTargetMotion(_PolygonPairEstimator):
+    """The paper's raw target-motion estimate, with its memory.
+
+    The estimate is updated between two consecutive polygons with the same
+    reference vertices and held otherwise: after :meth:`interrupt` (a frame
+    without features), on a re-anchored polygon and when time has not
+    advanced. Before any update it is zero. :meth:`update` returns the
+    centroid's motion for every vertex.
+
+    Args:
+        num_vertices: ``N``.
+    """
+
+    def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
+        rate = raw_target_motion(
+            polygon.vertices,
+            previous.vertices,
+            polygon.time - previous.time,
+            polygon.depth,
+            previous.depth,
+            camera_twist,
+            polygon.motion_map,
+        )
+        return uniform_material_motion(rate, polygon.motion_map, self.num_vertices)
 
 
 ESTIMATORS = ("filtered", "raw", "none")
@@ -245,7 +283,7 @@ class TargetMotionConfig:
             )
 
 
-class FilteredTargetMotion:
+class FilteredTargetMotion(_PolygonPairEstimator):
     """A Kalman filter of the target's own image motion.
 
     The filter runs on the image-plane velocity of the paper's eq.
@@ -263,7 +301,8 @@ class FilteredTargetMotion:
     velocity that moves the centroid at ``d``
     (:func:`uniform_material_motion`). A frame without features, or a
     polygon whose reference vertices were re-chosen, restarts ``p`` at the
-    next measurement and keeps ``d`` and ``r``.
+    next measurement and keeps ``d`` and ``r``. :meth:`update` returns the
+    contour's uniform material velocity for every vertex.
 
     Args:
         num_vertices: ``N``.
@@ -271,65 +310,39 @@ class FilteredTargetMotion:
     """
 
     def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
-        self.num_vertices = int(num_vertices)
         self.config = dataclasses.replace(config or TargetMotionConfig())
-        self.reset()
+        super().__init__(num_vertices)
 
     def reset(self):
         """Forgets everything; the estimate is zero."""
+        super().reset()
         self._x = np.zeros(6)
         self._P = np.zeros((6, 6))
         self._P[2:, 2:] = np.eye(4)
-        self._previous = None  # (vertices, depth, time, motion map)
-        self.estimate = np.zeros(2 * self.num_vertices)
 
     @property
     def centroid_velocity(self) -> np.ndarray:
         """The filtered ``d``, the centroid's own velocity [1/s]."""
         return self._x[2:4].copy()
 
-    def interrupt(self):
-        """A frame without features: the next polygon restarts ``p``."""
-        self._previous = None
-
-    def _restart_position(self, mean):
-        self._x[:2] = mean
+    def _start(self, polygon: _Polygon):
+        """Restarts ``p`` at the polygon's vertex mean."""
+        self._x[:2] = polygon.vertices.mean(axis=0)
         self._P[:2, :] = 0.0
         self._P[:, :2] = 0.0
         self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
 
-    def update(
-        self,
-        vertices,
-        depth,
-        time,
-        camera_twist=None,
-        reanchored=False,
-        motion_map=None,
-    ):
-        """Takes the polygon of a new frame; arguments as
-        :meth:`RawTargetMotion.update`.
-
-        Returns:
-            ``(2N,)`` the estimate ``ds/dt``: the contour's uniform material
-            velocity for every vertex [1/s].
-        """
-        vertices = np.asarray(vertices, dtype=float)
-        mean = vertices.mean(axis=0)
-        previous = self._previous
-        self._previous = (vertices, depth, time, motion_map)
-        if previous is None or reanchored or not time > previous[2]:
-            self._restart_position(mean)
-            return self.estimate
+    def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
         config = self.config
-        dt = time - previous[2]
+        dt = polygon.time - previous.time
         N = self.num_vertices
         # The camera's part, at the previous polygon.
         c = np.zeros(2)
         if camera_twist is not None:
-            flow = image_flow(previous[0], previous[1], camera_twist).reshape(-1)
-            if previous[3] is not None:
-                flow = np.asarray(previous[3]) @ flow
+            flow = image_flow(previous.vertices, previous.depth, camera_twist)
+            flow = flow.reshape(-1)
+            if previous.motion_map is not None:
+                flow = np.asarray(previous.motion_map) @ flow
             c = flow.reshape(N, 2).mean(axis=0)
         decay = math.exp(-dt / config.correlation_time)
         F = np.eye(6)
@@ -350,11 +363,10 @@ class FilteredTargetMotion:
         # Measurement of the vertex mean.
         S = P[:2, :2] + config.position_noise**2 * np.eye(2)
         gain = np.linalg.solve(S, P[:2, :]).T
-        x = x + gain @ (mean - x[:2])
+        x = x + gain @ (polygon.vertices.mean(axis=0) - x[:2])
         P = P - gain @ P[:2, :]
         self._x, self._P = x, 0.5 * (P + P.T)
-        self.estimate = uniform_material_motion(self._x[2:4], motion_map, N)
-        return self.estimate
+        return uniform_material_motion(self._x[2:4], polygon.motion_map, N)
 
 
 class NoTargetMotion(RawTargetMotion):
