@@ -32,32 +32,33 @@ __all__ = [
 ]
 
 
-def _log(a):
-    return a.log() if isinstance(a, Interval) else np.log(a)
+def _unary(name: str):
+    """The operation on ``o[0]`` of the Interval method ``name``, or of
+    numpy's function ``name`` for a number or an array."""
+    numpy_function = getattr(np, name)
+
+    def apply(o):
+        a = o[0]
+        return getattr(a, name)() if isinstance(a, Interval) else numpy_function(a)
+
+    return apply
 
 
-def _exp(a):
-    return a.exp() if isinstance(a, Interval) else np.exp(a)
+def _symmetric(name: str):
+    """The operation on ``o[0], o[1]`` of a symmetric function (``minimum``,
+    ``maximum``): the Interval method ``name`` of whichever operand is an
+    Interval, else numpy's function ``name``."""
+    numpy_function = getattr(np, name)
 
+    def apply(o):
+        a, b = o
+        if isinstance(a, Interval):
+            return getattr(a, name)(b)
+        if isinstance(b, Interval):
+            return getattr(b, name)(a)
+        return numpy_function(a, b)
 
-def _sqrt(a):
-    return a.sqrt() if isinstance(a, Interval) else np.sqrt(a)
-
-
-def _minimum(a, b):
-    if isinstance(a, Interval):
-        return a.minimum(b)
-    if isinstance(b, Interval):
-        return b.minimum(a)
-    return np.minimum(a, b)
-
-
-def _maximum(a, b):
-    if isinstance(a, Interval):
-        return a.maximum(b)
-    if isinstance(b, Interval):
-        return b.maximum(a)
-    return np.maximum(a, b)
+    return apply
 
 
 def _power(base, exponent):
@@ -160,12 +161,12 @@ _OPERATIONS = {
     ExpressionKind.Add: _sum,
     ExpressionKind.Mul: _product,
     ExpressionKind.Div: lambda o: o[0] / o[1],
-    ExpressionKind.Log: lambda o: _log(o[0]),
-    ExpressionKind.Exp: lambda o: _exp(o[0]),
-    ExpressionKind.Sqrt: lambda o: _sqrt(o[0]),
+    ExpressionKind.Log: _unary("log"),
+    ExpressionKind.Exp: _unary("exp"),
+    ExpressionKind.Sqrt: _unary("sqrt"),
     ExpressionKind.Abs: lambda o: abs(o[0]),
-    ExpressionKind.Min: lambda o: _minimum(o[0], o[1]),
-    ExpressionKind.Max: lambda o: _maximum(o[0], o[1]),
+    ExpressionKind.Min: _symmetric("minimum"),
+    ExpressionKind.Max: _symmetric("maximum"),
 }
 _OPERATIONS_BY_NAME = {kind.name: op for kind, op in _OPERATIONS.items()}
 
