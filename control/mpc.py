@@ -257,6 +257,15 @@ class PredictiveController:
         )
 
 
+def _twist(value, name: str) -> np.ndarray:
+    """``value`` as a ``(6,)`` float twist; ``ValueError`` naming ``name``
+    unless it is 6 finite numbers."""
+    twist = np.asarray(value, dtype=float)
+    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+        raise ValueError(f"{name} must be 6 finite numbers, got {value!r}")
+    return twist
+
+
 class VisualServoMpc(PredictiveController):
     """The NMPC of the paper: one :meth:`solve` a control step.
 
@@ -315,15 +324,10 @@ class VisualServoMpc(PredictiveController):
         """One control step: solves the OCP and returns the first twist.
 
         Args:
-            vertices: ``(N, 2)`` normalized vertices (reference vertices
-                first, see ``model.polygon``).
-            depth: the common depth Z [m].
-            x_desired: ``(4,)`` desired x~, inside the barriers.
-            ds_dt: ``(N, 2)`` target motion on the image [1/s], or None.
+            vertices, depth, x_desired, ds_dt, motion_map: the step's data,
+                as :meth:`control.ocp.VisualServoOcp.make_data` takes them.
             x_tilde: the measured ``(4,)`` x~, or None for
                 ``polygon_state(vertices)``.
-            motion_map: the ``(2N, 2N)`` vertex motion map of a polygon the
-                window cuts (``model.clipped_region``), or None.
             measured_twist: ``(6,)`` the twist the camera makes now [m/s,
                 rad/s], the start of the actuation lag; None for the twist
                 applied last.
@@ -350,17 +354,8 @@ class VisualServoMpc(PredictiveController):
             except ValueError:  # the vertices are valid: a degenerate polygon
                 return self._hover("degenerate", start, None)
         if measured_twist is not None:
-            twist = np.asarray(measured_twist, dtype=float)
-            if twist.shape != (6,) or not np.all(np.isfinite(twist)):
-                raise ValueError(
-                    f"measured_twist must be 6 finite numbers, got {measured_twist!r}"
-                )
+            twist = _twist(measured_twist, "measured_twist")
             data.measured_twist = twist[self._ocp.free]
         if feed_forward is not None:
-            twist = np.asarray(feed_forward, dtype=float)
-            if twist.shape != (6,) or not np.all(np.isfinite(twist)):
-                raise ValueError(
-                    f"feed_forward must be 6 finite numbers, got {feed_forward!r}"
-                )
-            data.feed_forward = twist
+            data.feed_forward = _twist(feed_forward, "feed_forward")
         return self._step(data, start)

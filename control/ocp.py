@@ -310,15 +310,7 @@ class VisualServoOcp:
                 data.target_motion,
                 data.motion_map,
             )
-            increments = state_increments(
-                s_traj,
-                nus,
-                data.depth,
-                config.dt,
-                data.target_motion,
-                config.g_form,
-                data.motion_map,
-            )
+            increments = state_increments(*self._increment_model(s_traj, nus, data))
         except ValueError as error:
             return _Evaluation(math.inf, None, None, nus, None, None, str(error))
         x_traj = np.empty((U.shape[0] + 1, 4))
@@ -329,6 +321,22 @@ class VisualServoOcp:
         if not math.isfinite(J):
             J = math.inf
         return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "")
+
+    def _increment_model(self, s_traj, nus, data: OcpData) -> tuple:
+        """The arguments of ``model.fast_increments``' x~ increments along a
+        rollout (vertices, twists, depth, dt, target motion, form of g,
+        motion map): one tuple, so that the Jacobians differentiate the very
+        increments the cost sums."""
+        config = self.config
+        return (
+            s_traj,
+            nus,
+            data.depth,
+            config.dt,
+            data.target_motion,
+            config.g_form,
+            data.motion_map,
+        )
 
     def _terms(self, U, x_traj, data: OcpData):
         """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
@@ -381,15 +389,7 @@ class VisualServoOcp:
         Phi = vertex_sensitivities(
             s_traj, nus, data.depth, config.dt, data.motion_map, self.free
         ).reshape(n + 1, size, -1)
-        jac = state_increment_jacobians(
-            s_traj,
-            nus,
-            data.depth,
-            config.dt,
-            data.target_motion,
-            config.g_form,
-            data.motion_map,
-        )
+        jac = state_increment_jacobians(*self._increment_model(s_traj, nus, data))
         # d (x~_{k+1} - x~_k) / d U, (n, n dof, 4).
         D = Phi[:-1] @ jac.d_s.transpose(0, 2, 1)
         D += Phi[1:] @ jac.d_s_next.transpose(0, 2, 1)
