@@ -28,6 +28,7 @@ __all__ = [
     "BarrierConfig",
     "MpcConfig",
     "MpcStats",
+    "check_twist_limits",
 ]
 
 # Indices into nu = [vx, vy, vz, wx, wy, wz] of the decision variables.
@@ -81,6 +82,16 @@ def _check_weights(name, value, length):
         raise ValueError(
             f"MpcConfig.{name} must be positive definite (every diagonal entry "
             f"> 0), got {value!r}"
+        )
+
+
+def check_twist_limits(owner: str, nu_max) -> None:
+    """Raises ``ValueError`` naming ``owner.nu_max`` unless ``nu_max`` is 6
+    positive finite limits ``[vx, vy, vz, wx, wy, wz]`` [m/s, rad/s]."""
+    limits = np.asarray(nu_max, dtype=float)
+    if limits.shape != (6,) or not np.all(np.isfinite(limits) & (limits > 0)):
+        raise ValueError(
+            f"{owner}.nu_max must be 6 positive finite limits, got {nu_max!r}"
         )
 
 
@@ -251,12 +262,7 @@ class MpcConfig:
                     f"MpcConfig.{name} must be true or false, got "
                     f"{getattr(self, name)!r}"
                 )
-        nu_max = np.asarray(self.nu_max, dtype=float)
-        if nu_max.shape != (6,) or not np.all(np.isfinite(nu_max) & (nu_max > 0)):
-            raise ValueError(
-                f"MpcConfig.nu_max must be 6 positive finite limits, got "
-                f"{self.nu_max!r}"
-            )
+        check_twist_limits("MpcConfig", self.nu_max)
         if not isinstance(self.barrier, BarrierConfig):
             raise ValueError(
                 f"MpcConfig.barrier must be a BarrierConfig, got {self.barrier!r}"

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from control.config import check_twist_limits
 from model._validation import check_depth
 from model.moments import moment_features, polygon_moments
 
@@ -46,12 +47,7 @@ class MomentsIbvsConfig:
                 raise ValueError(
                     f"MomentsIbvsConfig.{name} must be positive, got {value!r}"
                 )
-        nu_max = np.asarray(self.nu_max, dtype=float)
-        if nu_max.shape != (6,) or not np.all(np.isfinite(nu_max) & (nu_max > 0)):
-            raise ValueError(
-                f"MomentsIbvsConfig.nu_max must be 6 positive limits, got "
-                f"{self.nu_max!r}"
-            )
+        check_twist_limits("MomentsIbvsConfig", self.nu_max)
 
 
 class MomentsIbvs:
