@@ -75,6 +75,25 @@ def _count_verdict(hits: int, total: int) -> str:
     return "partly" if hits else "refuted"
 
 
+def _band_verdict(value: float, band: tuple[float, float], floor: float) -> str:
+    """ "reproduced" inside ``band``, "partly" above ``floor`` outside it,
+    "refuted" at or below ``floor``."""
+    low, high = band
+    if low <= value <= high:
+        return "reproduced"
+    return "partly" if value > floor else "refuted"
+
+
+def _medians(vs, moments, written) -> str:
+    """The two controllers' medians, each ``written`` as text, with their
+    session counts: "median A (VS-NMPC, n sessions) against B (...)"."""
+    return (
+        f"median {written(np.median(vs))} (VS-NMPC, {vs.size} sessions) "
+        f"against {written(np.median(moments))} (image-moment NMPC, "
+        f"{moments.size} sessions)"
+    )
+
+
 def SteadyStateErrorClaim(rows: pd.DataFrame, figure: str) -> Claim:
     """ "A consistent steady-state error with the control law from
     [Burlacu et al.]": per metric, the image-moment NMPC's mean signed
@@ -156,15 +175,9 @@ def RefreshRateClaim(rows: pd.DataFrame, figure: str) -> Claim:
     if vs.empty or moments.empty:
         return Claim(claim, "no sessions", "not measured", rule, figure)
     ratio = float(np.median(vs) / np.median(moments))
-    if low <= ratio <= high:
-        verdict = "reproduced"
-    else:
-        verdict = "partly" if ratio > 1.0 else "refuted"
-    measured = (
-        f"median {np.median(vs):.0f} solves/s (VS-NMPC, {vs.size} sessions) "
-        f"against {np.median(moments):.0f} solves/s (image-moment NMPC, "
-        f"{moments.size} sessions): ratio {ratio:.2f}"
-    )
+    verdict = _band_verdict(ratio, REFRESH_RATIO, 1.0)
+    solves = _medians(vs, moments, lambda rate: f"{rate:.0f} solves/s")
+    measured = f"{solves}: ratio {ratio:.2f}"
     return Claim(claim, measured, verdict, rule, figure)
 
 
@@ -189,14 +202,9 @@ def MemoryClaims(rows: pd.DataFrame, figure: str) -> list[Claim]:
             claims.append(Claim(claim, "no sessions", "not measured", rule, figure))
             continue
         reduction = 1.0 - float(np.median(vs) / np.median(moments))
-        if low <= reduction <= high:
-            verdict = "reproduced"
-        else:
-            verdict = "partly" if reduction > 0 else "refuted"
+        verdict = _band_verdict(reduction, MEMORY_REDUCTION, 0.0)
         measured = (
-            f"median {_bytes(np.median(vs))} (VS-NMPC, {vs.size} sessions) "
-            f"against {_bytes(np.median(moments))} (image-moment NMPC, "
-            f"{moments.size} sessions): {100 * abs(reduction):.1f} % "
+            f"{_medians(vs, moments, _bytes)}: {100 * abs(reduction):.1f} % "
             f"{'less' if reduction >= 0 else 'more'}"
         )
         claims.append(Claim(claim, measured, verdict, rule, figure))
