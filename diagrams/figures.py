@@ -40,6 +40,15 @@ def _margin_panel(ax, times, series, label):
     ax.legend(loc="upper right", fontsize=8)
 
 
+def _save_png(fig, path) -> pathlib.Path:
+    """Lays ``fig`` out, writes it to ``path`` as a PNG and closes it."""
+    fig.tight_layout()
+    path = pathlib.Path(path)
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
 def SaveErrorFigure(result: SimulationResult, path, title: str = "") -> pathlib.Path:
     """The polygon-state errors and the barriers' distances, one PNG.
 
@@ -74,11 +83,7 @@ def SaveErrorFigure(result: SimulationResult, path, title: str = "") -> pathlib.
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(title or "polygon-state errors and distances to the constraints")
-    fig.tight_layout()
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return _save_png(fig, path)
 
 
 def SavePathFigure(
@@ -124,8 +129,4 @@ def SavePathFigure(
     ax.set_zlabel("z [m]")
     ax.legend(loc="upper left")
     ax.set_title(title or "3-D path")
-    fig.tight_layout()
-    path = pathlib.Path(path)
-    fig.savefig(path, dpi=110, format="png")
-    plt.close(fig)
-    return path
+    return _save_png(fig, path)
