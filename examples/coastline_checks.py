@@ -40,7 +40,7 @@ import sys
 
 import pandas as pd
 
-from studies.cli import HelpFormatter, RunStudyRows, add_cluster_arguments
+from studies.cli import HelpFormatter, RunStudyRows, add_study_arguments
 from studies.runner import PrepareSession
 from studies.sessions import Session
 from vision.contours import CoastlineConfig, shoreline_extent
@@ -118,13 +118,7 @@ def main(argv=None):
         default=30.0,
         help="simulated time of the default, inland, delay and wind runs [s]",
     )
-    parser.add_argument(
-        "--output-dir",
-        type=pathlib.Path,
-        default=pathlib.Path("output/coastline_checks"),
-        help="the study folder",
-    )
-    add_cluster_arguments(parser)
+    add_study_arguments(parser, "output/coastline_checks", "the study folder")
     args = parser.parse_args(argv)
     if args.duration <= 0 or not math.isfinite(args.duration):
         parser.error(f"--duration must be positive, got {args.duration}")

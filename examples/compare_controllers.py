@@ -39,11 +39,10 @@ Examples:
 import argparse
 import json
 import math
-import pathlib
 import sys
 
 from diagrams.scenarios import CONTROLLERS
-from studies.cli import HelpFormatter, add_cluster_arguments
+from studies.cli import HelpFormatter, add_study_arguments
 from studies.runner import RunStudy
 from studies.sessions import Session
 from studies.statistics import SaveBarFigure, Summarise
@@ -190,12 +189,10 @@ def main(argv=None):
         default=[],
         help="compare on these deformable targets instead of the coastline",
     )
-    add_cluster_arguments(parser)
-    parser.add_argument(
-        "--output-dir",
-        type=pathlib.Path,
-        default=pathlib.Path("output/comparison"),
-        help="where rows, comparison.json and comparison.png are written",
+    add_study_arguments(
+        parser,
+        "output/comparison",
+        "where rows, comparison.json and comparison.png are written",
     )
     args = parser.parse_args(argv)
     deformable = bool(args.targets)

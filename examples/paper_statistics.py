@@ -41,7 +41,7 @@ from studies.claims import (
     SteadyStateErrorClaim,
     SuperiorityClaims,
 )
-from studies.cli import HelpFormatter, add_cluster_arguments
+from studies.cli import HelpFormatter, add_study_arguments
 from studies.runner import PrepareSession, RunStudy
 from studies.sessions import ERROR_METRICS, Session
 from studies.statistics import SaveBarFigure, Summarise
@@ -247,12 +247,10 @@ def main(argv=None):
         default=None,
         help="simulated time of a session [s]; None for the scenarios' own",
     )
-    add_cluster_arguments(parser)
-    parser.add_argument(
-        "--output-dir",
-        type=pathlib.Path,
-        default=pathlib.Path("output/paper_statistics"),
-        help="where rows, figures and claims.md are written",
+    add_study_arguments(
+        parser,
+        "output/paper_statistics",
+        "where rows, figures and claims.md are written",
     )
     args = parser.parse_args(argv)
     if args.sessions is not None and args.sessions < 1:

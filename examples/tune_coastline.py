@@ -24,12 +24,11 @@ Examples:
 
 import argparse
 import itertools
-import pathlib
 import sys
 
 import numpy as np
 
-from studies.cli import HelpFormatter, RunStudyRows, add_cluster_arguments
+from studies.cli import HelpFormatter, RunStudyRows, add_study_arguments
 from studies.runner import PrepareSession
 from studies.sessions import Session
 
@@ -98,13 +97,7 @@ def main(argv=None):
     parser.add_argument(
         "--duration", type=float, default=20.0, help="simulated time a run [s]"
     )
-    parser.add_argument(
-        "--output-dir",
-        type=pathlib.Path,
-        default=pathlib.Path("output/tuning"),
-        help="the study folder",
-    )
-    add_cluster_arguments(parser)
+    add_study_arguments(parser, "output/tuning", "the study folder")
     args = parser.parse_args(argv)
     import pandas as pd
 

@@ -1,11 +1,17 @@
 """Command-line plumbing the study examples share."""
 
 import argparse
+import pathlib
 
 from studies.runner import AvailableCores, RunStudy
 from studies.table import ResultTable
 
-__all__ = ["HelpFormatter", "add_cluster_arguments", "RunStudyRows"]
+__all__ = [
+    "HelpFormatter",
+    "add_cluster_arguments",
+    "add_study_arguments",
+    "RunStudyRows",
+]
 
 
 class HelpFormatter(
@@ -29,6 +35,19 @@ def add_cluster_arguments(parser: argparse.ArgumentParser):
         metavar="ADDRESS",
         help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786); "
         "None starts a local one",
+    )
+
+
+def add_study_arguments(parser: argparse.ArgumentParser, output_dir: str, what: str):
+    """The flags every study example has: the cluster's
+    (:func:`add_cluster_arguments`) and ``--output-dir``, by default
+    ``output_dir``; ``what`` says what is written there (its help)."""
+    add_cluster_arguments(parser)
+    parser.add_argument(
+        "--output-dir",
+        type=pathlib.Path,
+        default=pathlib.Path(output_dir),
+        help=what,
     )
 
 
