@@ -1,7 +1,22 @@
-"""Shared fixtures: random polygons in either orientation."""
+"""Shared fixtures: random polygons in either orientation; the example
+programs as modules."""
+
+import importlib.util
+import pathlib
 
 import numpy as np
 import pytest
+
+EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
+
+
+def load_example(name: str):
+    """The module of ``examples/<name>.py``, loaded from its file (examples/
+    is no package), so that a test can call its ``main``."""
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def random_polygon(rng, N, clockwise=False, scale=0.3, center=(0.05, -0.03)):

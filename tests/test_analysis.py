@@ -12,11 +12,10 @@
 """
 
 import dataclasses
-import importlib.util
-import pathlib
 
 import numpy as np
 import pytest
+from conftest import load_example
 from pydrake.symbolic import Variable
 
 from analysis.config import VerificationConfig
@@ -39,8 +38,6 @@ from analysis.stage_cost_bounds import (
 )
 from analysis.symbolic_g import compare_g, exactly_equal, row3_ratio_on_samples
 from systems.quadrotor_plant import QuadrotorParams
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("N", range(3, 9))
@@ -167,16 +164,15 @@ def test_disturbance_bounds_formulas():
 
 @pytest.fixture(scope="module")
 def small_report():
-    options = ReportOptions(
+    # The quick options (one run, RTI, one IBVS gain), smaller still.
+    options = dataclasses.replace(
+        ReportOptions.quick(),
         vertex_counts=(3,),
         lipschitz_samples=2000,
         lipschitz_leaves=8,
         stage_cost_leaves=8,
-        closed_loop_runs=1,
         closed_loop_steps=5,
-        nmpc_solver="rti",
         assumption2_samples=50,
-        ibvs_gains=(1.0,),
     )
     return run_verification(VerificationConfig(), options)
 
@@ -218,17 +214,8 @@ def test_typed_report_gives_the_headline_figures(small_report):
     assert figures["hover_stable"] and figures["P_below_Q"]
 
 
-def _verify_model():
-    spec = importlib.util.spec_from_file_location(
-        "verify_model", ROOT / "examples" / "verify_model.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_verify_model_quick_runs_end_to_end(tmp_path, capsys):
-    _verify_model().main(["--quick", "--output-dir", str(tmp_path)])
+    load_example("verify_model").main(["--quick", "--output-dir", str(tmp_path)])
     report = (tmp_path / "verification_report.md").read_text()
     assert "Configuration checked: the NMPC's MpcConfig defaults." in report
     for title in SECTION_TITLES:
@@ -252,7 +239,7 @@ def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
         "altitude: 12.0\nmpc:\n  horizon: 8\ncamera:\n  intrinsics:\n    fx: 300.0\n"
     )
     output = tmp_path / "out"
-    _verify_model().main(
+    load_example("verify_model").main(
         ["--quick", "--scenario", str(scenario), "--output-dir", str(output)]
     )
     report = (output / "verification_report.md").read_text()

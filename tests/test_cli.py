@@ -1,6 +1,5 @@
 """The examples as programs: one-line errors, reruns, signals, exit codes."""
 
-import importlib.util
 import json
 import os
 import pathlib
@@ -12,16 +11,9 @@ import time
 import av
 import numpy as np
 import pytest
+from conftest import EXAMPLES, load_example
 
-EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
 SCENARIOS = pathlib.Path(__file__).resolve().parents[1] / "scenarios"
-
-
-def _example(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _command(name, *args):
@@ -31,7 +23,7 @@ def _command(name, *args):
 @pytest.mark.parametrize("name", ["track_coastline", "track_deformable_target"])
 def test_every_flag_has_help_and_its_default(name, capsys):
     with pytest.raises(SystemExit):
-        _example(name).main(["--help"])
+        load_example(name).main(["--help"])
     text = capsys.readouterr().out.split("options:")[1]
     entries = [e for e in text.split("\n  -") if e.strip() and "--help" not in e]
     assert len(entries) >= 9
@@ -57,7 +49,7 @@ def test_every_flag_has_help_and_its_default(name, capsys):
 )
 def test_bad_input_is_one_line_and_exit_2(name, arguments, message, capsys, tmp_path):
     try:
-        code = _example(name).main([*arguments, "--output-dir", str(tmp_path)])
+        code = load_example(name).main([*arguments, "--output-dir", str(tmp_path)])
     except SystemExit as exit:  # argparse's own errors
         code = exit.code
     err = capsys.readouterr().err
@@ -67,7 +59,7 @@ def test_bad_input_is_one_line_and_exit_2(name, arguments, message, capsys, tmp_
 
 
 def test_debug_prints_the_traceback(capsys, tmp_path):
-    main = _example("track_coastline").main
+    main = load_example("track_coastline").main
     assert main(["--set", "mpc.horizon=0", "--output-dir", str(tmp_path), "--debug"])
     err = capsys.readouterr().err
     assert "Traceback" in err and "error: " in err
@@ -75,7 +67,7 @@ def test_debug_prints_the_traceback(capsys, tmp_path):
 
 def test_no_valid_frame_exits_non_zero(tmp_path, capsys):
     """A target never in view: status failed, nulls, exit 1."""
-    code = _example("track_deformable_target").main(
+    code = load_example("track_deformable_target").main(
         ["--duration", "0.5", "--no-meshcat", "--no-video", "--output-dir",
          str(tmp_path), "--set", "initial_pose=[80.0, 80.0, 9.0, 0.0, 0.0, 0.0]"]
     )  # fmt: skip

@@ -2,30 +2,23 @@
 CSV and a re-run resumes."""
 
 import csv
-import importlib.util
 import math
-import pathlib
 import subprocess
 import sys
 
+from conftest import EXAMPLES, load_example
+
 from diagrams.scenario_io import LoadScenario, overrides_to_yaml
 
-EXAMPLE = pathlib.Path(__file__).resolve().parents[1] / "examples" / "fault_matrix.py"
+EXAMPLE = EXAMPLES / "fault_matrix.py"
 PROMISED = [
     "fault", "level", "seed", "completed", "success", "fov_violations",
     "mean_u", "mean_v", "mean_area", "mean_angle", "hovers", "reacquire_time",
 ]  # fmt: skip
 
 
-def _module():
-    spec = importlib.util.spec_from_file_location("fault_matrix", EXAMPLE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_every_level_is_a_valid_scenario_that_differs_from_the_nominal():
-    matrix = _module()
+    matrix = load_example("fault_matrix")
     levels = matrix.fault_levels(20.0, [0.0, 1.0])
     assert all(len(options) == 3 for name, options in levels.items() if name != "none")
     nominal = matrix.scenario_hash(LoadScenario())

@@ -3,7 +3,6 @@ existing cluster, a clean stop on SIGTERM), the claims and the paper's
 statistics example."""
 
 import dataclasses
-import importlib.util
 import math
 import os
 import pathlib
@@ -16,6 +15,7 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import load_example
 from distributed import LocalCluster
 
 from studies.claims import (
@@ -256,17 +256,8 @@ def test_claims_follow_from_the_numbers():
 # ------------------------------------------------------------ the example
 
 
-def _paper_statistics():
-    spec = importlib.util.spec_from_file_location(
-        "paper_statistics", ROOT / "examples" / "paper_statistics.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_paper_statistics_runs_and_a_second_call_runs_nothing(tmp_path, capsys):
-    example = _paper_statistics()
+    example = load_example("paper_statistics")
     argv = ["--study", "coastline", "--sessions", "2", "--duration", "5"]
     argv += ["--processes", "2", "--output-dir", str(tmp_path)]
     assert example.main(argv) == 0
