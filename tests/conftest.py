@@ -1,5 +1,5 @@
-"""Shared fixtures: random polygons in either orientation; the example
-programs as modules."""
+"""Shared fixtures: random polygons in either orientation, rectangles and
+the NMPC closed loops' weights; the example programs as modules."""
 
 import importlib.util
 import pathlib
@@ -8,6 +8,13 @@ import numpy as np
 import pytest
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
+
+# Weights for the NMPC closed-loop tests (the VS-NMPC's and the image-moment
+# NMPC's): the authors' Q and R (dof 4), with more weight on log(area) and
+# less on vz, so that the area converges within the test (with Q_33 = 1 and
+# R_vz = 300 the area error decays over tens of seconds).
+TEST_Q = (650.0, 650.0, 100.0, 180.0)
+TEST_R4 = (5.0, 10.0, 30.0, 5.0)
 
 
 def load_example(name: str):
@@ -32,6 +39,19 @@ def random_polygon(rng, N, clockwise=False, scale=0.3, center=(0.05, -0.03)):
     s = np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1)
     s += np.asarray(center)
     return s[::-1].copy() if clockwise else s
+
+
+def rectangle(center, half_x, half_y, angle):
+    """A rectangle's 4 vertices, counter-clockwise, turned by ``angle``;
+    vertices 0 and 1 on its right edge (tan(a) = tan(angle))."""
+    base = np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float) * [half_x, half_y]
+    c, s = np.cos(angle), np.sin(angle)
+    return base @ np.array([[c, -s], [s, c]]).T + np.asarray(center)
+
+
+def square(center, half, angle):
+    """A square: :func:`rectangle` with equal sides."""
+    return rectangle(center, half, half, angle)
 
 
 @pytest.fixture

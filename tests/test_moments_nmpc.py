@@ -3,6 +3,7 @@ loop, its configuration checks and its Drake system."""
 
 import numpy as np
 import pytest
+from conftest import TEST_Q, TEST_R4, rectangle
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
@@ -26,25 +27,12 @@ from systems.moments_nmpc import MomentsNmpcSystem
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 
-# Weights for the closed loops: the VS-NMPC tests' (more weight on the
-# area than the authors', which the tests need to converge in seconds).
-TEST_Q = (650.0, 650.0, 100.0, 180.0)
-TEST_R = (5.0, 10.0, 30.0, 5.0)
-
-
-def rectangle(center, half_x, half_y, angle):
-    """A rectangle's 4 vertices, counter-clockwise, turned by ``angle``."""
-    base = np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float) * [half_x, half_y]
-    c, s = np.cos(angle), np.sin(angle)
-    return base @ np.array([[c, -s], [s, c]]).T + np.asarray(center)
-
-
 GOAL_VERTICES = rectangle([0.05, -0.04], 0.3, 0.18, 0.15)
 GOAL = MomentGoal.FromView(GOAL_VERTICES, 2.0)
 
 
 def _config(**changes):
-    return MpcConfig(solver="rti", Q=TEST_Q, P=TEST_Q, R=TEST_R, **changes)
+    return MpcConfig(solver="rti", Q=TEST_Q, P=TEST_Q, R=TEST_R4, **changes)
 
 
 # ------------------------------------------------------------ the model

@@ -3,7 +3,7 @@ failure handling and Drake system."""
 
 import numpy as np
 import pytest
-from conftest import random_polygon
+from conftest import TEST_Q, TEST_R4, random_polygon, square
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
@@ -28,19 +28,8 @@ from model.prediction import euler_step, rollout
 from model.status import FeatureStatus
 from systems.vs_nmpc import VisualServoMpcSystem
 
-# Weights for the closed-loop tests: the authors' Q and R, with more weight
-# on log(area) and less on vz, so that the area converges within the test
-# (with Q_33 = 1 and R_vz = 300 the area error decays over tens of seconds).
-TEST_Q = (650.0, 650.0, 100.0, 180.0)
-TEST_R4 = (5.0, 10.0, 30.0, 5.0)
+# The closed loops' weights of dof 6: conftest's, with wx and wy.
 TEST_R6 = (5.0, 10.0, 30.0, 20.0, 20.0, 5.0)
-
-
-def square(center, half, angle):
-    """A square, vertices 0 and 1 on its right edge (tan(a) = tan(angle))."""
-    base = np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float) * half
-    c, s = np.cos(angle), np.sin(angle)
-    return base @ np.array([[c, -s], [s, c]]).T + np.asarray(center)
 
 
 X_DESIRED = polygon_state(square([0.0, 0.0], 0.3, 0.0))
