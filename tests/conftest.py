@@ -1,11 +1,18 @@
 """Shared fixtures: random polygons in either orientation, rectangles and
-the NMPC closed loops' weights; the example programs as modules."""
+the NMPC closed loops' weights; a flying camera over a contour in a
+diagram; the example programs as modules."""
 
 import importlib.util
 import pathlib
 
 import numpy as np
 import pytest
+from pydrake.systems.primitives import ConstantVectorSource
+
+from systems.camera import DownwardCamera
+from systems.contour_source import EvolvingContourSource
+from systems.free_camera import FreeFlyingCamera
+from vision.contours import num_contour_points
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[1] / "examples"
 
@@ -52,6 +59,24 @@ def rectangle(center, half_x, half_y, angle):
 def square(center, half, angle):
     """A square: :func:`rectangle` with equal sides."""
     return rectangle(center, half, half, angle)
+
+
+def add_flying_camera(builder, contour, nu_C):
+    """Adds a contour source of ``contour``, a free camera with roll and
+    pitch held flying at the constant camera twist ``nu_C`` (6) and a
+    :class:`DownwardCamera` on it, connected.
+
+    Returns:
+        ``(source, body, camera, twist)``, ``twist`` the constant source.
+    """
+    source = builder.AddSystem(EvolvingContourSource(contour))
+    body = builder.AddSystem(FreeFlyingCamera(hold_roll_pitch=True))
+    camera = builder.AddSystem(DownwardCamera(num_contour_points(contour)))
+    twist = builder.AddSystem(ConstantVectorSource(nu_C))
+    builder.Connect(twist.get_output_port(), body.get_camera_twist_input_port())
+    builder.Connect(body.get_pose_output_port(), camera.get_pose_input_port())
+    builder.Connect(source.get_contour_output_port(), camera.get_contour_input_port())
+    return source, body, camera, twist
 
 
 @pytest.fixture

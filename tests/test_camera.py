@@ -2,18 +2,16 @@
 
 import numpy as np
 import pytest
+from conftest import add_flying_camera
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
 from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
 from model.frames import R_BC
 from systems.camera import DownwardCamera
-from systems.contour_source import EvolvingContourSource
-from systems.free_camera import FreeFlyingCamera
 from vision.contours import CoastlineConfig, contour_at, num_contour_points
 from vision.rendering import (
     SAND_RGB,
@@ -138,13 +136,8 @@ def test_invalid_configuration_names_the_field():
 def test_camera_system_renders_at_its_frame_rate():
     scenario = CoastlineConfig(seed=1)
     builder = DiagramBuilder()
-    source = builder.AddSystem(EvolvingContourSource(scenario))
-    body = builder.AddSystem(FreeFlyingCamera(hold_roll_pitch=True))
-    camera = builder.AddSystem(DownwardCamera(num_contour_points(scenario)))
-    twist = builder.AddSystem(ConstantVectorSource([2.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
-    builder.Connect(twist.get_output_port(), body.get_camera_twist_input_port())
-    builder.Connect(body.get_pose_output_port(), camera.get_pose_input_port())
-    builder.Connect(source.get_contour_output_port(), camera.get_contour_input_port())
+    nu_C = [2.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    _, body, camera, _ = add_flying_camera(builder, scenario, nu_C)
     diagram = builder.Build()
     port = camera.get_color_image_output_port()
     assert port.get_name() == "color_image"

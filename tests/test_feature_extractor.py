@@ -21,10 +21,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import add_flying_camera
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
 from pydrake.systems.sensors import ImageRgba8U
 
 from model.camera import CameraIntrinsics
@@ -35,15 +35,11 @@ from model.frames import (
 )
 from model.polygon import polygon_state
 from model.status import FeatureStatus
-from systems.camera import DownwardCamera
-from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureExtractor
-from systems.free_camera import FreeFlyingCamera
 from vision.contours import (
     CoastlineConfig,
     contour_at,
     deformable_target_preset,
-    num_contour_points,
 )
 from vision.outline import Outline
 from vision.rendering import (
@@ -379,16 +375,10 @@ def test_extractor_system_in_a_diagram():
     """Source -> camera -> extractor on a free camera: ports, delay, output."""
     scenario = CoastlineConfig(seed=2)
     builder = DiagramBuilder()
-    source = builder.AddSystem(EvolvingContourSource(scenario))
-    body = builder.AddSystem(FreeFlyingCamera(hold_roll_pitch=True))
-    camera = builder.AddSystem(DownwardCamera(num_contour_points(scenario)))
-    extractor = builder.AddSystem(ContourFeatureExtractor())
     nu_C = np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
-    twist = builder.AddSystem(ConstantVectorSource(nu_C))
-    builder.Connect(twist.get_output_port(), body.get_camera_twist_input_port())
+    _, body, camera, twist = add_flying_camera(builder, scenario, nu_C)
+    extractor = builder.AddSystem(ContourFeatureExtractor())
     builder.Connect(twist.get_output_port(), extractor.get_camera_twist_input_port())
-    builder.Connect(source.get_contour_output_port(), camera.get_contour_input_port())
-    builder.Connect(body.get_pose_output_port(), camera.get_pose_input_port())
     builder.Connect(body.get_pose_output_port(), extractor.get_pose_input_port())
     builder.Connect(
         camera.get_color_image_output_port(), extractor.get_color_image_input_port()
