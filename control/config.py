@@ -24,6 +24,7 @@ __all__ = [
     "QP_SOLVERS",
     "G_FORMS",
     "ANGLE_ERRORS",
+    "TWIST_REFERENCES",
     "WEIGHTINGS",
     "Fallback",
     "BarrierConfig",
@@ -61,6 +62,10 @@ G_FORMS = ("exact", "paper")
 # "angle" (Q_4 rescaled each solve to the angle error's cost,
 # model.cost.angle_weight_scale).
 ANGLE_ERRORS = ("tangent", "angle")
+# What R weighs the twist against: "zero" (the paper's nu' R nu) or
+# "target_motion" (the twist that holds the centroid still against the
+# estimated target motion: an offset-free tracker's input target).
+TWIST_REFERENCES = ("zero", "target_motion")
 
 
 class Fallback(enum.IntEnum):
@@ -214,6 +219,12 @@ class MpcConfig:
     # a = +-90 degrees, where tan(a) is ill-conditioned
     # (model.cost.angle_weight_scale).
     angle_error: str = "tangent"
+    # "zero": R weighs the twist itself, as the paper's; "target_motion": R
+    # weighs its departure from the twist that holds the centroid still
+    # against the estimated target motion (the least-R-norm one), so a
+    # steadily moving target is followed without the steady offset a
+    # penalty on the tracking twist itself leaves.
+    twist_reference: str = "zero"
     # Shifted-plan fallbacks before the hover twist [solves].
     max_consecutive_failures: int = 3
     # How the stage costs add up: "per_step" (the paper's sum over the
@@ -283,6 +294,7 @@ class MpcConfig:
             ("qp_solver", QP_SOLVERS),
             ("g_form", G_FORMS),
             ("angle_error", ANGLE_ERRORS),
+            ("twist_reference", TWIST_REFERENCES),
             ("weighting", WEIGHTINGS),
         ):
             if getattr(self, name) not in allowed:

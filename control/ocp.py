@@ -111,6 +111,9 @@ class OcpData:
     # The factor on the tan(a) error's weights (MpcConfig.angle_error);
     # None until the first evaluation sets it from ``state``.
     angle_scale: float | None = None
+    # (dof,) the twist R weighs departures from (MpcConfig.twist_reference);
+    # None until the first evaluation sets it.
+    twist_reference: np.ndarray | None = None
 
 
 class _Evaluation(NamedTuple):
@@ -335,6 +338,54 @@ class VisualServoOcp:
                 )
         return data.angle_scale
 
+    def _twist_reference(self, data: OcpData):
+        """The command R weighs departures from: zero, or the least-R-norm
+        command under which the centroid holds still against the estimated
+        target motion (with the feed-forward added downstream)."""
+        if data.twist_reference is None:
+            data.twist_reference = np.zeros(self.dof)
+            if (
+                self.config.twist_reference == "target_motion"
+                and data.target_motion is not None
+            ):
+                data.twist_reference = self._holding_command(data)
+        return data.twist_reference
+
+    def _holding_command(self, data: OcpData):
+        """The least-R-norm command ``U`` with ``G (U + ff) = -d``: ``G`` the
+        centroid's velocity per free twist component, ``d`` its velocity
+        from the target's motion alone (one Euler step of the rollout,
+        which is affine in the twist). Clipped to half the limits."""
+        dt = self.config.dt
+        twists = np.zeros((self.dof + 1, 6))
+        probe = 0.1  # [m/s, rad/s]: small, as the closed-form step is not affine
+        twists[1:, self.free] = probe * np.eye(self.dof)
+        if data.feed_forward is not None:
+            twists += data.feed_forward
+        means = [
+            vertex_rollout(
+                data.vertices,
+                twist[None, :],
+                data.depth,
+                dt,
+                data.target_motion,
+                data.motion_map,
+            )[1].mean(axis=0)
+            for twist in twists
+        ]
+        start = data.vertices.mean(axis=0)
+        drift = (means[0] - start) / dt
+        G = (np.array(means[1:]) - means[0]).T / (probe * dt)
+        R_inverse = 1.0 / self._R
+        GRG = (G * R_inverse) @ G.T
+        try:
+            command = R_inverse * (G.T @ np.linalg.solve(GRG, -drift))
+        except np.linalg.LinAlgError:
+            return np.zeros(self.dof)
+        if not np.all(np.isfinite(command)):
+            return np.zeros(self.dof)
+        return np.clip(command, -0.5 * self.nu_max, 0.5 * self.nu_max)
+
     def _weights(self, data: OcpData):
         """``(Q, P)`` for this OCP's data (the tan(a) entries rescaled)."""
         scale = self._angle_scale(data)
@@ -374,6 +425,7 @@ class VisualServoOcp:
             self.nu_max,
             desired_barrier=data.desired_barrier,
             state_barrier_on=not data.relaxed,
+            nu_reference=self._twist_reference(data),
         )
         w = self._stage_weight
         e_n = x_traj[-1] - data.x_desired

@@ -94,6 +94,7 @@ def stage_costs_and_gradients(
     nu_max,
     desired_barrier=None,
     state_barrier_on: bool = True,
+    nu_reference=None,
 ):
     """``F`` at ``n`` stages and its gradients, float and vectorised.
 
@@ -105,6 +106,10 @@ def stage_costs_and_gradients(
             many horizons for one goal; computed if None.
         state_barrier_on: False drops ``B_x`` (the relaxed cost of a
             recovery from outside the constraint set).
+        nu_reference: ``(m,)`` the twist the twist terms are centred on:
+            ``(nu - nu_ref)' R (nu - nu_ref)`` and ``B_nu`` recentred there
+            (its value and slope at ``nu_ref`` subtracted); None for zero,
+            the paper's.
 
     Returns:
         ``(F (n,), dF/dx~ (n, 4), dF/dnu (n, m))``; ``F`` is ``inf`` (with
@@ -117,9 +122,19 @@ def stage_costs_and_gradients(
     R = np.asarray(R, dtype=float)
     e = x - x_desired
     B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
-    F = (e * e) @ Q + (nu * nu) @ R + B_nu
+    d_nu = nu
+    if nu_reference is not None:
+        # Both terms on the twist recentred at the reference, as B_x is at
+        # the goal: each is then least there, the barrier still infinite
+        # at the limits.
+        nu_reference = np.asarray(nu_reference, dtype=float)
+        d_nu = nu - nu_reference
+        B_ref, dB_ref = input_barrier_and_gradient(nu_reference[None, :], nu_max)
+        B_nu = B_nu - B_ref[0] - d_nu @ dB_ref[0]
+        dB_nu = dB_nu - dB_ref[0]
+    F = (e * e) @ Q + (d_nu * d_nu) @ R + B_nu
     dF_dx = (2.0 * Q) * e
-    dF_dnu = (2.0 * R) * nu + dB_nu
+    dF_dnu = (2.0 * R) * d_nu + dB_nu
     if state_barrier_on:
         if desired_barrier is None:
             b_des, db_des = barrier_sum_and_gradient(x_desired, barrier)
