@@ -128,8 +128,8 @@ def parts():
 
     from control.cascaded_pid import (
         CascadedPidGains,
-        _float_cascaded_pid_outputs,
         _generic_cascaded_pid_outputs,
+        float_cascaded_pid_outputs,
     )
     from diagrams.scenarios import CoastlineTrackingScenario
     from model.quadrotor import (
@@ -168,7 +168,7 @@ def parts():
         ),
         (
             "PID outputs (float / generic)",
-            lambda: _float_cascaded_pid_outputs(
+            lambda: float_cascaded_pid_outputs(
                 controller, command, state, gains, params
             ),
             lambda: _generic_cascaded_pid_outputs(

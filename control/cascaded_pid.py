@@ -32,12 +32,14 @@ import numpy as np
 from pydrake.math import RollPitchYaw_
 
 from model.frames import rotation_z, scalar_type
+from model.quadrotor import float_values as _floats
 from model.quadrotor import saturate
 
 __all__ = [
     "CASCADED_PID_STATE_FIELDS",
     "CascadedPidGains",
     "cascaded_pid_outputs",
+    "float_cascaded_pid_outputs",
 ]
 
 # The controller's state's layout.
@@ -169,7 +171,7 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
         ``(propeller_force (4,), controller_state_dot (12,))``.
     """
     if scalar_type(controller_state, command, plant_state) is float:
-        return _float_cascaded_pid_outputs(
+        return float_cascaded_pid_outputs(
             controller_state, command, plant_state, gains, params
         )
     return _generic_cascaded_pid_outputs(
@@ -178,89 +180,113 @@ def cascaded_pid_outputs(controller_state, command, plant_state, gains, params):
 
 
 def _clip(value, lower, upper):
-    return min(max(value, lower), upper)
+    """``min(max(value, lower), upper)`` for floats, inline-cheap."""
+    return lower if value < lower else upper if value > upper else value
 
 
-def _float_cascaded_pid_outputs(controller_state, command, plant_state, g, params):
+def _anti_windup_float(integral, limit):
+    """:func:`_anti_windup` for a float."""
+    if integral > limit:
+        return -_ANTI_WINDUP_RATE * (integral - limit)
+    if integral < -limit:
+        return -_ANTI_WINDUP_RATE * (integral + limit)
+    return 0.0
+
+
+def float_cascaded_pid_outputs(controller_state, command, plant_state, g, params):
     """:func:`cascaded_pid_outputs` for float data, in scalar Python (the
     closed loop's hot path; equal to the generic form to rounding,
     tests/test_cascaded_pid.py). The body rates are ``E(roll, pitch)
-    rpyDt``, as Drake's ``RollPitchYaw`` maps them."""
-    cs = [float(v) for v in controller_state]
-    cmd = [float(v) for v in command]
-    _, _, _, roll, pitch, yaw, vx, vy, vz, rd, pd, yd = (float(v) for v in plant_state)
+    rpyDt``, as Drake's ``RollPitchYaw`` maps them. The three axes are
+    written out: the loops cost more than the arithmetic."""
+    (
+        v_ref_x,
+        v_ref_y,
+        v_ref_z,
+        i_vel_x,
+        i_vel_y,
+        i_vel_z,
+        i_rate_x,
+        i_rate_y,
+        i_rate_z,
+        filt_x,
+        filt_y,
+        filt_z,
+    ) = _floats(controller_state)
+    cmd_x, cmd_y, cmd_z, cmd_yaw = _floats(command)
+    _, _, _, roll, pitch, yaw, vx, vy, vz, rd, pd, yd = _floats(plant_state)
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    tau_shape = (
-        g.velocity_shaping_time_constant_xy,
+    p = params
+    mass = p.mass
+
+    # 1.-2. Input shaping, velocity PI and feed-forward in H.
+    tau_xy, tau_z = (
         g.velocity_shaping_time_constant_xy,
         g.velocity_shaping_time_constant_z,
     )
-    kp_vel = (g.velocity_kp_xy, g.velocity_kp_xy, g.velocity_kp_z)
-    ki_vel = (g.velocity_ki_xy, g.velocity_ki_xy, g.velocity_ki_z)
-    a_max = (g.max_acceleration_xy, g.max_acceleration_xy, g.max_acceleration_z)
-    drag = (params.drag_x, params.drag_y, params.drag_z)
-    v_H = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
-    a_ref, i_vel_dot, a_des = [], [], []
-    for k in range(3):
-        v_ref, i_vel = cs[k], cs[3 + k]
-        a_ref.append(_clip((cmd[k] - v_ref) / tau_shape[k], -a_max[k], a_max[k]))
-        error = v_ref - v_H[k]
-        a_des.append(
-            a_ref[k] + drag[k] / params.mass * v_ref + kp_vel[k] * error + i_vel
-        )
-        limit = g.velocity_integral_limit
-        i_vel_dot.append(
-            ki_vel[k] * error
-            - _ANTI_WINDUP_RATE * (i_vel - _clip(i_vel, -limit, limit))
-        )
-    f0, f1, f2 = a_des[0], a_des[1], a_des[2] + params.gravity
-    pitch_des = _clip(math.atan2(f0, f2), -g.max_tilt, g.max_tilt)
-    roll_des = _clip(
-        math.atan2(-f1, math.sqrt(f0 * f0 + f2 * f2)), -g.max_tilt, g.max_tilt
-    )
-    cos_tilt = _clip(cr * cp, math.cos(g.max_tilt) ** 2, 1.0)
-    thrust = params.mass * f2 / cos_tilt
+    a_xy, a_z = g.max_acceleration_xy, g.max_acceleration_z
+    a_ref_x = _clip((cmd_x - v_ref_x) / tau_xy, -a_xy, a_xy)
+    a_ref_y = _clip((cmd_y - v_ref_y) / tau_xy, -a_xy, a_xy)
+    a_ref_z = _clip((cmd_z - v_ref_z) / tau_z, -a_z, a_z)
+    e_x = v_ref_x - (cy * vx + sy * vy)
+    e_y = v_ref_y - (-sy * vx + cy * vy)
+    e_z = v_ref_z - vz
+    kp_xy, kp_z = g.velocity_kp_xy, g.velocity_kp_z
+    f0 = a_ref_x + p.drag_x / mass * v_ref_x + kp_xy * e_x + i_vel_x
+    f1 = a_ref_y + p.drag_y / mass * v_ref_y + kp_xy * e_y + i_vel_y
+    f2 = a_ref_z + p.drag_z / mass * v_ref_z + kp_z * e_z + i_vel_z + p.gravity
+    ki_xy, ki_z = g.velocity_ki_xy, g.velocity_ki_z
+    limit = g.velocity_integral_limit
+    i_vel_dot_x = ki_xy * e_x + _anti_windup_float(i_vel_x, limit)
+    i_vel_dot_y = ki_xy * e_y + _anti_windup_float(i_vel_y, limit)
+    i_vel_dot_z = ki_z * e_z + _anti_windup_float(i_vel_z, limit)
+
+    # 3.-4. Tilt, angle-boosted thrust, attitude P; targets mapped to B.
+    max_tilt = g.max_tilt
+    pitch_des = _clip(math.atan2(f0, f2), -max_tilt, max_tilt)
+    roll_des = _clip(math.atan2(-f1, math.sqrt(f0 * f0 + f2 * f2)), -max_tilt, max_tilt)
+    thrust = mass * f2 / _clip(cr * cp, math.cos(max_tilt) ** 2, 1.0)
     r_des = g.attitude_kp * (roll_des - roll)
     p_des = g.attitude_kp * (pitch_des - pitch)
-    y_des = _clip(cmd[3], -g.max_yaw_rate, g.max_yaw_rate)
-    w_des = (
-        _clip(r_des - y_des * sp, -g.max_roll_pitch_rate, g.max_roll_pitch_rate),
-        _clip(
-            p_des * cr + y_des * sr * cp,
-            -g.max_roll_pitch_rate,
-            g.max_roll_pitch_rate,
-        ),
-        _clip(-p_des * sr + y_des * cr * cp, -g.max_yaw_rate, g.max_yaw_rate),
+    max_rp, max_yaw = g.max_roll_pitch_rate, g.max_yaw_rate
+    y_des = _clip(cmd_yaw, -max_yaw, max_yaw)
+
+    # 5. Body-rate PID; D on the low-pass filtered error.
+    error_x = _clip(r_des - y_des * sp, -max_rp, max_rp) - (rd - yd * sp)
+    error_y = _clip(p_des * cr + y_des * sr * cp, -max_rp, max_rp) - (
+        pd * cr + yd * sr * cp
     )
-    w_B = (rd - yd * sp, pd * cr + yd * sr * cp, -pd * sr + yd * cr * cp)
-    kp_rate = (g.rate_kp_roll_pitch, g.rate_kp_roll_pitch, g.rate_kp_yaw)
-    ki_rate = (g.rate_ki_roll_pitch, g.rate_ki_roll_pitch, g.rate_ki_yaw)
-    kd_rate = (g.rate_kd_roll_pitch, g.rate_kd_roll_pitch, g.rate_kd_yaw)
+    error_z = _clip(-p_des * sr + y_des * cr * cp, -max_yaw, max_yaw) - (
+        -pd * sr + yd * cr * cp
+    )
     tau_d = g.rate_derivative_filter_time_constant
-    limit = g.rate_integral_limit
-    filtered_dot, i_rate_dot, alpha = [], [], []
-    for k in range(3):
-        error = w_des[k] - w_B[k]
-        i_rate, filtered = cs[6 + k], cs[9 + k]
-        filtered_dot.append((error - filtered) / tau_d)
-        alpha.append(kp_rate[k] * error + i_rate + kd_rate[k] * filtered_dot[k])
-        i_rate_dot.append(
-            ki_rate[k] * error
-            - _ANTI_WINDUP_RATE * (i_rate - _clip(i_rate, -limit, limit))
-        )
-    p = params
-    tau = (
-        p.inertia_xx * alpha[0] + p.inertia_xy * alpha[1] + p.inertia_xz * alpha[2],
-        p.inertia_xy * alpha[0] + p.inertia_yy * alpha[1] + p.inertia_yz * alpha[2],
-        p.inertia_xz * alpha[0] + p.inertia_yz * alpha[1] + p.inertia_zz * alpha[2],
-    )
-    kF, kM, L = p.force_constant, p.moment_constant, p.arm_length
+    filt_dot_x = (error_x - filt_x) / tau_d
+    filt_dot_y = (error_y - filt_y) / tau_d
+    filt_dot_z = (error_z - filt_z) / tau_d
+    kp_rp, kd_rp, kp_yaw = g.rate_kp_roll_pitch, g.rate_kd_roll_pitch, g.rate_kp_yaw
+    alpha_x = kp_rp * error_x + i_rate_x + kd_rp * filt_dot_x
+    alpha_y = kp_rp * error_y + i_rate_y + kd_rp * filt_dot_y
+    alpha_z = kp_yaw * error_z + i_rate_z + g.rate_kd_yaw * filt_dot_z
+    ki_rp, limit = g.rate_ki_roll_pitch, g.rate_integral_limit
+    i_rate_dot_x = ki_rp * error_x + _anti_windup_float(i_rate_x, limit)
+    i_rate_dot_y = ki_rp * error_y + _anti_windup_float(i_rate_y, limit)
+    i_rate_dot_z = g.rate_ki_yaw * error_z + _anti_windup_float(i_rate_z, limit)
+
+    # 6. tau = I alpha, then the mixer.
+    Ixy, Ixz, Iyz = p.inertia_xy, p.inertia_xz, p.inertia_yz
+    kF, L = p.force_constant, p.arm_length
     collective = thrust / (4.0 * kF)
-    roll_part = tau[0] / (2.0 * L * kF)
-    pitch_part = tau[1] / (2.0 * L * kF)
-    yaw_part = tau[2] / (4.0 * kM)
+    roll_part = (p.inertia_xx * alpha_x + Ixy * alpha_y + Ixz * alpha_z) / (
+        2.0 * L * kF
+    )
+    pitch_part = (Ixy * alpha_x + p.inertia_yy * alpha_y + Iyz * alpha_z) / (
+        2.0 * L * kF
+    )
+    yaw_part = (Ixz * alpha_x + Iyz * alpha_y + p.inertia_zz * alpha_z) / (
+        4.0 * p.moment_constant
+    )
     lower, upper = p.min_propeller_force, p.max_propeller_force
     u = np.array(
         [
@@ -270,7 +296,14 @@ def _float_cascaded_pid_outputs(controller_state, command, plant_state, g, param
             _clip(collective - roll_part - yaw_part, lower, upper),
         ]
     )
-    return u, np.array([*a_ref, *i_vel_dot, *i_rate_dot, *filtered_dot])
+    return u, np.array(
+        [
+            a_ref_x, a_ref_y, a_ref_z,
+            i_vel_dot_x, i_vel_dot_y, i_vel_dot_z,
+            i_rate_dot_x, i_rate_dot_y, i_rate_dot_z,
+            filt_dot_x, filt_dot_y, filt_dot_z,
+        ]
+    )  # fmt: skip
 
 
 def _generic_cascaded_pid_outputs(

@@ -22,6 +22,9 @@ __all__ = [
     "QuadrotorParams",
     "inertia_matrix",
     "quadrotor_time_derivatives",
+    "float_quadrotor_time_derivatives",
+    "float_saturate",
+    "float_values",
     "saturate",
 ]
 
@@ -210,6 +213,21 @@ def saturate(value, lower, upper):
     return value
 
 
+def float_values(values) -> list:
+    """``values`` (a float array or a sequence of numbers) as a list of
+    Python numbers: the float paths' input, cheap for an array."""
+    if isinstance(values, np.ndarray):
+        return values.tolist()
+    return [float(v) for v in values]
+
+
+def float_saturate(values, lower: float, upper: float) -> list:
+    """:func:`saturate` for float data, as a list (the float paths')."""
+    return [
+        lower if v < lower else upper if v > upper else v for v in float_values(values)
+    ]
+
+
 def inertia_matrix(p):
     """The 3 x 3 inertia about the centre of mass, in B [kg m^2].
 
@@ -273,9 +291,29 @@ def quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
             ``AutoDiffXd`` pitch within about 0.46 deg of gimbal lock.
     """
     T = scalar_type(state, u, physical, f_disturbance_W)
-    if T is float and abs(math.cos(float(state[4]))) > _GIMBAL_LOCK_COS:
-        return _float_time_derivatives(state, u, physical, params, f_disturbance_W)
+    if T is float:
+        return float_quadrotor_time_derivatives(
+            state, u, physical, params, f_disturbance_W
+        )
     return _generic_time_derivatives(state, u, physical, params, f_disturbance_W, T)
+
+
+def float_quadrotor_time_derivatives(state, u, physical, params, f_disturbance_W):
+    """:func:`quadrotor_time_derivatives` for data known to be float (the
+    plant's ``double`` system skips the scalar-type check): the scalar-Python
+    :func:`_float_time_derivatives`, or the generic form near gimbal lock.
+
+    Returns:
+        ``(12,)`` float array.
+    """
+    if abs(math.cos(float(state[4]))) > _GIMBAL_LOCK_COS:
+        return _float_time_derivatives(state, u, physical, params, f_disturbance_W)
+    return _generic_time_derivatives(
+        *(np.asarray(a, float) for a in (state, u, physical)),
+        params,
+        np.asarray(f_disturbance_W, float),
+        float,
+    )
 
 
 def _float_time_derivatives(state, u, physical, params, f_disturbance_W):
@@ -283,29 +321,28 @@ def _float_time_derivatives(state, u, physical, params, f_disturbance_W):
     ``R_WB`` of ``Rz(yaw) Ry(pitch) Rx(roll)``, the body rates
     ``w_B = E(roll, pitch) rpyDt`` and ``rpyDDt = E^-1 (alpha_B - Edot
     rpyDt)``, as Drake's ``RollPitchYaw`` maps."""
-    (_, _, _, r, p, y, xd, yd, zd, rd, pd, ydt) = (float(v) for v in state)
-    m, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, dx, dy, dz = (float(v) for v in physical)
-    u0, u1, u2, u3 = (float(v) for v in u)
-    fx, fy, fz = (float(v) for v in f_disturbance_W)
+    (_, _, _, r, p, y, xd, yd, zd, rd, pd, ydt) = float_values(state)
+    m, Ixx, Iyy, Izz, Ixy, Ixz, Iyz, dx, dy, dz = float_values(physical)
+    u0, u1, u2, u3 = float_values(u)
+    fx, fy, fz = float_values(f_disturbance_W)
     cr, sr = math.cos(r), math.sin(r)
     cp, sp = math.cos(p), math.sin(p)
     cy, sy = math.cos(y), math.sin(y)
-    R = (
-        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
-        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
-        (-sp, cp * sr, cp * cr),
-    )
+    R00, R01, R02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    R10, R11, R12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    R20, R21, R22 = -sp, cp * sr, cp * cr
     kF, kM, L = params.force_constant, params.moment_constant, params.arm_length
     thrust = kF * (u0 + u1 + u2 + u3)
     tau = (L * kF * (u1 - u3), L * kF * (u2 - u0), kM * (u0 - u1 + u2 - u3))
-    # Newton, with the drag in B.
-    vb = [R[0][i] * xd + R[1][i] * yd + R[2][i] * zd for i in range(3)]
-    fb = (-dx * vb[0], -dy * vb[1], thrust - dz * vb[2])
-    acc = [
-        (R[i][0] * fb[0] + R[i][1] * fb[1] + R[i][2] * fb[2] + f) / m
-        for i, f in enumerate((fx, fy, fz))
-    ]
-    acc[2] -= params.gravity
+    # Newton, with the drag in B: f_B = [0, 0, thrust] - D R_WB^T v_W.
+    fb0 = -dx * (R00 * xd + R10 * yd + R20 * zd)
+    fb1 = -dy * (R01 * xd + R11 * yd + R21 * zd)
+    fb2 = thrust - dz * (R02 * xd + R12 * yd + R22 * zd)
+    acc = (
+        (R00 * fb0 + R01 * fb1 + R02 * fb2 + fx) / m,
+        (R10 * fb0 + R11 * fb1 + R12 * fb2 + fy) / m,
+        (R20 * fb0 + R21 * fb1 + R22 * fb2 + fz) / m - params.gravity,
+    )
     # Euler: I alpha = tau - w x (I w).
     w = (rd - ydt * sp, pd * cr + ydt * sr * cp, -pd * sr + ydt * cr * cp)
     Iw = (

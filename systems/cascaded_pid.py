@@ -18,6 +18,7 @@ from control.cascaded_pid import (
     CASCADED_PID_STATE_FIELDS,
     CascadedPidGains,
     cascaded_pid_outputs,
+    float_cascaded_pid_outputs,
 )
 from model.quadrotor import QuadrotorParams
 
@@ -106,8 +107,10 @@ def CascadedPidController_(T):
             return self._propeller_force
 
         def _CalcOutputs(self, context, value):
+            # The double system skips the scalar-type check (float path).
+            outputs = float_cascaded_pid_outputs if T is float else cascaded_pid_outputs
             value.set_value(
-                cascaded_pid_outputs(
+                outputs(
                     context.get_continuous_state_vector().CopyToVector(),
                     self._velocity_command.Eval(context),
                     self._state.Eval(context),

@@ -34,6 +34,8 @@ from model.quadrotor import (
     PHYSICAL_PARAMETER_FIELDS,
     STATE_FIELDS,
     QuadrotorParams,
+    float_quadrotor_time_derivatives,
+    float_saturate,
     inertia_matrix,
     quadrotor_time_derivatives,
     saturate,
@@ -50,6 +52,9 @@ __all__ = [
     "quadrotor_time_derivatives",
     "saturate",
 ]
+
+# No disturbance force, for the float path's unconnected input [N].
+_ZERO3 = (0.0, 0.0, 0.0)
 
 QuadrotorState = namedview("QuadrotorState", STATE_FIELDS)
 
@@ -128,6 +133,9 @@ def QuadrotorPlant_(T):
             return context.get_mutable_numeric_parameter(self._physical_index)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
+            if T is float:
+                derivatives.SetFromVector(self._FloatTimeDerivatives(context))
+                return
             state = context.get_continuous_state_vector().CopyToVector()
             u = saturate(
                 self._propeller_force.Eval(context),
@@ -145,6 +153,24 @@ def QuadrotorPlant_(T):
                 quadrotor_time_derivatives(
                     state, u, physical, self.params, f_disturbance_W
                 )
+            )
+
+        def _FloatTimeDerivatives(self, context):
+            """The ``double`` system's derivatives: the scalar-Python path
+            without the scalar-type checks and numpy's clip (the closed
+            loop's hot path; tests/test_fast_loop.py checks it equal to
+            the generic evaluation)."""
+            disturbance = self._disturbance_force_W
+            return float_quadrotor_time_derivatives(
+                context.get_continuous_state_vector().CopyToVector(),
+                float_saturate(
+                    self._propeller_force.Eval(context),
+                    self.params.min_propeller_force,
+                    self.params.max_propeller_force,
+                ),
+                context.get_numeric_parameter(self._physical_index).value(),
+                self.params,
+                disturbance.Eval(context) if disturbance.HasValue(context) else _ZERO3,
             )
 
     return Impl

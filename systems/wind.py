@@ -288,7 +288,9 @@ class WindDisturbance(LeafSystem):
         self.steady_W = np.asarray(steady_W, dtype=float).copy()
         self.gusts = GustField(gusts or GustsConfig(), seed)
         self.turbulence = None
-        prerequisites = {self.time_ticket()}
+        # A steady wind is computed once a context: the force is evaluated
+        # at every derivative evaluation of the plant (tests/test_fast_loop.py).
+        prerequisites = {self.time_ticket()} if self.gusts.config.active else set()
         if turbulence is not None and turbulence.active:
             self.turbulence = GaussMarkovTurbulence(turbulence, seed)
             self._turbulence_index = self.DeclareDiscreteState(
@@ -298,7 +300,10 @@ class WindDisturbance(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(h, h, self._Step)
             prerequisites.add(self.discrete_state_ticket(self._turbulence_index))
         self._force_W = self.DeclareVectorOutputPort(
-            "force_W", 3, self._CalcForce, prerequisites_of_calc=prerequisites
+            "force_W",
+            3,
+            self._CalcForce,
+            prerequisites_of_calc=prerequisites or {self.nothing_ticket()},
         )
 
     def get_force_output_port(self):

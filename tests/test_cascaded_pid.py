@@ -397,8 +397,8 @@ def test_float_fast_path_equals_the_generic_controller():
     random controller and plant states (saturations included), to
     rounding."""
     from control.cascaded_pid import (
-        _float_cascaded_pid_outputs,
         _generic_cascaded_pid_outputs,
+        float_cascaded_pid_outputs,
     )
 
     rng = np.random.default_rng(8)
@@ -409,7 +409,7 @@ def test_float_fast_path_equals_the_generic_controller():
         command = rng.normal(0.0, 2.0, 4)
         plant_state = rng.normal(0.0, 1.0, 12)
         plant_state[3:5] = rng.uniform(-1.2, 1.2, 2)
-        fast = _float_cascaded_pid_outputs(
+        fast = float_cascaded_pid_outputs(
             controller_state, command, plant_state, gains, params
         )
         generic = _generic_cascaded_pid_outputs(
