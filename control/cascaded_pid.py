@@ -31,6 +31,7 @@ import math
 import numpy as np
 from pydrake.math import RollPitchYaw_
 
+from model._validation import require_number_fields
 from model.frames import rotation_z, scalar_type
 from model.quadrotor import float_values as _floats
 from model.quadrotor import saturate
@@ -126,12 +127,9 @@ class CascadedPidGains:
         Raises:
             ValueError: naming the first bad field.
         """
+        require_number_fields(self, "CascadedPidGains")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(
-                    f"CascadedPidGains.{field.name} must be finite, got {value!r}"
-                )
             strictly = (
                 "time_constant" in field.name
                 or "limit" in field.name

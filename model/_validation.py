@@ -8,6 +8,7 @@ checked as such; complex numbers, strings and booleans are refused.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 
@@ -25,6 +26,7 @@ __all__ = [
     "is_real",
     "require",
     "require_finite_fields",
+    "require_number_fields",
 ]
 
 # The largest |coordinate| of an image point [normalized]: a ray 1e6 times
@@ -170,3 +172,16 @@ def require_finite_fields(config, owner: str, names):
     for name in names:
         value = getattr(config, name)
         require(all_finite(value), owner, name, value, "finite")
+
+
+def require_number_fields(config, owner: str, infinite_allowed=()):
+    """:func:`require` that every field of the dataclass ``config`` is an
+    ``int`` or ``float``, not NaN, and finite unless it is named in
+    ``infinite_allowed``."""
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        number = isinstance(value, int | float) and not math.isnan(value)
+        if field.name in infinite_allowed:
+            require(number, owner, field.name, value, "a number")
+        else:
+            require(number and math.isfinite(value), owner, field.name, value, "finite")

@@ -14,6 +14,7 @@ from pydrake.math import RollPitchYaw_
 from pydrake.math import max as scalar_max
 from pydrake.math import min as scalar_min
 
+from model._validation import require_number_fields
 from model.frames import scalar_type
 
 __all__ = [
@@ -93,18 +94,11 @@ class QuadrotorParams:
         Raises:
             ValueError: naming the first bad field.
         """
-        for field in dataclasses.fields(self):
-            value = getattr(self, field.name)
-            if not isinstance(value, int | float) or math.isnan(value):
-                raise ValueError(
-                    f"QuadrotorParams.{field.name} must be a number, got {value!r}"
-                )
-            if field.name.endswith("_propeller_force"):
-                continue
-            if not math.isfinite(value):
-                raise ValueError(
-                    f"QuadrotorParams.{field.name} must be finite, got {value!r}"
-                )
+        require_number_fields(
+            self,
+            "QuadrotorParams",
+            infinite_allowed=("min_propeller_force", "max_propeller_force"),
+        )
         for name in (
             "mass",
             "inertia_xx",

@@ -22,3 +22,36 @@ def random_polygon(rng, N, clockwise=False, scale=0.3, center=(0.05, -0.03)):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+# The plant's and the autopilot's tests (tests/test_quadrotor_plant.py,
+# tests/test_cascaded_pid.py, tests/test_fast_loop.py).
+
+
+def angular_velocity_in_body_reference(rpy, rpyDt):
+    """``w_WB_B = E(roll, pitch) rpyDt``, written out."""
+    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
+    sp, cp = np.sin(rpy[1]), np.cos(rpy[1])
+    return np.array(
+        [
+            rpyDt[0] - sp * rpyDt[2],
+            cr * rpyDt[1] + sr * cp * rpyDt[2],
+            -sr * rpyDt[1] + cr * cp * rpyDt[2],
+        ]
+    )
+
+
+@pytest.fixture
+def full_quadrotor_params():
+    """A vehicle with every term of the dynamics: full inertia, drag on
+    each axis (the Iris's rotor limits)."""
+    from model.quadrotor import QuadrotorParams
+
+    return QuadrotorParams(
+        inertia_xy=0.001,
+        inertia_xz=-0.0005,
+        inertia_yz=0.0003,
+        drag_x=0.3,
+        drag_y=0.2,
+        drag_z=0.1,
+    )

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import angular_velocity_in_body_reference
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Evaluate, Expression, MakeVectorVariable
 from pydrake.systems.analysis import Simulator
@@ -103,19 +104,6 @@ def _last_time_outside(times, error, bound):
     return times[outside[-1] + 1] if outside.size else 0.0
 
 
-def _angular_velocity_in_body_reference(rpy, rpyDt):
-    """``w_WB_B = E(roll, pitch) rpyDt``, written out."""
-    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
-    sp, cp = np.sin(rpy[1]), np.cos(rpy[1])
-    return np.array(
-        [
-            rpyDt[0] - sp * rpyDt[2],
-            cr * rpyDt[1] + sr * cp * rpyDt[2],
-            -sr * rpyDt[1] + cr * cp * rpyDt[2],
-        ]
-    )
-
-
 def _rotation_z_reference(yaw):
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -140,9 +128,7 @@ def _check_frame_maps(controller_state_dot, rng):
         delta = controller_state_dot(changed) - controller_state_dot(state)
         np.testing.assert_allclose(
             -delta[6:9] / ki_rate,
-            _angular_velocity_in_body_reference(
-                state[3:6], changed[9:12] - state[9:12]
-            ),
+            angular_velocity_in_body_reference(state[3:6], changed[9:12] - state[9:12]),
             atol=1e-12,
         )
         changed = state.copy()

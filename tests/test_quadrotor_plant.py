@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import angular_velocity_in_body_reference
 from pydrake.autodiffutils import (
     AutoDiffXd,
     ExtractGradient,
@@ -54,19 +55,6 @@ def _derivatives(plant, x, u, f_W=None):
     return plant.EvalTimeDerivatives(context).CopyToVector()
 
 
-def _angular_velocity_in_body_reference(rpy, rpyDt):
-    """``w_WB_B = E(roll, pitch) rpyDt``, written out."""
-    sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
-    sp, cp = np.sin(rpy[1]), np.cos(rpy[1])
-    return np.array(
-        [
-            rpyDt[0] - sp * rpyDt[2],
-            cr * rpyDt[1] + sr * cp * rpyDt[2],
-            -sr * rpyDt[1] + cr * cp * rpyDt[2],
-        ]
-    )
-
-
 def _rpy_rates_reference(rpy, w_WB_B):
     """``E(roll, pitch)^-1 w_WB_B``, written out."""
     sr, cr = np.sin(rpy[0]), np.cos(rpy[0])
@@ -104,7 +92,7 @@ def _time_derivatives_reference(state, u, params, f_W):
         np.array([0.0, 0.0, -params.mass * params.gravity]) + R_WB @ F_B + f_W
     ) / params.mass
     inertia = params.inertia()
-    w_B = _angular_velocity_in_body_reference(state[3:6], state[9:12])
+    w_B = angular_velocity_in_body_reference(state[3:6], state[9:12])
     alpha_B = np.linalg.inv(inertia) @ (tau_B - np.cross(w_B, inertia @ w_B))
     sr, cr = np.sin(roll), np.cos(roll)
     sp, cp = np.sin(pitch), np.cos(pitch)
@@ -442,21 +430,14 @@ def test_bad_parameters_raise(changes, field):
         QuadrotorPlant(params)
 
 
-def test_float_fast_path_equals_the_generic_derivatives():
+def test_float_fast_path_equals_the_generic_derivatives(full_quadrotor_params):
     """The closed loop's scalar-Python path against the generic one
     (Drake's RollPitchYaw maps), at random states with full inertia, drag
     and wind, to rounding."""
     from model.quadrotor import _float_time_derivatives, _generic_time_derivatives
 
     rng = np.random.default_rng(7)
-    params = QuadrotorParams(
-        inertia_xy=0.001,
-        inertia_xz=-0.0005,
-        inertia_yz=0.0003,
-        drag_x=0.3,
-        drag_y=0.2,
-        drag_z=0.1,
-    )
+    params = full_quadrotor_params
     physical = np.asarray(params.physical_parameters())
     for _ in range(200):
         state = rng.normal(0.0, 1.0, 12)
