@@ -306,9 +306,15 @@ def _coastline_ibvs():
 
 
 def _quadrotor_simulator():
-    # The attitude loop of the autopilot is faster than the free camera.
+    # RK3 at a fixed 1/60 s, the loop's event grid (30 Hz camera, 20 Hz
+    # control): the fastest hover mode (-51 /s) at h lambda = -0.86; within
+    # 2e-4 m and 1e-4 rad of a 1e-10 accurate solution over 20 s, with a
+    # third of the derivative evaluations of the error-controlled RK3 at
+    # 1e-3 it replaced (tests/test_fast_loop.py, bench/loop_bench.py).
     return SimulatorConfig(
-        integration_scheme="runge_kutta3", max_step_size=0.01, accuracy=1e-3
+        integration_scheme="runge_kutta3",
+        max_step_size=1.0 / 60.0,
+        use_error_control=False,
     )
 
 
