@@ -197,6 +197,8 @@ class SimulationResult:
     outcome: str = "completed"
     # The exception a system raised, for an outcome "failed" by one.
     exception: Exception | None = None
+    # The simulator's work: "steps" taken, "derivative_evaluations".
+    integrator: dict = dataclasses.field(default_factory=dict)
 
     def columns(self) -> dict[str, tuple[str, ...]]:
         """The column names of each 2-D array of :meth:`as_arrays`."""
@@ -313,18 +315,21 @@ class _Progress:
 
 
 def _non_finite_monitor(diagram):
+    """A monitor that ends the run at a non-finite continuous or discrete
+    state: one ``isfinite`` over all of it (called after every step)."""
+    succeeded = EventStatus.Succeeded()
+
     def monitor(context):
-        continuous = context.get_continuous_state_vector().CopyToVector()
-        bad = not np.all(np.isfinite(continuous))
-        for i in range(context.num_discrete_state_groups()):
-            if bad:
-                break
-            bad = not np.all(np.isfinite(context.get_discrete_state(i).value()))
-        if bad:
-            return EventStatus.ReachedTermination(
-                diagram, f"non-finite state at t = {context.get_time():.3f} s"
-            )
-        return EventStatus.Succeeded()
+        groups = range(context.num_discrete_state_groups())
+        state = np.concatenate(
+            [context.get_continuous_state_vector().CopyToVector()]
+            + [context.get_discrete_state(i).value() for i in groups]
+        )
+        if np.isfinite(state).all():
+            return succeeded
+        return EventStatus.ReachedTermination(
+            diagram, f"non-finite state at t = {context.get_time():.3f} s"
+        )
 
     return monitor
 
@@ -406,6 +411,7 @@ def RunSimulation(
         bar.update(t, force=True)
         bar.close()
     root = simulator.get_context()
+    integrator = simulator.get_integrator()
 
     def log(name):
         data = loggers[name].FindLog(root)
@@ -440,6 +446,10 @@ def RunSimulation(
         wall_time=wall_time,
         outcome=outcome,
         exception=exception,
+        integrator={
+            "steps": integrator.get_num_steps_taken(),
+            "derivative_evaluations": integrator.get_num_derivative_evaluations(),
+        },
     )
     result.summary = _summary(times, errors, status_codes)
     result.summary["valid_fraction"] = float(np.mean(valid)) if count else 0.0
