@@ -3,15 +3,23 @@
 Measures, in one process:
 
 1. the default coastline scenario, headless (no Meshcat, no video): wall
-   time per simulated second (the real-time factor), over repeats, and the
-   same run with the textured camera (the slow path the fast flat-colour
-   path replaces), with the relative difference of their closed-loop
-   errors (mean |error| over each run's last third);
-2. where the time goes in one run (cProfile, cumulative seconds of each
-   part: camera, extractor, controller, plant and autopilot, the rest);
+   and CPU time per simulated second (the real-time factor), over repeats
+   run in turn, and the integrator's work (steps and derivative evaluations
+   per simulated second), for three paths: the default (flat camera,
+   fixed-step RK3 at 1/60 s), the same with the error-controlled RK3 the
+   fixed step replaced, and the slow path (textured camera, error-controlled
+   RK3), with the relative differences of their closed-loop errors (mean
+   |error| over each run's last third);
+2. where the time goes in one run of the default and one of the
+   error-controlled integrator (cProfile, cumulative seconds of each part:
+   camera, extractor, controller, plant and autopilot, the non-finite
+   monitor, the simulator's own work, the rest);
 3. each part alone against its peer: the camera's frame (flat against
    textured), a derivative evaluation of the plant and the PID (the float
-   paths against the generic ones, Drake's RollPitchYaw maps).
+   paths against the generic ones, Drake's RollPitchYaw maps), the plant
+   system against Drake's C++ ``QuadrotorPlant`` (no drag, wind or rotor
+   limits: not the coastline's vehicle) and one derivative evaluation of
+   the whole coastline diagram.
 
 Prints tables; ``bench/README.md`` keeps them.
 
@@ -29,14 +37,38 @@ import timeit
 
 import numpy as np
 
+# cProfile parts: (file, function) pairs whose cumulative times add up.
 PARTS = {
-    "camera": ("camera.py", "_Render"),
-    "image faults": ("image_faults.py", "_Update"),
-    "extractor": ("feature_extractor.py", "_Update"),
-    "controller": ("held_twist.py", "_Update"),
-    "plant and autopilot": ("quadrotor_plant.py", "DoCalcTimeDerivatives"),
+    "camera": [("camera.py", "_Render")],
+    "image faults": [("image_faults.py", "_Update")],
+    "extractor": [("feature_extractor.py", "_Update")],
+    "controller": [("held_twist.py", "_Update")],
+    "plant and autopilot": [
+        ("quadrotor_plant.py", "DoCalcTimeDerivatives"),
+        ("cascaded_pid.py", "DoCalcTimeDerivatives"),
+    ],
+    "non-finite monitor": [("simulation.py", "monitor")],
+}
+# Parts inside "plant and autopilot".
+SUBPARTS = {
+    "of which the autopilot's law": [("cascaded_pid.py", "_CalcOutputs")],
+    "of which the wind": [("wind.py", "_CalcForce")],
 }
 ERRORS = ("centroid_u", "centroid_v", "area", "angle")
+# The error-controlled integrator the default's fixed step replaced.
+ERROR_CONTROLLED = [
+    "simulator.use_error_control=true",
+    "simulator.max_step_size=0.01",
+    "simulator.accuracy=0.001",
+]
+PATHS = {
+    "default (flat camera, fixed-step RK3)": [],
+    "error-controlled RK3 (previous integrator)": ERROR_CONTROLLED,
+    "slow (textured camera, error-controlled RK3)": [
+        "camera.texture=true",
+        *ERROR_CONTROLLED,
+    ],
+}
 
 
 def _run(overrides, duration):
@@ -48,9 +80,9 @@ def _run(overrides, duration):
         data=overrides_to_yaml(list(overrides) + [f"duration={duration!r}"])
     )
     built = MakeCoastlineTrackingDiagram(scenario, record_video=False)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     result = RunScenario(built, scenario, progress=False)
-    return time.perf_counter() - start, result
+    return time.perf_counter() - start, time.process_time() - cpu, result
 
 
 def _tail_errors(result):
@@ -61,60 +93,98 @@ def _tail_errors(result):
     }
 
 
+def _difference(value, peer):
+    return f"{100 * abs(value - peer) / max(abs(peer), 1e-12):.1f} %"
+
+
 def loop_speed(duration, repeats):
-    rows = {}
-    for label, overrides in (
-        ("fast (flat camera)", []),
-        ("slow (textured camera)", ["camera.texture=true"]),
-    ):
-        walls, result = [], None
-        for _ in range(repeats):
-            wall, result = _run(overrides, duration)
-            walls.append(wall)
-        rows[label] = (np.array(walls), _tail_errors(result))
+    walls = {label: [] for label in PATHS}
+    cpus = {label: [] for label in PATHS}
+    results = {}
+    for _ in range(repeats):  # in turn, so that the load hits each alike
+        for label, overrides in PATHS.items():
+            wall, cpu, results[label] = _run(overrides, duration)
+            walls[label].append(wall)
+            cpus[label].append(cpu)
     print(f"## The default coastline run, headless, {duration:g} s simulated\n")
-    print("| path | wall median [s] | spread (min-max) [s] | real-time factor |")
-    print("|---|---|---|---|")
-    for label, (walls, _) in rows.items():
+    print(
+        "| path | wall median [s] | spread (min-max) [s] | real-time factor | "
+        "CPU median [s] | steps / s | derivative evaluations / s |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for label in PATHS:
+        wall, cpu = np.array(walls[label]), np.array(cpus[label])
+        work = results[label].integrator
         print(
-            f"| {label} | {np.median(walls):.2f} | {walls.min():.2f}-"
-            f"{walls.max():.2f} | {duration / np.median(walls):.1f}x |"
+            f"| {label} | {np.median(wall):.2f} | {wall.min():.2f}-{wall.max():.2f} "
+            f"| {duration / np.median(wall):.1f}x | {np.median(cpu):.2f} "
+            f"| {work['steps'] / duration:.0f} "
+            f"| {work['derivative_evaluations'] / duration:.0f} |"
         )
-    fast, slow = rows["fast (flat camera)"][1], rows["slow (textured camera)"][1]
-    print("\n| error (last third) | fast | slow | difference |")
-    print("|---|---|---|---|")
+    default, previous, slow = (_tail_errors(results[label]) for label in PATHS)
+    print(
+        "\n| error (last third) | default | previous integrator | slow "
+        "| default vs slow | default vs previous integrator |"
+    )
+    print("|---|---|---|---|---|---|")
     for name in ERRORS:
-        difference = abs(fast[name] - slow[name]) / max(abs(slow[name]), 1e-12)
         print(
-            f"| {name} | {fast[name]:.4g} | {slow[name]:.4g} | "
-            f"{100 * difference:.1f} % |"
+            f"| {name} | {default[name]:.4g} | {previous[name]:.4g} "
+            f"| {slow[name]:.4g} | {_difference(default[name], slow[name])} "
+            f"| {_difference(default[name], previous[name])} |"
         )
 
 
-def loop_profile(duration):
+def _profile_shares(overrides, duration):
     profile = cProfile.Profile()
     profile.enable()
-    wall, _ = _run([], duration)
+    wall, _, _ = _run(overrides, duration)
     profile.disable()
     stats = pstats.Stats(profile).stats
-    shares = {}
-    for part, (filename, function) in PARTS.items():
-        shares[part] = sum(
+
+    def cumulative(pairs):
+        return sum(
             v[3]
             for (path, _, name), v in stats.items()
-            if path.endswith(filename) and name == function
+            if any(path.endswith(f) and name == n for f, n in pairs)
         )
-    print(f"\n## Where the time goes (cProfile, one {duration:g} s run)\n")
-    print("| part | cumulative [s] | of the run |")
-    print("|---|---|---|")
+
     run = max(
         (v[3] for (p, _, n), v in stats.items() if n == "RunScenario"), default=wall
     )
-    for part, seconds in shares.items():
-        print(f"| {part} | {seconds:.2f} | {100 * seconds / run:.0f} % |")
-    rest = run - sum(shares.values())
+    shares = {part: cumulative(pairs) for part, pairs in PARTS.items()}
+    shares["simulator's own work (AdvanceTo, C++)"] = sum(
+        v[2] for (_, _, n), v in stats.items() if n.endswith("AdvanceTo>")
+    )
+    shares["rest (loggers, other systems, port evaluations)"] = run - sum(
+        shares.values()
+    )
+    subparts = {part: cumulative(pairs) for part, pairs in SUBPARTS.items()}
+    return run, shares, subparts
+
+
+def loop_profile(duration):
+    labels = list(PATHS)[:2]
+    profiled = [_profile_shares(PATHS[label], duration) for label in labels]
+    print(f"\n## Where the time goes (cProfile, one {duration:g} s run each)\n")
+    print(f"| part | {labels[0]} [s] | share | {labels[1]} [s] | share |")
+    print("|---|---|---|---|---|")
+    for part in profiled[0][1]:
+        row = [f"| {part} "]
+        for run, shares, _ in profiled:
+            row.append(f"| {shares[part]:.2f} | {100 * shares[part] / run:.0f} % ")
+        print("".join(row) + "|")
+        if part == "plant and autopilot":
+            for subpart in SUBPARTS:
+                row = [f"| ({subpart}) "]
+                for run, _, subparts in profiled:
+                    seconds = subparts[subpart]
+                    row.append(f"| {seconds:.2f} | {100 * seconds / run:.0f} % ")
+                print("".join(row) + "|")
     print(
-        f"| simulator, loggers, other systems | {rest:.2f} | {100 * rest / run:.0f} % |"
+        "| whole run | "
+        + " | ".join(f"{run:.2f} | 100 %" for run, _, _ in profiled)
+        + " |"
     )
 
 
@@ -176,6 +246,8 @@ def parts():
             ),
         ),
     )
+    ours, drakes = _plant_systems(u, state)
+    rows += (("plant system derivatives (ours / Drake's C++, no drag)", ours, drakes),)
     for label, fast_path, generic_path in rows:
         fast = _median_ms(fast_path, 2000, 7)
         slow = _median_ms(generic_path, 2000, 7)
@@ -183,6 +255,58 @@ def parts():
             f"| {label} | {fast[0]:.4f} ({fast[1]:.4f}) | {slow[0]:.4f} "
             f"({slow[1]:.4f}) | {fast[0] / slow[0]:.2f} |"
         )
+    whole = _median_ms(_diagram_derivatives(), 2000, 7)
+    print(
+        f"| coastline diagram derivatives (24 states, wind, PID, plant) "
+        f"| {whole[0]:.4f} ({whole[1]:.4f}) | - | - |"
+    )
+
+
+def _plant_systems(u, state):
+    """One derivative evaluation of this project's plant system and of
+    Drake's C++ ``QuadrotorPlant``, each at a new state (no cached value)."""
+    from pydrake.examples import QuadrotorPlant as DrakeQuadrotorPlant
+
+    from systems.quadrotor_plant import QuadrotorPlant
+
+    calls = []
+    for plant in (QuadrotorPlant(), DrakeQuadrotorPlant()):
+        context = plant.CreateDefaultContext()
+        plant.get_input_port(0).FixValue(context, u)
+        derivatives = plant.AllocateTimeDerivatives()
+
+        def call(plant=plant, context=context, derivatives=derivatives):
+            state[0] += 1e-9
+            context.SetContinuousState(state)
+            plant.CalcTimeDerivatives(context, derivatives)
+
+        calls.append(call)
+    return calls
+
+
+def _diagram_derivatives():
+    """One derivative evaluation of the default coastline diagram 0.2 s
+    into its run, at a new time and state (no cached value)."""
+    from pydrake.systems.analysis import Simulator
+
+    from diagrams.coastline import MakeCoastlineTrackingDiagram
+    from diagrams.scenarios import CoastlineTrackingScenario
+
+    scenario = CoastlineTrackingScenario()
+    built = MakeCoastlineTrackingDiagram(scenario, record_video=False)
+    simulator = Simulator(built.diagram, built.CreateInitialContext())
+    simulator.AdvanceTo(0.2)
+    context = simulator.get_mutable_context()
+    state = context.get_continuous_state_vector().CopyToVector()
+    derivatives = built.diagram.AllocateTimeDerivatives()
+
+    def call():
+        state[0] += 1e-9
+        context.SetTime(context.get_time() + 1e-9)
+        context.SetContinuousState(state)
+        built.diagram.CalcTimeDerivatives(context, derivatives)
+
+    return call
 
 
 def main(argv=None):
