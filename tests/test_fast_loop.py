@@ -8,7 +8,9 @@
 - the coastline's fixed-step integrator (RK3 at 1/60 s) against the
   error-controlled RK3 it replaced and a 1e-10 accurate RK5, over 20 s of
   the autopilot flying random commands at the control rate in wind and a
-  gust.
+  gust;
+- the run's non-finite monitor (one ``isfinite`` over the whole state)
+  against the state's entries one group at a time.
 """
 
 import numpy as np
@@ -247,3 +249,34 @@ def test_fixed_step_integrator_is_within_its_stated_accuracy():
     assert error[:, 6:9].max() < 5e-4, error[:, 6:9].max()
     assert error[:, 9:12].max() < 5e-3, error[:, 9:12].max()
     assert fixed_evaluations <= 0.3 * slow_evaluations
+
+
+def test_monitor_stops_at_any_non_finite_state():
+    from pydrake.systems.framework import EventStatus
+
+    from diagrams.simulation import _non_finite_monitor
+    from systems.wind import TurbulenceConfig
+
+    builder = DiagramBuilder()
+    builder.AddSystem(QuadrotorPlant())
+    turbulence = TurbulenceConfig(force_std=[1.0, 1.0, 1.0])
+    builder.AddSystem(WindDisturbance(turbulence=turbulence))
+    builder.AddSystem(WindDisturbance(turbulence=turbulence))
+    diagram = builder.Build()
+    monitor = _non_finite_monitor(diagram)
+    context = diagram.CreateDefaultContext()
+    assert context.num_discrete_state_groups() == 2
+    succeeded = EventStatus.Severity.kSucceeded
+    assert monitor(context).severity() == succeeded
+    for bad in (np.nan, np.inf, -np.inf):
+        for group in (None, 0, 1):
+            trial = context.Clone()
+            if group is None:
+                state = np.zeros(12)
+                state[7] = bad
+                trial.SetContinuousState(state)
+            else:
+                trial.SetDiscreteState(group, [0.0, bad, 0.0])
+            status = monitor(trial)
+            assert status.severity() == EventStatus.Severity.kReachedTermination
+            assert status.message().startswith("non-finite state")
