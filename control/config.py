@@ -58,9 +58,8 @@ SOLVERS = ("ipopt", "snopt", "rti")
 WEIGHTINGS = ("per_step", "per_time")
 QP_SOLVERS = ("osqp", "clarabel", "newton")
 G_FORMS = ("exact", "paper")
-# How the tan(a) error is weighted: "tangent" (the paper's Q_4 on it) or
-# "angle" (Q_4 rescaled each solve to the angle error's cost,
-# model.cost.angle_weight_scale).
+# How the orientation error is measured: "tangent" (the paper's tan(a)
+# error) or "angle" (the wrapped angle error, model.cost.angle_residual).
 ANGLE_ERRORS = ("tangent", "angle")
 # What R weighs the twist against: "zero" (the paper's nu' R nu) or
 # "target_motion" (the twist that holds the centroid still against the
@@ -214,10 +213,9 @@ class MpcConfig:
     # g(x~; s): "exact" or "paper" (row 3 as printed; see docs/design.md).
     g_form: str = "exact"
     # "tangent": Q_4 and P_4 weigh the tan(a) error, as the paper's; "angle":
-    # each solve rescales them so that the measured error costs what its
-    # angle error (mod 180 degrees) does, Q_4 at the goal and less towards
-    # a = +-90 degrees, where tan(a) is ill-conditioned
-    # (model.cost.angle_weight_scale).
+    # they weigh the angle error (mod 180 degrees) in units of tan(a) at the
+    # goal, the same to first order there and well-conditioned where tan(a)
+    # is not, near a = +-90 degrees (model.cost.angle_residual).
     angle_error: str = "tangent"
     # "zero": R weighs the twist itself, as the paper's; "target_motion": R
     # weighs its departure from the twist that holds the centroid still

@@ -34,7 +34,7 @@ from model.barriers import (
     input_barrier_hessian,
     state_barrier_curvature,
 )
-from model.cost import angle_weight_scale, stage_costs_and_gradients
+from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_increments import state_increment_jacobians, state_increments
 from model.fast_prediction import vertex_rollout, vertex_sensitivities
 
@@ -108,9 +108,6 @@ class OcpData:
     # (6,) a twist added to every command downstream (the coastline's
     # forward flight), which the prediction includes; None for none.
     feed_forward: np.ndarray | None = None
-    # The factor on the tan(a) error's weights (MpcConfig.angle_error);
-    # None until the first evaluation sets it from ``state``.
-    angle_scale: float | None = None
     # (dof,) the twist R weighs departures from (MpcConfig.twist_reference);
     # None until the first evaluation sets it.
     twist_reference: np.ndarray | None = None
@@ -328,15 +325,18 @@ class VisualServoOcp:
             J = math.inf
         return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "")
 
-    def _angle_scale(self, data: OcpData) -> float:
-        """The factor on the tan(a) error's weights for this OCP's data."""
-        if data.angle_scale is None:
-            data.angle_scale = 1.0
-            if self.config.angle_error == "angle" and data.state is not None:
-                data.angle_scale = angle_weight_scale(
-                    float(data.state[3]), float(data.x_desired[3])
-                )
-        return data.angle_scale
+    def _angle_errors(self, x_traj, data: OcpData):
+        """``(x~ with its tan(a) replaced so that x~ - x~_des is the error
+        the cost weighs, d error_4 / d tan(a))`` along a trajectory: the
+        tan(a) error itself (slope 1), or the wrapped angle error of
+        ``MpcConfig.angle_error = "angle"`` (model.cost.angle_residual)."""
+        if self.config.angle_error != "angle":
+            return x_traj, None
+        tan_desired = float(data.x_desired[3])
+        residual, slope = angle_residual(x_traj[:, 3], tan_desired)
+        x_error = x_traj.copy()
+        x_error[:, 3] = tan_desired + residual
+        return x_error, slope
 
     def _twist_reference(self, data: OcpData):
         """The command R weighs departures from: zero, or the least-R-norm
@@ -386,16 +386,6 @@ class VisualServoOcp:
             return np.zeros(self.dof)
         return np.clip(command, -0.5 * self.nu_max, 0.5 * self.nu_max)
 
-    def _weights(self, data: OcpData):
-        """``(Q, P)`` for this OCP's data (the tan(a) entries rescaled)."""
-        scale = self._angle_scale(data)
-        if scale == 1.0:
-            return self._Q, self._P
-        Q, P = self._Q.copy(), self._P.copy()
-        Q[3] *= scale
-        P[3] *= scale
-        return Q, P
-
     def _increment_model(self, s_traj, nus, data: OcpData) -> tuple:
         """The arguments of ``model.fast_increments``' x~ increments along a
         rollout (vertices, twists, depth, dt, target motion, form of g,
@@ -414,12 +404,14 @@ class VisualServoOcp:
 
     def _terms(self, U, x_traj, data: OcpData):
         """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
-        Q, P = self._weights(data)
+        # The state barrier does not depend on tan(a), so it sees x_error
+        # as it would x_traj.
+        x_error, slope = self._angle_errors(x_traj, data)
         F, dF_dx, dF_dU = stage_costs_and_gradients(
-            x_traj[:-1],
+            x_error[:-1],
             U,
             data.x_desired,
-            Q,
+            self._Q,
             self._R,
             self.barrier,
             self.nu_max,
@@ -428,12 +420,14 @@ class VisualServoOcp:
             nu_reference=self._twist_reference(data),
         )
         w = self._stage_weight
-        e_n = x_traj[-1] - data.x_desired
+        e_n = x_error[-1] - data.x_desired
         change, dchange_dU = self._change_terms(U, data)
-        J = float(w * np.sum(F) + np.sum(P * e_n * e_n) + change)
+        J = float(w * np.sum(F) + np.sum(self._P * e_n * e_n) + change)
         dJ_dx = np.empty_like(x_traj)
         dJ_dx[:-1] = w * dF_dx
-        dJ_dx[-1] = 2.0 * P * e_n
+        dJ_dx[-1] = 2.0 * self._P * e_n
+        if slope is not None:
+            dJ_dx[:, 3] *= slope
         return J, dJ_dx, w * dF_dU + dchange_dU
 
     def evaluate(self, U, data: OcpData):
@@ -518,10 +512,11 @@ class VisualServoOcp:
         if not data.relaxed:
             curvature = state_barrier_curvature(evaluation.x_traj[:-1], self.barrier)
         state_weights = self._state_weights
-        scale = self._angle_scale(data)
-        if scale != 1.0:
+        slope = self._angle_errors(evaluation.x_traj, data)[1]
+        if slope is not None:
+            # The Gauss-Newton weight of the residual through its slope.
             state_weights = state_weights.copy()
-            state_weights[3::4] *= scale
+            state_weights[3::4] *= slope * slope
         if curvature is None or not curvature.any():
             H = (Jx * state_weights) @ Jx.T
         else:

@@ -62,11 +62,13 @@ CLOSED_LOOP_SOLVER = "rti"
 # Inset of the extractor's level-frame window for the coastline, [x, y]
 # [normalized]. A tilt moves the image's edges the most: its side edge, at
 # x = 1.43 (55 degrees off axis), moves by tan(55) - tan(55 - roll), its top
-# edge, at y = 0.95 (44 degrees), by tan(44) - tan(44 - pitch). With [0.5,
-# 0.3] the window stays in view up to 12 degrees of roll and 10 of pitch
-# (beyond, the extractor reports the frame DEGENERATE), and the sea region
-# in it stays taller than wide.
-COASTLINE_WINDOW_INSET = [0.5, 0.3]
+# edge, at y = 0.95 (44 degrees), by tan(44) - tan(44 - pitch). With [0.65,
+# 0.4] the window stays in view up to 17 degrees of roll, 14.6 of pitch and
+# 9.7 of both at once ([0.5, 0.3] allowed 12, 10 and 6.6, less than holding
+# against a 3 N wind or braking from the along-shore speed takes); beyond,
+# the extractor reports the frame DEGENERATE. The sea region in it stays
+# taller than wide.
+COASTLINE_WINDOW_INSET = [0.65, 0.4]
 
 # The parts of Drake's VisualizationConfig the diagrams cannot honour: they
 # have no MultibodyPlant (contacts, inertia) and register illustration
@@ -280,14 +282,18 @@ def _coastline_mpc():
     # window (SensingAndControlConfig.controller_field_of_view). The NMPC
     # runs on the level camera with the drone's 4 DoF. The weights are per
     # unit time, chosen by examples/tune_coastline.py (docs/design.md,
-    # "Weights per unit time"); the prediction includes the autopilot's lag
-    # (the PID's shaping, 0.4 s, and its velocity loop); an infeasible start
-    # is steered back by the relaxed OCP. scenarios/coastline_authors.yaml
-    # keeps the paper's numbers and model.
+    # "Weights per unit time"); R_vy, on the along-shore twist, is 10 times
+    # R_vx so that the NMPC steers the waterline across the image rather
+    # than braking the flight along it. The prediction includes the
+    # autopilot's lag (the PID's shaping, 0.4 s, and its velocity loop); an
+    # infeasible start is steered back by the relaxed OCP; the orientation
+    # error is the angle's (docs/design.md, "The orientation error").
+    # scenarios/coastline_authors.yaml keeps the paper's numbers and model.
     return MpcConfig(
         Q=[52000.0, 1000.0, 2000.0, 7200.0],
         P=[5200.0, 100.0, 200.0, 720.0],
-        R=[50.0, 100.0, 2000.0, 50.0],
+        R=[50.0, 1000.0, 2000.0, 50.0],
+        angle_error="angle",
         weighting="per_time",
         actuation_time_constant=0.5,
         recovery=True,
@@ -407,6 +413,9 @@ def _deformable_target_mpc():
         Q=[650.0, 650.0, 3000.0, 180.0],
         P=[650.0, 650.0, 3000.0, 180.0],
         R=[5.0, 10.0, 10.0, 5.0],
+        # A drifting target is followed without a steady offset
+        # (docs/design.md, "The twist R weighs").
+        twist_reference="target_motion",
         solver=CLOSED_LOOP_SOLVER,
     )
 

@@ -26,40 +26,39 @@ from model.barriers import (
     state_barrier,
 )
 
-__all__ = ["angle_weight_scale", "stage_cost", "stage_costs_and_gradients"]
+__all__ = ["angle_residual", "stage_cost", "stage_costs_and_gradients"]
 
 
-def angle_weight_scale(tan_a: float, tan_a_desired: float) -> float:
-    """The factor on the ``tan(a)`` error's weight that makes the measured
-    error cost what its angle error does.
+def angle_residual(tan_a, tan_a_desired):
+    """The orientation error measured as an angle, in units of ``tan(a)``.
 
-    ``tan(a)`` is the paper's orientation feature; near ``a = +-90 deg`` a
-    small turn or shift of the reference vertices changes it without bound
-    (a bumpy coast can put them level with the vertex mean). Weighting its
-    error by ``Q_4`` there makes the orientation drown every other term.
-    This factor ``c`` makes ``c Q_4 (tan a - tan a_d)^2`` equal
-    ``Q_4 (Delta / cos^2 a_d)^2``, with ``Delta`` the angle error wrapped
-    to ``(-90, 90]`` degrees, the tangent's period::
+    ``tan(a)`` is the paper's orientation feature, and ``Q_4`` weighs its
+    error. Near ``a = +-90 deg`` that error is ill-conditioned: a small
+    turn or shift of the reference vertices (a bumpy coast can put them
+    level with the vertex mean) changes it without bound, and a cost
+    quadratic in it can only be lowered by turning the long way round,
+    away from the singularity. This residual is the angle error wrapped to
+    the tangent's period, scaled to the tangent's slope at the goal::
 
-        c = (Delta / (cos^2 a_d (tan a - tan a_d)))^2,
+        r = Delta / cos^2 a_d,   Delta = wrap(atan(tan a) - a_d) in [-90, 90) deg,
 
-    so ``c = 1`` at the goal (the paper's weight, to first order) and
-    ``c -> 0`` as ``tan a`` grows without bound.
+    so ``r = tan a - tan a_d`` to first order at the goal (the paper's
+    error there), ``r`` is continuous through ``a = +-90 deg`` (where
+    ``tan a`` jumps from ``+inf`` to ``-inf``) and bounded by
+    ``pi / (2 cos^2 a_d)``.
 
     Args:
-        tan_a: the measured ``tan(a)``.
-        tan_a_desired: the goal's.
+        tan_a: measured or predicted ``tan(a)``, any shape (float).
+        tan_a_desired: the goal's (float).
 
     Returns:
-        ``c`` in ``(0, 1]`` (1 within ``1e-9`` of the goal).
+        ``(r, dr / dtan a)``, each of the shape of ``tan_a``.
     """
-    difference = tan_a - tan_a_desired
-    cos2_desired = 1.0 / (1.0 + tan_a_desired * tan_a_desired)
-    if abs(difference) < 1e-9:
-        return 1.0
+    tan_a = np.asarray(tan_a, dtype=float)
+    slope_desired = 1.0 + tan_a_desired * tan_a_desired  # 1 / cos^2 a_d
     delta = np.arctan(tan_a) - np.arctan(tan_a_desired)
     delta = (delta + 0.5 * np.pi) % np.pi - 0.5 * np.pi
-    return float(min(1.0, (delta / (cos2_desired * difference)) ** 2))
+    return slope_desired * delta, slope_desired / (1.0 + tan_a * tan_a)
 
 
 def stage_cost(x_tilde, nu, x_desired, Q, R, barrier: StateBarrierParams, nu_max):
