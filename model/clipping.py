@@ -5,13 +5,20 @@ ground contour to its near plane and to the image; the extractor clips the
 level-frame outline to a fixed window of the level camera.
 
 Float data only (the result's vertex count depends on the values).
+:func:`fast_clip_polygon_to_box` is :func:`clip_polygon_to_box` for an
+``(M, 2)`` float array without the per-call checks and ``np.roll``, the
+same arithmetic (tests/test_extractor_fast_paths.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["clip_polygon_to_half_space", "clip_polygon_to_box"]
+__all__ = [
+    "clip_polygon_to_half_space",
+    "clip_polygon_to_box",
+    "fast_clip_polygon_to_box",
+]
 
 
 def clip_polygon_to_half_space(points, signed_distance):
@@ -69,4 +76,40 @@ def clip_polygon_to_box(points, lower, upper):
     for axis in range(2):
         points = clip_polygon_to_half_space(points, points[:, axis] - lower[axis])
         points = clip_polygon_to_half_space(points, upper[axis] - points[:, axis])
+    return points
+
+
+def _fast_clip(points, d):
+    """:func:`clip_polygon_to_half_space` of checked float data."""
+    inside = d >= 0
+    if inside.all():
+        return points
+    following = np.concatenate((np.arange(1, d.size), [0]))
+    d_next = d[following]
+    points_next = points[following]
+    crosses = inside != (d_next >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = np.where(crosses, d / (d - d_next), 0.0)
+    crossing = points + fraction[:, None] * (points_next - points)
+    candidates = np.stack([points, crossing], axis=1)
+    keep = np.stack([inside, crosses], axis=1)
+    return candidates[keep]
+
+
+def fast_clip_polygon_to_box(points, lower, upper):
+    """:func:`clip_polygon_to_box` of an ``(M, 2)`` float array.
+
+    Args:
+        points: ``(M, 2)`` float vertices.
+        lower, upper: ``(2,)`` corners of the box.
+
+    Returns:
+        ``(K, 2)`` vertices of the clipped polygon (``K`` may be 0).
+    """
+    for axis in range(2):
+        for sign, bound in ((1.0, lower[axis]), (-1.0, upper[axis])):
+            if points.shape[0] == 0:
+                return points
+            d = points[:, axis] - bound if sign > 0 else bound - points[:, axis]
+            points = _fast_clip(points, d)
     return points

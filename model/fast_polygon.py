@@ -1,0 +1,269 @@
+"""Float fast paths of the polygon state, level mapping and point flow.
+
+The image pipeline (vision/) calls these once a frame on float data. Each
+is the float form of a scalar-generic function of ``model/``, without its
+type dispatch and per-call validation, and is tested equal to it
+(tests/test_extractor_fast_paths.py):
+
+- :func:`fast_signed_area`, :func:`fast_area_centroid`,
+  :func:`fast_polygon_state`: ``model.polygon``'s ``signed_area``,
+  ``area_centroid`` and ``polygon_state`` (the same numpy arithmetic, so
+  the same bits; the same ``ValueError`` for a degenerate polygon, raised
+  by the generic function itself);
+- :func:`level_rotation`, :func:`fast_camera_to_level_points`:
+  ``model.frames.camera_to_level_points`` with ``R_VC`` in closed form;
+- :func:`fast_point_flow`: ``model.interaction.stacked_interaction_matrix(s,
+  Z) @ nu``, the rows written out;
+- :func:`fast_vertex_motion_map`: ``model.clipped_region.vertex_motion_map``
+  for kinds and tangents a trusted caller built (integer codes, finite).
+
+A value the fast path does not take as is (a coordinate that is not finite
+or beyond ``MAX_NORMALIZED_COORDINATE``, a possibly degenerate polygon) is
+handed to the generic function, which raises its error.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from model._validation import MAX_NORMALIZED_COORDINATE, check_fast_depth
+from model.clipped_region import MIN_CROSSING_SINE, vertex_motion_map
+from model.frames import camera_to_level_points
+from model.polygon import (
+    TAN_DENOMINATOR_TOLERANCE,
+    _area_tolerance,
+    _crossing_edges,
+    area_centroid,
+    polygon_state,
+    signed_area,
+)
+
+__all__ = [
+    "fast_signed_area",
+    "fast_area_centroid",
+    "fast_polygon_state",
+    "level_rotation",
+    "fast_camera_to_level_points",
+    "fast_point_flow",
+    "fast_vertex_motion_map",
+]
+
+# VertexKind codes as ints (model.clipped_region.VertexKind).
+_ARC_ROW, _EDGE_X, _EDGE_Y, _CORNER, _ARC_COLUMN = 1, 2, 3, 4, 5
+
+
+def _plain(s) -> bool:
+    """True for finite coordinates within ``MAX_NORMALIZED_COORDINATE``
+    (NaN fails the comparison)."""
+    return bool(np.abs(s).max() <= MAX_NORMALIZED_COORDINATE)
+
+
+def _cross_terms(s):
+    """``model.polygon._cross_terms`` without ``np.roll``."""
+    x, y = s[:, 0], s[:, 1]
+    x_next = np.concatenate((x[1:], x[:1]))
+    y_next = np.concatenate((y[1:], y[:1]))
+    return x * y_next - x_next * y, x_next, y_next
+
+
+def fast_signed_area(s) -> float:
+    """``model.polygon.signed_area`` of an ``(N, 2)`` float array, N >= 3."""
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+        return float(signed_area(s))
+    d, _, _ = _cross_terms(s)
+    return float(0.5 * np.sum(d))
+
+
+def fast_area_centroid(s):
+    """``model.polygon.area_centroid`` of an ``(N, 2)`` float array.
+
+    Raises:
+        ValueError: as the generic function, for a degenerate polygon.
+    """
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+        return area_centroid(s)
+    d, x_next, y_next = _cross_terms(s)
+    A = 0.5 * np.sum(d)
+    if not abs(A) > _area_tolerance(s):
+        return area_centroid(s)  # raises
+    return np.array(
+        [
+            np.sum((s[:, 0] + x_next) * d) / (6.0 * A),
+            np.sum((s[:, 1] + y_next) * d) / (6.0 * A),
+        ]
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _edge_pairs(N: int):
+    """Index arrays of the orientation tests of ``_crossing_edges``: the
+    four ``(a, b, c)`` triples of each pair of non-adjacent edges."""
+    i, j = np.triu_indices(N, k=2)
+    keep = ~((i == 0) & (j == N - 1))
+    i, j = i[keep], j[keep]
+    i1, j1 = (i + 1) % N, (j + 1) % N
+    a = np.concatenate([j, j, i, i])
+    b = np.concatenate([j1, j1, i1, i1])
+    c = np.concatenate([i, i1, j, j1])
+    for array in (a, b, c):
+        array.flags.writeable = False
+    return a, b, c, i.size
+
+
+def _is_clearly_simple(s) -> bool:
+    """True when ``_crossing_edges(s)`` is None without a collinear case:
+    no adjacent edges parallel, no orientation test zero and no pair of
+    edges that cross. False means: ask ``_crossing_edges``."""
+    N = s.shape[0]
+    u = np.concatenate((s[1:], s[:1])) - s
+    v = np.concatenate((u[1:], u[:1]))
+    if not np.all(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0] != 0):
+        return False
+    a, b, c, pairs = _edge_pairs(N)
+    if pairs == 0:
+        return True
+    A, B, C = s[a], s[b], s[c]
+    d = (B[:, 0] - A[:, 0]) * (C[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (
+        C[:, 0] - A[:, 0]
+    )
+    if not np.all(d != 0):
+        return False
+    d = np.sign(d).reshape(4, pairs)
+    return not np.any((d[0] * d[1] < 0) & (d[2] * d[3] < 0))
+
+
+def fast_polygon_state(s):
+    """``model.polygon.polygon_state`` of an ``(N, 2)`` float array.
+
+    Raises:
+        ValueError: as the generic function (a degenerate or
+            self-intersecting polygon, a singular angle).
+    """
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+        return polygon_state(s)
+    N = s.shape[0]
+    mean = np.sum(s, axis=0) / N
+    d, _, _ = _cross_terms(s)
+    A = 0.5 * np.sum(d)
+    if not abs(A) > _area_tolerance(s):
+        return polygon_state(s)  # raises
+    if not _is_clearly_simple(s) and _crossing_edges(s) is not None:
+        return polygon_state(s)  # raises
+    E1 = s[0, 0] + s[1, 0] - 2.0 * mean[0]
+    E2 = s[0, 1] + s[1, 1] - 2.0 * mean[1]
+    if not abs(E1) > TAN_DENOMINATOR_TOLERANCE:
+        return polygon_state(s)  # raises
+    return np.array([mean[0], mean[1], np.log(abs(A)), E2 / E1])
+
+
+def level_rotation(roll: float, pitch: float) -> np.ndarray:
+    """``R_VC = R_BC^T Ry(pitch) Rx(roll) R_BC`` (model/frames.py), the
+    rotation of :func:`model.frames.camera_to_level_points`, as a float
+    ``(3, 3)`` array in closed form.
+
+    ``R_BC`` is a signed permutation, so ``R_VC`` is ``R_HB`` with rows and
+    columns swapped and signs flipped: ``R_VC[i, j] = s_i s_j R_HB[p_i,
+    p_j]`` with ``p = (1, 0, 2)``, ``s = (-1, -1, -1)``.
+    """
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    # R_HB = Ry(pitch) Rx(roll) = [[cp, sp sr, sp cr], [0, cr, -sr],
+    # [-sp, cp sr, cp cr]].
+    return np.array(
+        [
+            [cr, 0.0, -sr],
+            [sp * sr, cp, sp * cr],
+            [cp * sr, -sp, cp * cr],
+        ]
+    )
+
+
+def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
+    """``model.frames.camera_to_level_points`` of ``(K, 2)`` float points.
+
+    Raises:
+        ValueError: as the generic function, if ``min_depth`` is given and
+            a ray is not in front of V by more than it.
+    """
+    R = level_rotation(roll, pitch)
+    x, y = s_C[:, 0], s_C[:, 1]
+    depth = x * R[2, 0] + y * R[2, 1] + R[2, 2]
+    if min_depth is not None and not np.min(depth, initial=np.inf) > min_depth:
+        return camera_to_level_points(s_C, roll, pitch, min_depth)  # raises
+    out = np.empty_like(s_C, dtype=float)
+    out[:, 0] = (x * R[0, 0] + y * R[0, 1] + R[0, 2]) / depth
+    out[:, 1] = (x * R[1, 0] + y * R[1, 1] + R[1, 2]) / depth
+    return out
+
+
+def fast_point_flow(s, Z: float, nu) -> np.ndarray:
+    """``(stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)``: the image
+    velocities ``(N, 2)`` of float points ``s`` at depth ``Z`` under the
+    twist ``nu`` [1/s] (model/interaction.py's rows)."""
+    check_fast_depth(Z)
+    vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
+    x, y = s[:, 0], s[:, 1]
+    inverse_Z = 1.0 / Z
+    xy = x * y
+    out = np.empty((s.shape[0], 2))
+    out[:, 0] = (
+        -vx * inverse_Z + x * (vz * inverse_Z) + xy * wx - (1.0 + x * x) * wy + y * wz
+    )
+    out[:, 1] = (
+        -vy * inverse_Z + y * (vz * inverse_Z) + (1.0 + y * y) * wx - xy * wy - x * wz
+    )
+    return out
+
+
+def _capped(component: float) -> float:
+    if abs(component) >= MIN_CROSSING_SINE:
+        return component
+    return math.copysign(MIN_CROSSING_SINE, component)
+
+
+def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
+    """``model.clipped_region.vertex_motion_map`` for ``(N,)`` integer
+    kinds and ``(N, 2)`` finite float tangents (not checked; any other
+    input goes to the generic function)."""
+    if not (
+        isinstance(kinds, np.ndarray)
+        and kinds.dtype.kind == "i"
+        and isinstance(tangents, np.ndarray)
+        and tangents.shape == (kinds.size, 2)
+    ):
+        return vertex_motion_map(kinds, tangents)
+    N = kinds.size
+    codes = kinds.tolist()
+    K = np.zeros((2 * N, 2 * N))
+    diagonal = np.arange(2 * N)
+    moving = np.repeat(kinds != _CORNER, 2)
+    K[diagonal[moving], diagonal[moving]] = 1.0
+    crossings = []
+    for i, kind in enumerate(codes):
+        if kind == _EDGE_X or kind == _EDGE_Y:
+            axis = 1 if kind == _EDGE_X else 0
+            K[2 * i : 2 * i + 2, 2 * i + axis] -= tangents[i] / _capped(
+                float(tangents[i, axis])
+            )
+            crossings.append(i)
+    if not crossings:
+        return K
+    for k, kind in enumerate(codes):
+        if kind != _ARC_ROW and kind != _ARC_COLUMN:
+            continue
+        axis = 1 if kind == _ARC_ROW else 0
+        before = max((c for c in crossings if c < k), default=crossings[-1])
+        after = min((c for c in crossings if c > k), default=crossings[0])
+        span = (after - before) % N or N
+        f = ((k - before) % N) / span
+        slide = tangents[k] / _capped(float(tangents[k, axis]))
+        K[2 * k : 2 * k + 2, 2 * k + axis] -= slide
+        for c, weight in ((before, 1.0 - f), (after, f)):
+            K[2 * k : 2 * k + 2] += weight * np.outer(slide, K[2 * c + axis])
+    return K
