@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from model._validation import require
-from model.interaction import stacked_interaction_matrix
+from model.fast_polygon import fast_point_flow
 
 __all__ = [
     "image_flow",
@@ -50,11 +50,11 @@ def image_flow(s, Z, nu):
         nu: ``(6,)`` camera twist ``[vx, vy, vz, wx, wy, wz]`` [m/s, rad/s].
 
     Returns:
-        ``(N, 2)`` image velocities of the points [1/s].
+        ``(N, 2)`` image velocities of the points [1/s]: ``(L nu).reshape(-1,
+        2)`` with ``L = model.interaction.stacked_interaction_matrix(s, Z)``,
+        by its float fast path ``model.fast_polygon.fast_point_flow``.
     """
-    return (stacked_interaction_matrix(s, Z) @ np.asarray(nu, dtype=float)).reshape(
-        -1, 2
-    )
+    return fast_point_flow(np.asarray(s, dtype=float), Z, nu)
 
 
 def raw_target_motion(
@@ -121,9 +121,15 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
     """The ``(2N,)`` per-vertex ``ds/dt``: the uniform material velocity of
     the contour that moves the centroid at ``centroid_velocity``, in the
     least-squares sense (a direction that does not move the centroid, such
-    as along a coast the window cuts, gets none)."""
+    as along a coast the window cuts, gets none).
+
+    Without a motion map ``M`` is the identity and the velocity is the
+    centroid's (the least-squares solution, without the solver)."""
+    velocity = np.asarray(centroid_velocity, float)
+    if motion_map is None:
+        return np.tile(velocity, num_vertices)
     M = centroid_response(motion_map, num_vertices)
-    m = np.linalg.lstsq(M, np.asarray(centroid_velocity, float), rcond=0.1)[0]
+    m = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
     return np.tile(m, num_vertices)
 
 
@@ -245,6 +251,40 @@ class TargetMotionConfig:
             )
 
 
+_EYE2 = np.eye(2)
+_EYE2.flags.writeable = False
+
+
+def _transition(dt: float, decay: float, config: TargetMotionConfig):
+    """The filter's ``(6, 6)`` transition ``F`` and process noise ``Q``
+    over ``dt`` (see :class:`FilteredTargetMotion`), entry by entry."""
+    F = np.eye(6)
+    Q = np.zeros((6, 6))
+    q = config.acceleration_noise
+    for axis in range(2):
+        p, d, r = axis, 2 + axis, 4 + axis
+        F[p, d] = dt
+        F[p, r] = 0.5 * dt * dt
+        F[d, d] = decay
+        F[d, r] = dt * decay
+        F[r, r] = decay
+        Q[p, p] = config.model_noise * dt
+        Q[d, d] = q * dt**3 / 3.0
+        Q[d, r] = Q[r, d] = q * dt**2 / 2.0
+        Q[r, r] = q * dt
+    return F, Q
+
+
+def _solve2(S, B):
+    """``np.linalg.solve(S, B)`` for a ``(2, 2)`` ``S``: Cramer's rule, or
+    the solver when ``S`` is near singular."""
+    a, b, c, d = S[0, 0], S[0, 1], S[1, 0], S[1, 1]
+    det = a * d - b * c
+    if not abs(det) > 1e-12 * (abs(a * d) + abs(b * c)):
+        return np.linalg.solve(S, B)
+    return np.stack([d * B[0] - b * B[1], a * B[1] - c * B[0]]) / det
+
+
 class FilteredTargetMotion:
     """A Kalman filter of the target's own image motion.
 
@@ -332,24 +372,13 @@ class FilteredTargetMotion:
                 flow = np.asarray(previous[3]) @ flow
             c = flow.reshape(N, 2).mean(axis=0)
         decay = math.exp(-dt / config.correlation_time)
-        F = np.eye(6)
-        F[:2, 2:4] = dt * np.eye(2)
-        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
-        F[2:4, 2:4] *= decay
-        F[2:4, 4:6] = dt * decay * np.eye(2)
-        F[4:6, 4:6] *= decay
-        q = config.acceleration_noise
-        Q = np.zeros((6, 6))
-        Q[:2, :2] = config.model_noise * dt * np.eye(2)
-        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
-        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
-        Q[4:6, 4:6] = q * dt * np.eye(2)
+        F, Q = _transition(dt, decay, config)
         x = F @ self._x
         x[:2] += dt * c
         P = F @ self._P @ F.T + Q
         # Measurement of the vertex mean.
-        S = P[:2, :2] + config.position_noise**2 * np.eye(2)
-        gain = np.linalg.solve(S, P[:2, :]).T
+        S = P[:2, :2] + config.position_noise**2 * _EYE2
+        gain = _solve2(S, P[:2, :]).T
         x = x + gain @ (mean - x[:2])
         P = P - gain @ P[:2, :]
         self._x, self._P = x, 0.5 * (P + P.T)

@@ -62,17 +62,15 @@ def _line_samples(polyline, cumulative, count, axis):
     coordinate ``axis`` equally spaced between its ends' (exclusive)."""
     start, end = polyline[0, axis], polyline[-1, axis]
     values = polyline[:, axis]
-    arcs = []
-    for f in np.arange(1, count + 1) / (count + 1):
-        target = start + f * (end - start)
-        past = (values - target) * np.sign(end - start) >= 0
-        i = int(np.argmax(past))
-        if i == 0:
-            arcs.append(cumulative[-1] * f)
-            continue
-        w = (target - values[i - 1]) / (values[i] - values[i - 1])
-        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
-    return np.array(arcs)
+    f = np.arange(1, count + 1) / (count + 1)
+    target = start + f * (end - start)
+    past = (values[None, :] - target[:, None]) * np.sign(end - start) >= 0
+    i = np.argmax(past, axis=1)
+    previous = np.maximum(i - 1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = (target - values[previous]) / (values[i] - values[previous])
+    arcs = cumulative[previous] + w * (cumulative[i] - cumulative[previous])
+    return np.where(i == 0, cumulative[-1] * f, arcs)
 
 
 def _tangents(polyline, cumulative, arcs, half_width):
@@ -80,7 +78,8 @@ def _tangents(polyline, cumulative, arcs, half_width):
     length = cumulative[-1]
     lower = np.clip(arcs - half_width, 0.0, length)
     upper = np.clip(arcs + half_width, 0.0, length)
-    d = _at(polyline, cumulative, upper) - _at(polyline, cumulative, lower)
+    ends = _at(polyline, cumulative, np.concatenate([upper, lower]))
+    d = ends[: arcs.size] - ends[arcs.size :]
     return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
 
 
@@ -118,7 +117,9 @@ def window_polygon(
     on_edge = np.any(lines, axis=1)
     # A segment runs along the window if both its ends are on one edge line;
     # every other segment is the contour's.
-    along = np.any(lines & np.roll(lines, -1, axis=0), axis=1)
+    K = points.shape[0]
+    following = np.concatenate((np.arange(1, K), [0]))
+    along = np.any(lines & lines[following], axis=1)
     if not np.any(on_edge) or np.all(along):
         return None
     # Start the walk where a contour arc begins, so that no arc wraps.
@@ -126,25 +127,22 @@ def window_polygon(
     if not np.any(begins):
         return None
     start = int(np.flatnonzero(begins)[0])
-    points, lines, on_edge, along = (
-        np.roll(a, -start, axis=0) for a in (points, lines, on_edge, along)
-    )
-    K = points.shape[0]
+    order = (np.arange(K) + start) % K
+    points, lines, on_edge, along = (a[order] for a in (points, lines, on_edge, along))
     on_x = lines[:, 0] | lines[:, 1]
     corner = on_x & (lines[:, 2] | lines[:, 3])
-    crossing = on_edge & ~corner & (~along | ~np.roll(along, 1))
-    # Each arc runs along contour segments from an edge point to the next.
-    arcs = []
-    i = 0
-    while i < K:
-        if on_edge[i] and not along[i]:
-            j = i + 1
-            while j < K and not on_edge[j]:
-                j += 1
-            arcs.append((i, j % K))
-            i = j
-        else:
-            i += 1
+    crossing = on_edge & ~corner & (~along | ~along[(np.arange(K) - 1) % K])
+    # Each arc runs along contour segments from where it begins (an edge
+    # point not followed along the window) to the next edge point.
+    edge_points = np.flatnonzero(on_edge)
+    arc_starts = np.flatnonzero(on_edge & ~along)
+    next_edge = np.searchsorted(edge_points, arc_starts, side="right")
+    arc_ends = np.where(
+        next_edge < edge_points.size,
+        edge_points[np.minimum(next_edge, edge_points.size - 1)],
+        0,
+    )
+    arcs = list(zip(arc_starts.tolist(), arc_ends.tolist(), strict=True))
     budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
     if budget < 0 or not arcs:
         return None
@@ -163,42 +161,43 @@ def window_polygon(
     main = int(np.argmax(lengths))
     vertices, kinds, tangents = [], [], []
     reference = 0
-    for i in range(K):
-        if corner[i]:
+    is_corner, is_on_x = corner.tolist(), on_x.tolist()
+    for i in np.flatnonzero(corner | crossing).tolist():
+        if is_corner[i]:
             vertices.append(points[i])
             kinds.append(VertexKind.CORNER)
             tangents.append(np.zeros(2))
-        elif crossing[i]:
-            kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
-            if i in ends and i in starts:
-                return None  # the contour touches the window at one point
-            if i in starts:
-                n = starts[i]
-                line, cumulative = polylines[n]
-                chord = np.abs(line[-1] - line[0])
-                axis, sample_kind = (
-                    (1, VertexKind.ARC_ROW)
-                    if chord[1] >= chord[0]
-                    else (0, VertexKind.ARC_COLUMN)
-                )
-                arcs_at = np.concatenate(
-                    [[0.0], _line_samples(line, cumulative, counts[n], axis)]
-                )
-                t = _tangents(line, cumulative, arcs_at, tangent_length)
-                if n == main:
-                    reference = len(vertices) + 1
-                vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
-                kinds.extend([kind] + [sample_kind] * counts[n])
-                tangents.extend(t)
-            else:
-                line, cumulative = polylines[ends[i]]
-                end = np.array([cumulative[-1]])
-                vertices.append(points[i])
-                kinds.append(kind)
-                tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
+            continue
+        kind = VertexKind.EDGE_Y if is_on_x[i] else VertexKind.EDGE_X
+        if i in ends and i in starts:
+            return None  # the contour touches the window at one point
+        if i in starts:
+            n = starts[i]
+            line, cumulative = polylines[n]
+            chord = np.abs(line[-1] - line[0])
+            axis, sample_kind = (
+                (1, VertexKind.ARC_ROW)
+                if chord[1] >= chord[0]
+                else (0, VertexKind.ARC_COLUMN)
+            )
+            arcs_at = np.concatenate(
+                [[0.0], _line_samples(line, cumulative, counts[n], axis)]
+            )
+            t = _tangents(line, cumulative, arcs_at, tangent_length)
+            if n == main:
+                reference = len(vertices) + 1
+            vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
+            kinds.extend([kind] + [sample_kind] * counts[n])
+            tangents.extend(t)
+        else:
+            line, cumulative = polylines[ends[i]]
+            end = np.array([cumulative[-1]])
+            vertices.append(points[i])
+            kinds.append(kind)
+            tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
     if len(vertices) != num_vertices:
         return None
-    order = np.roll(np.arange(num_vertices), -reference)
+    order = (np.arange(num_vertices) + reference) % num_vertices
     return WindowPolygon(
         np.array(vertices)[order],
         np.array(kinds, dtype=int)[order],

@@ -1,0 +1,183 @@
+"""The window polygon before its vectorisation: the slow path that
+vision/window_polygon.py is tested equal to (tests/test_extractor_fast_paths.py).
+"""
+
+import dataclasses
+
+import numpy as np
+
+from model.clipped_region import VertexKind
+
+__all__ = ["reference_window_polygon"]
+
+# A clipped vertex within this distance of a window edge is on it
+# [normalized].
+_ON_EDGE = 1e-9
+
+
+@dataclasses.dataclass
+class WindowPolygon:
+    """A window-cut region's polygon and what each vertex is."""
+
+    vertices: np.ndarray  # (N, 2) normalized, positive signed area
+    kinds: np.ndarray  # (N,) VertexKind codes
+    tangents: np.ndarray  # (N, 2) unit contour tangents (ARC_*, EDGE_*), else 0
+
+
+def _at(polyline, cumulative, arcs):
+    return np.stack(
+        [
+            np.interp(arcs, cumulative, polyline[:, 0]),
+            np.interp(arcs, cumulative, polyline[:, 1]),
+        ],
+        axis=-1,
+    )
+
+
+def _line_samples(polyline, cumulative, count, axis):
+    """Arc lengths where the polyline first reaches ``count`` values of its
+    coordinate ``axis`` equally spaced between its ends' (exclusive)."""
+    start, end = polyline[0, axis], polyline[-1, axis]
+    values = polyline[:, axis]
+    arcs = []
+    for f in np.arange(1, count + 1) / (count + 1):
+        target = start + f * (end - start)
+        past = (values - target) * np.sign(end - start) >= 0
+        i = int(np.argmax(past))
+        if i == 0:
+            arcs.append(cumulative[-1] * f)
+            continue
+        w = (target - values[i - 1]) / (values[i] - values[i - 1])
+        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
+    return np.array(arcs)
+
+
+def _tangents(polyline, cumulative, arcs, half_width):
+    """Unit secant directions over ``[arc - h, arc + h]`` (clamped)."""
+    length = cumulative[-1]
+    lower = np.clip(arcs - half_width, 0.0, length)
+    upper = np.clip(arcs + half_width, 0.0, length)
+    d = _at(polyline, cumulative, upper) - _at(polyline, cumulative, lower)
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+
+
+def reference_window_polygon(
+    clipped, lower, upper, num_vertices: int, tangent_length: float = 0.05
+):
+    """Builds the :class:`WindowPolygon` of a region clipped to a window.
+
+    Args:
+        clipped: ``(K, 2)`` the region's outline clipped to the window
+            (``model.clipping.clip_polygon_to_box``), positive signed area.
+        lower, upper: the window's corners ``(x_min, y_min)`` and
+            ``(x_max, y_max)`` [normalized].
+        num_vertices: ``N``.
+        tangent_length: the arc length on each side over which a tangent
+            is measured [normalized].
+
+    Returns:
+        The polygon, or None when the window does not cut the region (no
+        crossing), the region covers it, or it has more corners and
+        crossings than ``N`` vertices.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    points = np.asarray(clipped, dtype=float)
+    # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
+    lines = np.stack(
+        [
+            np.abs(points[:, 0] - lower[0]) < _ON_EDGE,
+            np.abs(points[:, 0] - upper[0]) < _ON_EDGE,
+            np.abs(points[:, 1] - lower[1]) < _ON_EDGE,
+            np.abs(points[:, 1] - upper[1]) < _ON_EDGE,
+        ],
+        axis=1,
+    )
+    on_edge = np.any(lines, axis=1)
+    # A segment runs along the window if both its ends are on one edge line;
+    # every other segment is the contour's.
+    along = np.any(lines & np.roll(lines, -1, axis=0), axis=1)
+    if not np.any(on_edge) or np.all(along):
+        return None
+    # Start the walk where a contour arc begins, so that no arc wraps.
+    begins = on_edge & ~along
+    if not np.any(begins):
+        return None
+    start = int(np.flatnonzero(begins)[0])
+    points, lines, on_edge, along = (
+        np.roll(a, -start, axis=0) for a in (points, lines, on_edge, along)
+    )
+    K = points.shape[0]
+    on_x = lines[:, 0] | lines[:, 1]
+    corner = on_x & (lines[:, 2] | lines[:, 3])
+    crossing = on_edge & ~corner & (~along | ~np.roll(along, 1))
+    # Each arc runs along contour segments from an edge point to the next.
+    arcs = []
+    i = 0
+    while i < K:
+        if on_edge[i] and not along[i]:
+            j = i + 1
+            while j < K and not on_edge[j]:
+                j += 1
+            arcs.append((i, j % K))
+            i = j
+        else:
+            i += 1
+    budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
+    if budget < 0 or not arcs:
+        return None
+    polylines = []
+    for a, b in arcs:
+        line = points[np.arange(a, a + (b - a) % K + 1) % K]
+        segments = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
+    lengths = np.array([cumulative[-1] for _, cumulative in polylines])
+    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
+    counts = np.floor(share).astype(int)
+    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
+        counts[n] += 1
+    starts = {a: n for n, (a, _) in enumerate(arcs)}
+    ends = {b: n for n, (_, b) in enumerate(arcs)}
+    main = int(np.argmax(lengths))
+    vertices, kinds, tangents = [], [], []
+    reference = 0
+    for i in range(K):
+        if corner[i]:
+            vertices.append(points[i])
+            kinds.append(VertexKind.CORNER)
+            tangents.append(np.zeros(2))
+        elif crossing[i]:
+            kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
+            if i in ends and i in starts:
+                return None  # the contour touches the window at one point
+            if i in starts:
+                n = starts[i]
+                line, cumulative = polylines[n]
+                chord = np.abs(line[-1] - line[0])
+                axis, sample_kind = (
+                    (1, VertexKind.ARC_ROW)
+                    if chord[1] >= chord[0]
+                    else (0, VertexKind.ARC_COLUMN)
+                )
+                arcs_at = np.concatenate(
+                    [[0.0], _line_samples(line, cumulative, counts[n], axis)]
+                )
+                t = _tangents(line, cumulative, arcs_at, tangent_length)
+                if n == main:
+                    reference = len(vertices) + 1
+                vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
+                kinds.extend([kind] + [sample_kind] * counts[n])
+                tangents.extend(t)
+            else:
+                line, cumulative = polylines[ends[i]]
+                end = np.array([cumulative[-1]])
+                vertices.append(points[i])
+                kinds.append(kind)
+                tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
+    if len(vertices) != num_vertices:
+        return None
+    order = np.roll(np.arange(num_vertices), -reference)
+    return WindowPolygon(
+        np.array(vertices)[order],
+        np.array(kinds, dtype=int)[order],
+        np.array(tangents)[order],
+    )
