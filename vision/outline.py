@@ -7,15 +7,16 @@ the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
 |n_y|)`` mask pixels (a miter offset), which removes that bias.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
-with its arc lengths, area and area centroid (model/polygon.py).
+with its arc lengths, area and area centroid (model/polygon.py's, by their
+float fast paths in model/fast_polygon.py).
 """
 
 import cv2
 import numpy as np
 
-from model.polygon import area_centroid, signed_area
+from model.fast_polygon import fast_area_centroid, fast_signed_area
 
-__all__ = ["Outline", "region_outline"]
+__all__ = ["Outline", "contour_outline", "largest_contour", "region_outline"]
 
 
 class Outline:
@@ -32,7 +33,7 @@ class Outline:
 
     def __init__(self, points):
         points = np.asarray(points, dtype=float)
-        area = float(signed_area(points))
+        area = fast_signed_area(points)
         if area < 0:
             points = np.concatenate([points[:1], points[:0:-1]])
             area = -area
@@ -44,7 +45,7 @@ class Outline:
         )
         self.perimeter = float(self.cumulative[-1])
         self.area = area
-        self.centroid = area_centroid(points)
+        self.centroid = fast_area_centroid(points)
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
@@ -58,28 +59,34 @@ class Outline:
         )
 
 
-def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
-    """The largest region's outline, corrected to its true edge.
+def largest_contour(mask):
+    """The mask's largest outer contour (``cv2.findContours``,
+    ``RETR_EXTERNAL``, by ``cv2.contourArea``), or None for none.
 
     Args:
         mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
-        downsample: the mask's resolution divisor: outline points are
-            returned in pixels of the full image.
-        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
-            the pixel staircase so that arc lengths are those of the edge
-            (0 for none) [mask px].
 
     Returns:
-        ``None`` if no region of 3 vertices or more is found, else
-        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
-        with positive signed area, and whether the region touches the
-        image border.
+        The ``(K, 1, 2)`` int32 contour in mask pixels, or None.
     """
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
-    contour = max(contours, key=cv2.contourArea)
-    height, width = mask.shape
+    return max(contours, key=cv2.contourArea)
+
+
+def contour_outline(contour, shape, downsample: int = 1, approximation: float = 1.0):
+    """A contour's outline, corrected to the region's true edge.
+
+    Args:
+        contour: ``(K, 1, 2)`` int32 contour of :func:`largest_contour`.
+        shape: ``(h, w)`` of the mask it was found in.
+        downsample, approximation: as :func:`region_outline`.
+
+    Returns:
+        As :func:`region_outline`.
+    """
+    height, width = shape
     raw = contour[:, 0, :]
     touches = bool(
         raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
@@ -101,3 +108,28 @@ def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
     denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
     points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
     return points * downsample, touches
+
+
+def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
+    """The largest region's outline, corrected to its true edge.
+
+    :func:`largest_contour` then :func:`contour_outline`.
+
+    Args:
+        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
+        downsample: the mask's resolution divisor: outline points are
+            returned in pixels of the full image.
+        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
+            the pixel staircase so that arc lengths are those of the edge
+            (0 for none) [mask px].
+
+    Returns:
+        ``None`` if no region of 3 vertices or more is found, else
+        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
+        with positive signed area, and whether the region touches the
+        image border.
+    """
+    contour = largest_contour(mask)
+    if contour is None:
+        return None
+    return contour_outline(contour, mask.shape, downsample, approximation)

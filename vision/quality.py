@@ -21,12 +21,14 @@ import dataclasses
 
 import cv2
 
+from vision.outline import largest_contour
 from vision.segmentation import SegmentationConfig, segment_region
 
 __all__ = [
     "MIN_REGION_WIDTH",
     "MAX_CLUTTER",
     "RegionQuality",
+    "contour_quality",
     "region_quality",
 ]
 
@@ -89,10 +91,22 @@ def region_quality(image, segmentation: SegmentationConfig) -> RegionQuality:
         The :class:`RegionQuality`; all zero for an empty mask.
     """
     mask = segment_region(image, segmentation)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
+    return contour_quality(largest_contour(mask), cv2.countNonZero(mask))
+
+
+def contour_quality(contour, mask_pixels: int) -> RegionQuality:
+    """:func:`region_quality` of a mask whose largest contour
+    (``vision.outline.largest_contour``) and nonzero count are known.
+
+    Args:
+        contour: the mask's largest outer contour, or None for none.
+        mask_pixels: the mask's nonzero pixels.
+
+    Returns:
+        The :class:`RegionQuality`; all zero without a contour.
+    """
+    if contour is None:
         return RegionQuality(width=0.0, region_pixels=0.0, mask_pixels=0)
-    contour = max(contours, key=cv2.contourArea)
     (_, _), (side_a, side_b), _ = cv2.minAreaRect(contour)
     region_pixels = (
         cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, closed=True) + 1.0
@@ -100,5 +114,5 @@ def region_quality(image, segmentation: SegmentationConfig) -> RegionQuality:
     return RegionQuality(
         width=float(min(side_a, side_b)) + 1.0,
         region_pixels=float(region_pixels),
-        mask_pixels=int(cv2.countNonZero(mask)),
+        mask_pixels=int(mask_pixels),
     )

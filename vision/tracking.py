@@ -3,7 +3,9 @@
 Pipeline (:class:`ContourFeatureTracker`, one call a frame, memory between
 frames):
 
-1. **Segment** (vision/segmentation.py) at ``1/downsample`` resolution.
+1. **Segment** (vision/segmentation.py) at ``1/downsample`` resolution,
+   in a region of interest around the last region when it holds
+   (vision/frame_outline.py, ``region_of_interest``), else the whole image.
 2. **Outline** (vision/outline.py): the largest outer contour, corrected to
    the region's true edge. Status: ``LOST`` when nothing is found, the
    region is smaller than ``min_region_area`` or covers more than
@@ -55,32 +57,26 @@ centred in the image stands in. Nothing non-finite is ever returned.
 import dataclasses
 import math
 
-import cv2
 import numpy as np
 
 from model._validation import require
 from model.camera import CameraIntrinsics
-from model.clipped_region import VertexKind, vertex_motion_map
-from model.clipping import clip_polygon_to_box
-from model.frames import camera_to_level_points
-from model.polygon import angle_terms, polygon_state
+from model.clipped_region import VertexKind
+from model.fast_polygon import fast_polygon_state, fast_vertex_motion_map
+from model.polygon import polygon_state
 from model.status import FeatureStatus
-from vision.outline import Outline, region_outline
-from vision.quality import region_quality
+from vision.frame_outline import FrameOutliner
+from vision.outline import Outline
 from vision.resampling import (
     nearest_outline_point,
     polygon_from_outline,
     regular_polygon,
 )
-from vision.segmentation import SegmentationConfig, as_rgb_image, segment_region
+from vision.segmentation import SegmentationConfig, as_rgb_image
 from vision.target_motion import TargetMotionConfig, image_flow, make_target_motion
 from vision.window_polygon import window_polygon
 
 __all__ = ["ExtractorConfig", "FeatureFrame", "ContourFeatureTracker"]
-
-# A ray of C whose depth along V's optical axis is not above this (at unit
-# depth in C) is not in front of the level camera: the frame is degenerate.
-_MIN_LEVEL_RAY_DEPTH = 1e-3
 
 
 @dataclasses.dataclass
@@ -116,6 +112,9 @@ class ExtractorConfig:
     # resample the clipped outline as a whole, every vertex taken for a
     # material point (the paper's model).
     window_polygon: bool = True
+    # Segment around the last region first, the whole image as a fallback
+    # (vision/frame_outline.py).
+    region_of_interest: bool = True
     # The estimate of the target's own motion (vision/target_motion.py).
     target_motion: TargetMotionConfig = dataclasses.field(
         default_factory=TargetMotionConfig
@@ -166,13 +165,9 @@ class ExtractorConfig:
             type(self.target_motion).__name__,
             "a TargetMotionConfig",
         )
-        require(
-            isinstance(self.window_polygon, bool),
-            owner,
-            "window_polygon",
-            self.window_polygon,
-            "true or false",
-        )
+        for name in ("window_polygon", "region_of_interest"):
+            value = getattr(self, name)
+            require(isinstance(value, bool), owner, name, value, "true or false")
         for name, (ok, what) in checks.items():
             value = getattr(self, name)
             require(math.isfinite(value) and ok, owner, name, value, what)
@@ -208,7 +203,7 @@ class FeatureFrame:
         when every vertex is a material point."""
         if not np.any(self.vertex_kinds != VertexKind.MATERIAL):
             return None
-        return vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
+        return fast_vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
 
 def _as_twist(camera_twist):
@@ -245,12 +240,21 @@ class ContourFeatureTracker:
         self._motion = make_target_motion(
             self.config.num_vertices, self.config.target_motion
         )
+        self._outliner = FrameOutliner(
+            self.config.segmentation,
+            self.intrinsics,
+            self._window,
+            self.config.min_region_area,
+            self.config.max_coverage,
+            self.config.region_of_interest,
+        )
         self.reset()
 
     def reset(self):
         """Forgets every frame: back to the placeholder polygon, lost."""
         vertices = regular_polygon(self.config.num_vertices)
         self._motion.reset()
+        self._outliner.reset()
         self.last = FeatureFrame(
             status=FeatureStatus.LOST,
             vertices=vertices,
@@ -312,12 +316,7 @@ class ContourFeatureTracker:
         depth = self.last.depth
         if math.isfinite(altitude):
             depth = max(float(altitude), self.config.min_depth)
-        status, outline, cut = self._outline(image, roll, pitch)
-        if (
-            status.has_features
-            and region_quality(image, self.config.segmentation).problem()
-        ):
-            status = FeatureStatus.LOST
+        status, outline, cut = self._outliner.find(image, roll, pitch)
         reanchored = False
         kinds = tangents = None
         if status.has_features:
@@ -354,76 +353,6 @@ class ContourFeatureTracker:
         self.last = frame
         return self.last
 
-    def _outline(self, image, roll, pitch):
-        """``(status, Outline in V, cut)``: the outline is None without
-        features; ``cut`` says the level window cut it."""
-        segmentation = self.config.segmentation
-        mask = segment_region(image, segmentation)
-        count = cv2.countNonZero(mask)
-        if (
-            count * segmentation.downsample**2 < self.config.min_region_area
-            or count > self.config.max_coverage * mask.size
-        ):
-            return FeatureStatus.LOST, None, False
-        found = region_outline(
-            mask, segmentation.downsample, segmentation.outline_tolerance
-        )
-        if found is None:
-            return FeatureStatus.LOST, None, False
-        outline_px, touches = found
-        s_C = self.intrinsics.pixel_to_normalized(outline_px)
-        if roll != 0.0 or pitch != 0.0:
-            try:
-                s_C = camera_to_level_points(
-                    s_C, roll, pitch, min_depth=_MIN_LEVEL_RAY_DEPTH
-                )
-            except ValueError:
-                return FeatureStatus.DEGENERATE, None, False
-        cut = False
-        if self._window is not None:
-            lower, upper = self._window
-            if (roll != 0.0 or pitch != 0.0) and not self._window_in_view(roll, pitch):
-                # The tilted image no longer covers the window: its border
-                # would be taken for the region's.
-                return FeatureStatus.DEGENERATE, None, False
-            clipped = clip_polygon_to_box(s_C, lower, upper)
-            if clipped.shape[0] < 3:
-                return FeatureStatus.LOST, None, False
-            cut = clipped.shape[0] != s_C.shape[0] or not np.allclose(clipped, s_C)
-            touches = touches or cut
-            s_C = clipped
-        try:
-            outline = Outline(s_C)
-        except ValueError:
-            return FeatureStatus.DEGENERATE, None, False
-        status = FeatureStatus.PARTIAL if touches else FeatureStatus.VALID
-        return status, outline, cut
-
-    def _window_in_view(self, roll: float, pitch: float) -> bool:
-        """True when the image, seen from the level camera at this attitude,
-        covers the whole level window."""
-        x_min, x_max, y_min, y_max = self.intrinsics.normalized_bounds()
-        corners = np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max]])
-        corners = np.vstack([corners, [[x_min, y_max]]])
-        try:
-            footprint = camera_to_level_points(
-                corners, roll, pitch, min_depth=_MIN_LEVEL_RAY_DEPTH
-            )
-        except ValueError:
-            return False
-        lower, upper = self._window
-        window = np.array(
-            [lower, [upper[0], lower[1]], upper, [lower[0], upper[1]]], dtype=float
-        )
-        # Inside a convex quadrilateral: on the same side of every edge.
-        edges = np.roll(footprint, -1, axis=0) - footprint
-        for point in window:
-            offsets = point - footprint
-            cross = edges[:, 0] * offsets[:, 1] - edges[:, 1] * offsets[:, 0]
-            if not (np.all(cross > 0) or np.all(cross < 0)):
-                return False
-        return True
-
     def _window_polygon(self, outline: Outline):
         """``(vertices, state, kinds, tangents, reanchored)`` of a region the
         window cuts; vertices None if it has no such polygon. The polygon
@@ -433,7 +362,7 @@ class ContourFeatureTracker:
         if found is None:
             return None, None, None, None, False
         try:
-            state = polygon_state(found.vertices)
+            state = fast_polygon_state(found.vertices)
         except ValueError:
             return None, None, None, None, False
         # The anchor of a resampled outline no longer applies.
@@ -464,12 +393,15 @@ class ContourFeatureTracker:
             reanchored = anchor_arc is not None
             vertices, anchor_point = polygon_from_outline(outline, N)
         try:
-            state = polygon_state(vertices)
+            state = fast_polygon_state(vertices)
         except ValueError:
             return None, None, False
         self._anchor = (anchor_point, center)
         return vertices, state, reanchored
 
     def _angle_too_large(self, vertices) -> bool:
-        E1, E2 = angle_terms(vertices)
+        # model.polygon.angle_terms of float vertices.
+        mean = np.sum(vertices, axis=0) / vertices.shape[0]
+        E1 = vertices[0, 0] + vertices[1, 0] - 2.0 * mean[0]
+        E2 = vertices[0, 1] + vertices[1, 1] - 2.0 * mean[1]
         return abs(math.atan2(E2, E1)) > self.config.max_reference_angle

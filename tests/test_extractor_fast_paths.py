@@ -1,0 +1,328 @@
+"""The extractor's fast paths equal their slow paths.
+
+Tolerances:
+
+- float fast paths of model functions (model/fast_polygon.py, the box
+  clip): equal to the generic function to 1e-12 (relative, 1e-15 absolute),
+  with the same exception and message where the generic one raises;
+- the vectorised window polygon, the filter's entry-by-entry transition
+  and 2 x 2 solve, the quality of the tracker's own mask and contour:
+  equal to the loop / generic form to 1e-12;
+- the region of interest: on rendered frames of both scenes, including
+  frames where the region jumps, the same statuses and vertex kinds, and
+  a polygon state within 0.5 px (centroid), 1 % (area) and 0.2 degree
+  (angle) of the whole-image tracker (measured: identical).
+"""
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+import pytest
+from conftest import random_polygon
+from pydrake.math import RigidTransform, RollPitchYaw
+from reference_window_polygon import reference_window_polygon
+
+from model.camera import CameraIntrinsics
+from model.clipped_region import vertex_motion_map
+from model.clipping import clip_polygon_to_box, fast_clip_polygon_to_box
+from model.fast_polygon import (
+    fast_area_centroid,
+    fast_camera_to_level_points,
+    fast_point_flow,
+    fast_polygon_state,
+    fast_signed_area,
+    fast_vertex_motion_map,
+    level_rotation,
+)
+from model.frames import R_BC, camera_to_level_points, rotation_rpy
+from model.interaction import stacked_interaction_matrix
+from model.polygon import area_centroid, polygon_state, signed_area
+from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.frame_outline import FrameOutliner
+from vision.outline import largest_contour
+from vision.quality import contour_quality, region_quality
+from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.segmentation import SegmentationConfig, segment_region
+from vision.target_motion import (
+    TargetMotionConfig,
+    _solve2,
+    _transition,
+    uniform_material_motion,
+)
+from vision.tracking import ContourFeatureTracker, ExtractorConfig
+from vision.window_polygon import window_polygon
+
+F = CameraIntrinsics().fx
+TIGHT = {"rtol": 1e-12, "atol": 1e-15}
+WINDOW = ExtractorConfig(level_window_inset=[0.5, 0.3])
+
+
+def _outcome(call, *args):
+    """``("ok", value)`` or ``("raises", type, message)`` of a call."""
+    try:
+        return ("ok", call(*args))
+    except (ValueError, TypeError) as error:
+        return ("raises", type(error), str(error))
+
+
+def _assert_same(fast, generic):
+    assert fast[0] == generic[0], (fast, generic)
+    if fast[0] == "ok":
+        np.testing.assert_allclose(fast[1], generic[1], **TIGHT)
+    else:
+        assert fast[1:] == generic[1:]
+
+
+def _polygons(rng):
+    """Simple, clockwise, self-intersecting, collinear, degenerate and
+    malformed polygons."""
+    for N in (3, 4, 5, 8, 12):
+        for clockwise in (False, True):
+            yield random_polygon(rng, N, clockwise)
+        bowtie = random_polygon(rng, N)
+        yield bowtie[[1, 0, *range(2, N)]]
+        yield rng.uniform(-1.0, 1.0, (N, 2))  # often self-intersecting
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    yield square
+    yield np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])  # collinear
+    yield np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])  # no area
+    yield np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0], [0.5, 1.0]])  # folded
+    yield np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]])  # bowtie
+    yield np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1e-7]])  # E1 ~ 0
+    yield np.array([[0.0, 0.0], [1.0, np.nan], [0.0, 1.0]])
+    yield np.array([[0.0, 0.0], [2e6, 0.0], [0.0, 1.0]])
+    yield np.array([[0.0, 0.0], [1.0, 0.0]])
+
+
+def test_polygon_fast_paths_equal_the_generic_functions(rng):
+    for s in _polygons(rng):
+        for fast, generic in (
+            (fast_signed_area, signed_area),
+            (fast_area_centroid, area_centroid),
+            (fast_polygon_state, polygon_state),
+        ):
+            _assert_same(_outcome(fast, s), _outcome(generic, s))
+
+
+def test_level_mapping_fast_path_equals_the_generic_one(rng):
+    points = rng.uniform(-1.4, 1.4, (50, 2))
+    for roll, pitch in [(0.0, 0.0), (0.2, -0.1), (-0.5, 0.4), (1.2, 0.3)]:
+        R_VC = R_BC.T @ rotation_rpy(roll, pitch, 0.0) @ R_BC
+        np.testing.assert_allclose(level_rotation(roll, pitch), R_VC, **TIGHT)
+        for min_depth in (None, 1e-3):
+            _assert_same(
+                _outcome(fast_camera_to_level_points, points, roll, pitch, min_depth),
+                _outcome(camera_to_level_points, points, roll, pitch, min_depth),
+            )
+
+
+def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
+    s = rng.uniform(-1.0, 1.0, (9, 2))
+    for Z in (0.5, 7.0, 40.0):
+        nu = rng.normal(0.0, 1.0, 6)
+        expected = (stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)
+        np.testing.assert_allclose(fast_point_flow(s, Z, nu), expected, **TIGHT)
+    with pytest.raises(ValueError, match="depth"):
+        fast_point_flow(s, -1.0, nu)
+
+
+def test_box_clip_fast_path_equals_the_generic_one(rng):
+    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    polygons = [random_polygon(rng, N, scale=s) for N in (3, 8, 40) for s in (0.2, 1)]
+    polygons += [np.zeros((0, 2)), np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])]
+    for points in polygons:
+        fast = fast_clip_polygon_to_box(points, lower, upper)
+        np.testing.assert_allclose(
+            fast, clip_polygon_to_box(points, lower, upper), **TIGHT
+        )
+
+
+def _coast_frames(count, inset=(0.5, 0.3)):
+    """Rendered coastline frames ``(image, roll, pitch)`` from a drifting,
+    rolling drone."""
+    config = CoastlineConfig(seed=1)
+    renderer = GroundRenderer(DownwardCameraConfig(noise_std=3.0, blur_sigma=0.7))
+    frames = []
+    for k in range(count):
+        t = k / 10.0
+        roll, pitch = 0.08 * math.sin(t), 0.06 * math.cos(0.7 * t)
+        X_WB = RigidTransform(RollPitchYaw(roll, pitch, 0.3 * t), [t, 0.3 * t, 15.0])
+        frames.append((renderer.render(X_WB, contour_at(config, t)[0], t), roll, pitch))
+    return frames
+
+
+def _target_frames(count, jump_every=0):
+    """Rendered deformable-target frames under a yawing camera; with
+    ``jump_every`` the camera jumps sideways by 4 m that often."""
+    config = deformable_target_preset("wobbling_amoeba")
+    renderer = GroundRenderer(
+        DownwardCameraConfig(
+            region_rgb=TARGET_RGB,
+            background_rgb=GRASS_RGB,
+            noise_std=3.0,
+            blur_sigma=0.7,
+        )
+    )
+    frames = []
+    for k in range(count):
+        t = k / 30.0
+        shift = 4.0 * (k // jump_every % 2) if jump_every else 0.0
+        X_WB = RigidTransform(RollPitchYaw(0.0, 0.0, 0.2 * t), [0.5 + shift, 0.2, 14.0])
+        frames.append((renderer.render(X_WB, contour_at(config, t)[0], t), 0.0, 0.0))
+    return frames
+
+
+def test_window_polygon_equals_its_loop_form_on_rendered_coast_frames():
+    tracker = ContourFeatureTracker(WINDOW)
+    lower, upper = tracker._window
+    tested = 0
+    for image, roll, pitch in _coast_frames(12):
+        status, outline, cut = tracker._outliner.find(image, roll, pitch)
+        assert status.has_features and cut
+        for N in (4, 6, 8, 12):
+            fast = window_polygon(outline.points, lower, upper, N)
+            slow = reference_window_polygon(outline.points, lower, upper, N)
+            assert (fast is None) == (slow is None)
+            if fast is None:
+                continue
+            tested += 1
+            np.testing.assert_allclose(fast.vertices, slow.vertices, **TIGHT)
+            np.testing.assert_array_equal(fast.kinds, slow.kinds)
+            np.testing.assert_allclose(fast.tangents, slow.tangents, **TIGHT)
+            np.testing.assert_allclose(
+                fast_vertex_motion_map(fast.kinds, fast.tangents),
+                vertex_motion_map(slow.kinds, slow.tangents),
+                **TIGHT,
+            )
+    assert tested >= 30
+
+
+def test_motion_map_fast_path_equals_the_generic_one_for_any_kinds(rng):
+    for _ in range(40):
+        N = int(rng.integers(3, 12))
+        kinds = rng.integers(0, 6, N)
+        angle = rng.uniform(0.0, 2.0 * np.pi, N)
+        tangents = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+        tangents[0] = [1.0, 1e-3]  # a shallow crossing, capped
+        np.testing.assert_allclose(
+            fast_vertex_motion_map(kinds, tangents),
+            vertex_motion_map(kinds, tangents),
+            **TIGHT,
+        )
+
+
+def test_filter_transition_and_solve_equal_their_generic_forms(rng):
+    config = TargetMotionConfig()
+    for dt in (1 / 30, 0.05, 0.7):
+        decay = math.exp(-dt / config.correlation_time)
+        F = np.eye(6)
+        F[:2, 2:4] = dt * np.eye(2)
+        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
+        F[2:4, 2:4] *= decay
+        F[2:4, 4:6] = dt * decay * np.eye(2)
+        F[4:6, 4:6] *= decay
+        q = config.acceleration_noise
+        Q = np.zeros((6, 6))
+        Q[:2, :2] = config.model_noise * dt * np.eye(2)
+        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
+        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
+        Q[4:6, 4:6] = q * dt * np.eye(2)
+        fast_F, fast_Q = _transition(dt, decay, config)
+        np.testing.assert_array_equal(fast_F, F)
+        np.testing.assert_array_equal(fast_Q, Q)
+    for S in (rng.normal(0.0, 1.0, (2, 2)), np.eye(2) * 4e-6, np.ones((2, 2))):
+        B = rng.normal(0.0, 1.0, (2, 6))
+        _assert_same(_outcome(_solve2, S, B), _outcome(np.linalg.solve, S, B))
+    velocity = rng.normal(0.0, 1.0, 2)
+    np.testing.assert_allclose(
+        uniform_material_motion(velocity, None, 5),
+        np.tile(np.linalg.lstsq(np.eye(2), velocity, rcond=0.1)[0], 5),
+        **TIGHT,
+    )
+
+
+def test_quality_of_the_trackers_mask_equals_the_image_quality(rng):
+    segmentation = SegmentationConfig()
+    images = [image for image, _, _ in _coast_frames(2) + _target_frames(2)]
+    noisy = images[-1][:, :, :3].copy()
+    replaced = rng.random(noisy.shape[:2]) < 0.5
+    noisy[replaced] = rng.integers(0, 256, (int(replaced.sum()), 3))
+    images += [noisy, np.zeros((480, 720, 3), np.uint8)]
+    for image in images:
+        mask = segment_region(image, segmentation)
+        fast = contour_quality(largest_contour(mask), cv2.countNonZero(mask))
+        assert dataclasses.asdict(fast) == dataclasses.asdict(
+            region_quality(image, segmentation)
+        )
+
+
+def test_region_of_interest_mask_is_the_images_inside_its_band():
+    segmentation = SegmentationConfig()
+    image = _target_frames(1)[0][0]
+    full = segment_region(image, segmentation)
+    band = segmentation.opening_size - 1
+    for x0, y0, x1, y1 in [(100, 60, 260, 190), (0, 0, 200, 120), (137, 73, 241, 175)]:
+        d = segmentation.downsample
+        crop = segment_region(image[y0 * d : y1 * d, x0 * d : x1 * d], segmentation)
+        inner = (
+            slice(band if y0 else 0, crop.shape[0] - band),
+            slice(band if x0 else 0, crop.shape[1] - band),
+        )
+        np.testing.assert_array_equal(crop[inner], full[y0:y1, x0:x1][inner])
+
+
+def _state_error(a, b):
+    """Centroid [px], relative area [-] and angle [deg] differences."""
+    return (
+        F * float(np.hypot(*(a[:2] - b[:2]))),
+        abs(math.expm1(a[2] - b[2])),
+        abs(math.degrees(math.atan(a[3]) - math.atan(b[3]))),
+    )
+
+
+@pytest.mark.parametrize("scene", ["target", "target_jumps", "coastline"])
+def test_region_of_interest_gives_the_whole_images_features(scene):
+    if scene == "coastline":
+        frames, config = _coast_frames(16), WINDOW
+    else:
+        frames = _target_frames(40, jump_every=7 if scene == "target_jumps" else 0)
+        config = ExtractorConfig()
+    with_roi = ContourFeatureTracker(config)
+    whole = ContourFeatureTracker(dataclasses.replace(config, region_of_interest=False))
+    used = fallbacks = 0
+    twist = np.array([0.1, 0.0, 0.0, 0.0, 0.0, -0.2])
+    for k, (image, roll, pitch) in enumerate(frames):
+        kwargs = {"roll": roll, "pitch": pitch, "altitude": 14.0, "time": k / 30.0}
+        had_roi = with_roi._outliner.roi() is not None
+        a = with_roi.process(image, camera_twist=twist, **kwargs)
+        b = whole.process(image, camera_twist=twist, **kwargs)
+        used += with_roi._outliner.used_box is not None
+        fallbacks += had_roi and with_roi._outliner.used_box is None
+        assert a.status == b.status and a.reanchored == b.reanchored
+        np.testing.assert_array_equal(a.vertex_kinds, b.vertex_kinds)
+        centroid, area, angle = _state_error(a.state, b.state)
+        assert centroid < 0.5 and area < 0.01 and angle < 0.2
+        np.testing.assert_allclose(a.target_motion, b.target_motion, atol=1e-9)
+    if scene == "coastline":
+        assert used == 0  # the sea fills more than ROI_MAX_FRACTION
+    else:
+        assert used >= len(frames) - 1 - (10 if scene == "target_jumps" else 0)
+    if scene == "target_jumps":
+        assert fallbacks >= 4  # each jump leaves the box
+
+
+def test_region_of_interest_falls_back_on_clutter_and_lost_frames(rng):
+    image = _target_frames(1)[0][0]
+    outliner = ContourFeatureTracker()._outliner
+    assert isinstance(outliner, FrameOutliner)
+    assert outliner.find(image, 0.0, 0.0)[0].has_features
+    noisy = image[:, :, :3].copy()
+    replaced = rng.random(noisy.shape[:2]) < 0.5
+    noisy[replaced] = rng.integers(0, 256, (int(replaced.sum()), 3))
+    assert not outliner.find(noisy, 0.0, 0.0)[0].has_features
+    assert outliner.used_box is None and outliner.roi() is None
+    assert outliner.find(image, 0.0, 0.0)[0].has_features
+    assert not outliner.find(np.zeros_like(image), 0.0, 0.0)[0].has_features
+    assert outliner.used_box is None and outliner.roi() is None
