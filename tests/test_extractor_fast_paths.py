@@ -5,9 +5,9 @@ Tolerances:
 - float fast paths of model functions (model/fast_polygon.py, the box
   clip): equal to the generic function to 1e-12 (relative, 1e-15 absolute),
   with the same exception and message where the generic one raises;
-- the vectorised window polygon, the filter's entry-by-entry transition
-  and 2 x 2 solve, the quality of the tracker's own mask and contour:
-  equal to the loop / generic form to 1e-12;
+- the vectorised window polygon, the per-axis target-motion filter, the
+  quality of the tracker's own mask and contour: equal to the loop, the
+  6-state form (tests/slow_paths.py) or the image's quality to 1e-12;
 - the region of interest: on rendered frames of both scenes, including
   frames where the region jumps, the same statuses and vertex kinds, and
   a polygon state within 0.5 px (centroid), 1 % (area) and 0.2 degree
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
-from reference_window_polygon import reference_window_polygon
+from slow_paths import ReferenceFilteredTargetMotion, reference_window_polygon
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
@@ -46,9 +46,8 @@ from vision.quality import contour_quality, region_quality
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 from vision.segmentation import SegmentationConfig, segment_region
 from vision.target_motion import (
+    FilteredTargetMotion,
     TargetMotionConfig,
-    _solve2,
-    _transition,
     uniform_material_motion,
 )
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
@@ -213,28 +212,34 @@ def test_motion_map_fast_path_equals_the_generic_one_for_any_kinds(rng):
         )
 
 
-def test_filter_transition_and_solve_equal_their_generic_forms(rng):
-    config = TargetMotionConfig()
-    for dt in (1 / 30, 0.05, 0.7):
-        decay = math.exp(-dt / config.correlation_time)
-        F = np.eye(6)
-        F[:2, 2:4] = dt * np.eye(2)
-        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
-        F[2:4, 2:4] *= decay
-        F[2:4, 4:6] = dt * decay * np.eye(2)
-        F[4:6, 4:6] *= decay
-        q = config.acceleration_noise
-        Q = np.zeros((6, 6))
-        Q[:2, :2] = config.model_noise * dt * np.eye(2)
-        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
-        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
-        Q[4:6, 4:6] = q * dt * np.eye(2)
-        fast_F, fast_Q = _transition(dt, decay, config)
-        np.testing.assert_array_equal(fast_F, F)
-        np.testing.assert_array_equal(fast_Q, Q)
-    for S in (rng.normal(0.0, 1.0, (2, 2)), np.eye(2) * 4e-6, np.ones((2, 2))):
-        B = rng.normal(0.0, 1.0, (2, 6))
-        _assert_same(_outcome(_solve2, S, B), _outcome(np.linalg.solve, S, B))
+def test_per_axis_filter_equals_the_six_state_filter(rng):
+    """Polygons drifting under a twist, with and without a motion map, with
+    re-anchorings, interruptions and a repeated time."""
+    config = TargetMotionConfig(estimator="filtered")
+    fast, slow = (
+        FilteredTargetMotion(6, config),
+        ReferenceFilteredTargetMotion(6, config),
+    )
+    base = random_polygon(rng, 6, scale=0.2)
+    K = vertex_motion_map(np.array([4, 2, 1, 1, 2, 4]), np.tile([0.3, 0.954], (6, 1)))
+    time = 0.0
+    for k in range(80):
+        time += 1 / 30 if k != 40 else 0.0
+        vertices = base + 0.01 * k * np.array([1.0, -0.5]) + rng.normal(0, 1e-3, (6, 2))
+        kwargs = {
+            "camera_twist": None if k % 11 == 3 else rng.normal(0.0, 0.3, 6),
+            "reanchored": k % 17 == 5,
+            "motion_map": K if k >= 50 else None,
+        }
+        if k % 23 == 22:
+            fast.interrupt()
+            slow.interrupt()
+        a = fast.update(vertices, 10.0, time, **kwargs)
+        b = slow.update(vertices, 10.0, time, **kwargs)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(
+            fast.centroid_velocity, slow.centroid_velocity, rtol=1e-12, atol=1e-14
+        )
     velocity = rng.normal(0.0, 1.0, 2)
     np.testing.assert_allclose(
         uniform_material_motion(velocity, None, 5),

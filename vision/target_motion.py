@@ -251,40 +251,6 @@ class TargetMotionConfig:
             )
 
 
-_EYE2 = np.eye(2)
-_EYE2.flags.writeable = False
-
-
-def _transition(dt: float, decay: float, config: TargetMotionConfig):
-    """The filter's ``(6, 6)`` transition ``F`` and process noise ``Q``
-    over ``dt`` (see :class:`FilteredTargetMotion`), entry by entry."""
-    F = np.eye(6)
-    Q = np.zeros((6, 6))
-    q = config.acceleration_noise
-    for axis in range(2):
-        p, d, r = axis, 2 + axis, 4 + axis
-        F[p, d] = dt
-        F[p, r] = 0.5 * dt * dt
-        F[d, d] = decay
-        F[d, r] = dt * decay
-        F[r, r] = decay
-        Q[p, p] = config.model_noise * dt
-        Q[d, d] = q * dt**3 / 3.0
-        Q[d, r] = Q[r, d] = q * dt**2 / 2.0
-        Q[r, r] = q * dt
-    return F, Q
-
-
-def _solve2(S, B):
-    """``np.linalg.solve(S, B)`` for a ``(2, 2)`` ``S``: Cramer's rule, or
-    the solver when ``S`` is near singular."""
-    a, b, c, d = S[0, 0], S[0, 1], S[1, 0], S[1, 1]
-    det = a * d - b * c
-    if not abs(det) > 1e-12 * (abs(a * d) + abs(b * c)):
-        return np.linalg.solve(S, B)
-    return np.stack([d * B[0] - b * B[1], a * B[1] - c * B[0]]) / det
-
-
 class FilteredTargetMotion:
     """A Kalman filter of the target's own image motion.
 
@@ -317,26 +283,29 @@ class FilteredTargetMotion:
 
     def reset(self):
         """Forgets everything; the estimate is zero."""
-        self._x = np.zeros(6)
-        self._P = np.zeros((6, 6))
-        self._P[2:, 2:] = np.eye(4)
+        # The x and y axes are independent and share one covariance: the
+        # state is held per axis, rows [p, d, r] of (3, 2), and the
+        # covariance of one axis as the 3 x 3 P3 (the 6-state covariance is
+        # P3 kron I2).
+        self._x = np.zeros((3, 2))
+        self._P3 = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
         self._previous = None  # (vertices, depth, time, motion map)
         self.estimate = np.zeros(2 * self.num_vertices)
 
     @property
     def centroid_velocity(self) -> np.ndarray:
         """The filtered ``d``, the centroid's own velocity [1/s]."""
-        return self._x[2:4].copy()
+        return self._x[1].copy()
 
     def interrupt(self):
         """A frame without features: the next polygon restarts ``p``."""
         self._previous = None
 
     def _restart_position(self, mean):
-        self._x[:2] = mean
-        self._P[:2, :] = 0.0
-        self._P[:, :2] = 0.0
-        self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
+        self._x[0] = mean
+        P = self._P3
+        P[0][0], P[0][1], P[0][2] = self.config.position_noise**2, 0.0, 0.0
+        P[1][0] = P[2][0] = 0.0
 
     def update(
         self,
@@ -365,24 +334,51 @@ class FilteredTargetMotion:
         dt = time - previous[2]
         N = self.num_vertices
         # The camera's part, at the previous polygon.
-        c = np.zeros(2)
+        cx = cy = 0.0
         if camera_twist is not None:
             flow = image_flow(previous[0], previous[1], camera_twist).reshape(-1)
             if previous[3] is not None:
                 flow = np.asarray(previous[3]) @ flow
-            c = flow.reshape(N, 2).mean(axis=0)
+            cx, cy = flow.reshape(N, 2).mean(axis=0).tolist()
         decay = math.exp(-dt / config.correlation_time)
-        F, Q = _transition(dt, decay, config)
-        x = F @ self._x
-        x[:2] += dt * c
-        P = F @ self._P @ F.T + Q
-        # Measurement of the vertex mean.
-        S = P[:2, :2] + config.position_noise**2 * _EYE2
-        gain = _solve2(S, P[:2, :]).T
-        x = x + gain @ (mean - x[:2])
-        P = P - gain @ P[:2, :]
-        self._x, self._P = x, 0.5 * (P + P.T)
-        self.estimate = uniform_material_motion(self._x[2:4], motion_map, N)
+        # F3 = [[1, dt, dt^2/2], [0, decay, dt decay], [0, 0, decay]] and
+        # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
+        f01, f02, f12 = dt, 0.5 * dt * dt, dt * decay
+        q = config.acceleration_noise
+        (p, d, r), c = self._x.tolist(), (cx, cy)
+        x = [
+            [p[i] + f01 * d[i] + f02 * r[i] + dt * c[i] for i in range(2)],
+            [decay * d[i] + f12 * r[i] for i in range(2)],
+            [decay * r[i] for i in range(2)],
+        ]
+        # P = F3 P3 F3^T + Q3.
+        (a00, a01, a02), (_, a11, a12), (_, _, a22) = self._P3
+        b00 = a00 + f01 * a01 + f02 * a02
+        b01 = a01 + f01 * a11 + f02 * a12
+        b02 = a02 + f01 * a12 + f02 * a22
+        b11, b12, b22 = decay * a11 + f12 * a12, decay * a12 + f12 * a22, decay * a22
+        P00 = b00 + f01 * b01 + f02 * b02 + config.model_noise * dt
+        P01 = decay * b01 + f12 * b02
+        P02 = decay * b02
+        P11 = decay * b11 + f12 * b12 + q * dt**3 / 3.0
+        P12 = decay * b12 + q * dt**2 / 2.0
+        P22 = decay * b22 + q * dt
+        # Measurement of the vertex mean: gain P[:, 0] / S.
+        S = P00 + config.position_noise**2
+        g0, g1, g2 = P00 / S, P01 / S, P02 / S
+        innovation = (float(mean[0]) - x[0][0], float(mean[1]) - x[0][1])
+        self._x = np.array(
+            [
+                [x[k][i] + g * innovation[i] for i in range(2)]
+                for k, g in enumerate((g0, g1, g2))
+            ]
+        )
+        self._P3 = [
+            [P00 - g0 * P00, P01 - g0 * P01, P02 - g0 * P02],
+            [P01 - g0 * P01, P11 - g1 * P01, P12 - g1 * P02],
+            [P02 - g0 * P02, P12 - g1 * P02, P22 - g2 * P02],
+        ]
+        self.estimate = uniform_material_motion(self._x[1], motion_map, N)
         return self.estimate
 
 

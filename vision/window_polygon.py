@@ -48,13 +48,15 @@ class WindowPolygon:
 
 
 def _at(polyline, cumulative, arcs):
-    return np.stack(
-        [
-            np.interp(arcs, cumulative, polyline[:, 0]),
-            np.interp(arcs, cumulative, polyline[:, 1]),
-        ],
-        axis=-1,
-    )
+    out = np.empty((len(arcs), 2))
+    out[:, 0] = np.interp(arcs, cumulative, polyline[:, 0])
+    out[:, 1] = np.interp(arcs, cumulative, polyline[:, 1])
+    return out
+
+
+def _norms(d):
+    """Row norms of ``(n, 2)`` ``d``, as ``np.linalg.norm(d, axis=1)``."""
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
 
 def _line_samples(polyline, cumulative, count, axis):
@@ -80,7 +82,7 @@ def _tangents(polyline, cumulative, arcs, half_width):
     upper = np.clip(arcs + half_width, 0.0, length)
     ends = _at(polyline, cumulative, np.concatenate([upper, lower]))
     d = ends[: arcs.size] - ends[arcs.size :]
-    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return d / np.maximum(_norms(d), 1e-12)[:, None]
 
 
 def window_polygon(
@@ -149,57 +151,67 @@ def window_polygon(
     polylines = []
     for a, b in arcs:
         line = points[np.arange(a, a + (b - a) % K + 1) % K]
-        segments = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        segments = _norms(line[1:] - line[:-1])
         polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
     lengths = np.array([cumulative[-1] for _, cumulative in polylines])
     share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
     counts = np.floor(share).astype(int)
     for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
         counts[n] += 1
+    counts = counts.tolist()
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
     main = int(np.argmax(lengths))
-    vertices, kinds, tangents = [], [], []
+    flagged = np.flatnonzero(corner | crossing).tolist()
+    # The vertex count: a corner or a crossing each, and an arc's samples.
+    if len(flagged) + sum(counts[starts[i]] for i in flagged if i in starts) != (
+        num_vertices
+    ):
+        return None
+    vertices = np.empty((num_vertices, 2))
+    kinds = np.empty(num_vertices, dtype=int)
+    tangents = np.zeros((num_vertices, 2))
+    end_tangents = {}  # arc -> the tangent at its end
     reference = 0
     is_corner, is_on_x = corner.tolist(), on_x.tolist()
-    for i in np.flatnonzero(corner | crossing).tolist():
+    v = 0  # the next vertex
+    for i in flagged:
         if is_corner[i]:
-            vertices.append(points[i])
-            kinds.append(VertexKind.CORNER)
-            tangents.append(np.zeros(2))
+            vertices[v] = points[i]
+            kinds[v] = VertexKind.CORNER
+            v += 1
             continue
         kind = VertexKind.EDGE_Y if is_on_x[i] else VertexKind.EDGE_X
         if i in ends and i in starts:
             return None  # the contour touches the window at one point
-        if i in starts:
-            n = starts[i]
-            line, cumulative = polylines[n]
-            chord = np.abs(line[-1] - line[0])
-            axis, sample_kind = (
-                (1, VertexKind.ARC_ROW)
-                if chord[1] >= chord[0]
-                else (0, VertexKind.ARC_COLUMN)
-            )
-            arcs_at = np.concatenate(
-                [[0.0], _line_samples(line, cumulative, counts[n], axis)]
-            )
-            t = _tangents(line, cumulative, arcs_at, tangent_length)
-            if n == main:
-                reference = len(vertices) + 1
-            vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
-            kinds.extend([kind] + [sample_kind] * counts[n])
-            tangents.extend(t)
-        else:
-            line, cumulative = polylines[ends[i]]
-            end = np.array([cumulative[-1]])
-            vertices.append(points[i])
-            kinds.append(kind)
-            tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
-    if len(vertices) != num_vertices:
+        if i not in starts:
+            vertices[v], kinds[v] = points[i], kind
+            tangents[v] = end_tangents[ends[i]]
+            v += 1
+            continue
+        n = starts[i]
+        count = counts[n]
+        line, cumulative = polylines[n]
+        chord = np.abs(line[-1] - line[0])
+        axis, sample_kind = (
+            (1, VertexKind.ARC_ROW)
+            if chord[1] >= chord[0]
+            else (0, VertexKind.ARC_COLUMN)
+        )
+        # The crossing, its arc's samples and the arc's end, in one batch.
+        arcs_at = np.concatenate(
+            [[0.0], _line_samples(line, cumulative, count, axis), cumulative[-1:]]
+        )
+        t = _tangents(line, cumulative, arcs_at, tangent_length)
+        end_tangents[n] = t[-1]
+        if n == main:
+            reference = v + 1
+        vertices[v] = points[i]
+        vertices[v + 1 : v + 1 + count] = _at(line, cumulative, arcs_at[1:-1])
+        kinds[v], kinds[v + 1 : v + 1 + count] = kind, sample_kind
+        tangents[v : v + 1 + count] = t[:-1]
+        v += 1 + count
+    if v != num_vertices:
         return None
     order = (np.arange(num_vertices) + reference) % num_vertices
-    return WindowPolygon(
-        np.array(vertices)[order],
-        np.array(kinds, dtype=int)[order],
-        np.array(tangents)[order],
-    )
+    return WindowPolygon(vertices[order], kinds[order], tangents[order])

@@ -1,14 +1,19 @@
-"""The window polygon before its vectorisation: the slow path that
-vision/window_polygon.py is tested equal to (tests/test_extractor_fast_paths.py).
+"""The slow paths the extractor's fast paths are tested equal to
+(tests/test_extractor_fast_paths.py): the window polygon before its
+vectorisation (vision/window_polygon.py) and the target-motion filter in
+its 6-state form (vision/target_motion.py), as they were.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 
 from model.clipped_region import VertexKind
+from model.interaction import stacked_interaction_matrix
+from vision.target_motion import TargetMotionConfig, centroid_response
 
-__all__ = ["reference_window_polygon"]
+__all__ = ["reference_window_polygon", "ReferenceFilteredTargetMotion"]
 
 # A clipped vertex within this distance of a window edge is on it
 # [normalized].
@@ -181,3 +186,118 @@ def reference_window_polygon(
         np.array(kinds, dtype=int)[order],
         np.array(tangents)[order],
     )
+
+
+class ReferenceFilteredTargetMotion:
+    """A Kalman filter of the target's own image motion.
+
+    The filter runs on the image-plane velocity of the paper's eq.
+    (velocity_errors_ekf): the state is the vertex mean ``p`` (2), the
+    centroid's own velocity ``d`` (2: what the target's motion, not the
+    camera's, does to it) and its rate ``r`` (2). Between frames, over
+    ``dt``::
+
+        p' = p + dt (c + d) + dt^2 / 2 r,   d' = d + dt r,   r' = r,
+
+    with ``c`` the centroid's velocity the camera's twist causes (the mean
+    of ``K L(s) nu``, ``K`` the vertex motion map of a window-cut polygon);
+    ``d`` and ``r`` forget with the correlation time. The measurement is the
+    vertex mean. The estimate handed on is the contour's uniform material
+    velocity that moves the centroid at ``d``
+    (:func:`uniform_material_motion`). A frame without features, or a
+    polygon whose reference vertices were re-chosen, restarts ``p`` at the
+    next measurement and keeps ``d`` and ``r``.
+
+    Args:
+        num_vertices: ``N``.
+        config: the noise model.
+    """
+
+    def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
+        self.num_vertices = int(num_vertices)
+        self.config = dataclasses.replace(config or TargetMotionConfig())
+        self.reset()
+
+    def reset(self):
+        """Forgets everything; the estimate is zero."""
+        self._x = np.zeros(6)
+        self._P = np.zeros((6, 6))
+        self._P[2:, 2:] = np.eye(4)
+        self._previous = None  # (vertices, depth, time, motion map)
+        self.estimate = np.zeros(2 * self.num_vertices)
+
+    @property
+    def centroid_velocity(self) -> np.ndarray:
+        """The filtered ``d``, the centroid's own velocity [1/s]."""
+        return self._x[2:4].copy()
+
+    def interrupt(self):
+        """A frame without features: the next polygon restarts ``p``."""
+        self._previous = None
+
+    def _restart_position(self, mean):
+        self._x[:2] = mean
+        self._P[:2, :] = 0.0
+        self._P[:, :2] = 0.0
+        self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
+
+    def update(
+        self,
+        vertices,
+        depth,
+        time,
+        camera_twist=None,
+        reanchored=False,
+        motion_map=None,
+    ):
+        """Takes the polygon of a new frame; arguments as
+        :meth:`RawTargetMotion.update`.
+
+        Returns:
+            ``(2N,)`` the estimate ``ds/dt``: the contour's uniform material
+            velocity for every vertex [1/s].
+        """
+        vertices = np.asarray(vertices, dtype=float)
+        mean = vertices.mean(axis=0)
+        previous = self._previous
+        self._previous = (vertices, depth, time, motion_map)
+        if previous is None or reanchored or not time > previous[2]:
+            self._restart_position(mean)
+            return self.estimate
+        config = self.config
+        dt = time - previous[2]
+        N = self.num_vertices
+        # The camera's part, at the previous polygon.
+        c = np.zeros(2)
+        if camera_twist is not None:
+            L = stacked_interaction_matrix(previous[0], previous[1])
+            flow = L @ np.asarray(camera_twist, dtype=float)
+            if previous[3] is not None:
+                flow = np.asarray(previous[3]) @ flow
+            c = flow.reshape(N, 2).mean(axis=0)
+        decay = math.exp(-dt / config.correlation_time)
+        F = np.eye(6)
+        F[:2, 2:4] = dt * np.eye(2)
+        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
+        F[2:4, 2:4] *= decay
+        F[2:4, 4:6] = dt * decay * np.eye(2)
+        F[4:6, 4:6] *= decay
+        q = config.acceleration_noise
+        Q = np.zeros((6, 6))
+        Q[:2, :2] = config.model_noise * dt * np.eye(2)
+        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
+        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
+        Q[4:6, 4:6] = q * dt * np.eye(2)
+        x = F @ self._x
+        x[:2] += dt * c
+        P = F @ self._P @ F.T + Q
+        # Measurement of the vertex mean.
+        S = P[:2, :2] + config.position_noise**2 * np.eye(2)
+        gain = np.linalg.solve(S, P[:2, :]).T
+        x = x + gain @ (mean - x[:2])
+        P = P - gain @ P[:2, :]
+        self._x, self._P = x, 0.5 * (P + P.T)
+        M = centroid_response(motion_map, N)
+        m = np.linalg.lstsq(M, self._x[2:4], rcond=0.1)[0]
+        self.estimate = np.tile(m, N)
+        return self.estimate
