@@ -10,6 +10,11 @@ scene, for the default configuration and for variants side by side:
 
 - the default on 4 frames only (cache-warm: the image was just rendered,
   as when the extractor follows the camera in a diagram);
+- the default without its region of interest (``region_of_interest``
+  off: the whole image segmented every frame);
+- the coastline scenario's extractor (``diagrams.scenarios``, the level
+  window inset [0.5, 0.3] and its window polygon), as the closed loop
+  drives it;
 - ``downsample`` 1, 2 (default) and 4 (segmentation resolution);
 - ``outline_tolerance`` 0 (no ``approxPolyDP``);
 - the stages of the default pipeline: segmentation (``segment_region``),
@@ -32,6 +37,7 @@ import cv2
 import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
 from vision.outline import region_outline
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
@@ -121,6 +127,12 @@ def main(argv=None):
     segmentation = default.segmentation
     variants = {
         "default (downsample 2, approxPolyDP 1 px)": tracker_call(default),
+        "no region of interest": tracker_call(
+            dataclasses.replace(default, region_of_interest=False)
+        ),
+        "coastline scenario's (level window, window polygon)": tracker_call(
+            ExtractorConfig(level_window_inset=list(COASTLINE_WINDOW_INSET))
+        ),
         "downsample 1": tracker_call(
             dataclasses.replace(
                 default,
