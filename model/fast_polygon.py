@@ -44,12 +44,16 @@ from model.polygon import (
 __all__ = [
     "fast_signed_area",
     "fast_area_centroid",
+    "fast_area_and_centroid",
     "fast_polygon_state",
     "level_rotation",
     "fast_camera_to_level_points",
     "fast_point_flow",
     "fast_vertex_motion_map",
 ]
+
+# Point sets up to this size are done in scalar arithmetic.
+_SCALAR_POINTS = 16
 
 # VertexKind codes as ints (model.clipped_region.VertexKind).
 _ARC_ROW, _EDGE_X, _EDGE_Y, _CORNER, _ARC_COLUMN = 1, 2, 3, 4, 5
@@ -75,7 +79,7 @@ def fast_signed_area(s) -> float:
     if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
         return float(signed_area(s))
     d, _, _ = _cross_terms(s)
-    return float(0.5 * np.sum(d))
+    return float(0.5 * d.sum())
 
 
 def fast_area_centroid(s):
@@ -84,19 +88,31 @@ def fast_area_centroid(s):
     Raises:
         ValueError: as the generic function, for a degenerate polygon.
     """
+    _, centroid = fast_area_and_centroid(s)
+    return area_centroid(s) if centroid is None else centroid  # raises
+
+
+def fast_area_and_centroid(s):
+    """``(signed_area(s), area_centroid(s))`` of an ``(N, 2)`` float array,
+    from one set of cross terms; the centroid is None for a degenerate
+    polygon (where ``area_centroid`` raises).
+
+    Raises:
+        ValueError: as ``signed_area``, for fewer than 3 points or a
+            coordinate that is not finite or too large.
+    """
     s = np.asarray(s, dtype=float)
     if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
-        return area_centroid(s)
+        signed_area(s)  # raises
     d, x_next, y_next = _cross_terms(s)
-    A = 0.5 * np.sum(d)
+    A = 0.5 * d.sum()
     if not abs(A) > _area_tolerance(s):
-        return area_centroid(s)  # raises
-    return np.array(
-        [
-            np.sum((s[:, 0] + x_next) * d) / (6.0 * A),
-            np.sum((s[:, 1] + y_next) * d) / (6.0 * A),
-        ]
+        return float(A), None
+    scale = 6.0 * A
+    centroid = np.array(
+        [((s[:, 0] + x_next) * d).sum() / scale, ((s[:, 1] + y_next) * d).sum() / scale]
     )
+    return float(A), centroid
 
 
 @functools.lru_cache(maxsize=16)
@@ -148,9 +164,9 @@ def fast_polygon_state(s):
     if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
         return polygon_state(s)
     N = s.shape[0]
-    mean = np.sum(s, axis=0) / N
+    mean = s.sum(axis=0) / N
     d, _, _ = _cross_terms(s)
-    A = 0.5 * np.sum(d)
+    A = 0.5 * d.sum()
     if not abs(A) > _area_tolerance(s):
         return polygon_state(s)  # raises
     if not _is_clearly_simple(s) and _crossing_edges(s) is not None:
@@ -205,19 +221,30 @@ def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
 def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     """``(stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)``: the image
     velocities ``(N, 2)`` of float points ``s`` at depth ``Z`` under the
-    twist ``nu`` [1/s] (model/interaction.py's rows)."""
+    twist ``nu`` [1/s] (model/interaction.py's rows).
+
+    A few points are done in scalar arithmetic, more in numpy: the same
+    operations either way."""
     check_fast_depth(Z)
     vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
-    x, y = s[:, 0], s[:, 1]
     inverse_Z = 1.0 / Z
+    tx, ty, sz = -vx * inverse_Z, -vy * inverse_Z, vz * inverse_Z
+    if s.shape[0] <= _SCALAR_POINTS:
+        rows = []
+        for x, y in s.tolist():
+            xy = x * y
+            rows.append(
+                (
+                    tx + x * sz + xy * wx - (1.0 + x * x) * wy + y * wz,
+                    ty + y * sz + (1.0 + y * y) * wx - xy * wy - x * wz,
+                )
+            )
+        return np.array(rows).reshape(-1, 2)
+    x, y = s[:, 0], s[:, 1]
     xy = x * y
     out = np.empty((s.shape[0], 2))
-    out[:, 0] = (
-        -vx * inverse_Z + x * (vz * inverse_Z) + xy * wx - (1.0 + x * x) * wy + y * wz
-    )
-    out[:, 1] = (
-        -vy * inverse_Z + y * (vz * inverse_Z) + (1.0 + y * y) * wx - xy * wy - x * wz
-    )
+    out[:, 0] = tx + x * sz + xy * wx - (1.0 + x * x) * wy + y * wz
+    out[:, 1] = ty + y * sz + (1.0 + y * y) * wx - xy * wy - x * wz
     return out
 
 
@@ -265,5 +292,5 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
         slide = tangents[k] / _capped(float(tangents[k, axis]))
         K[2 * k : 2 * k + 2, 2 * k + axis] -= slide
         for c, weight in ((before, 1.0 - f), (after, f)):
-            K[2 * k : 2 * k + 2] += weight * np.outer(slide, K[2 * c + axis])
+            K[2 * k : 2 * k + 2] += weight * (slide[:, None] * K[2 * c + axis][None, :])
     return K

@@ -28,6 +28,7 @@ from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
 from model.clipping import clip_polygon_to_box, fast_clip_polygon_to_box
 from model.fast_polygon import (
+    fast_area_and_centroid,
     fast_area_centroid,
     fast_camera_to_level_points,
     fast_point_flow,
@@ -103,6 +104,15 @@ def test_polygon_fast_paths_equal_the_generic_functions(rng):
             (fast_polygon_state, polygon_state),
         ):
             _assert_same(_outcome(fast, s), _outcome(generic, s))
+        _assert_same(
+            _outcome(lambda s: fast_area_and_centroid(s)[0], s),
+            _outcome(signed_area, s),
+        )
+        both = _outcome(fast_area_and_centroid, s)
+        if both[0] == "ok" and both[1][1] is not None:
+            np.testing.assert_allclose(both[1][1], area_centroid(s), **TIGHT)
+        else:  # the centroid is None where area_centroid raises
+            assert _outcome(area_centroid, s)[0] == "raises"
 
 
 def test_level_mapping_fast_path_equals_the_generic_one(rng):
@@ -118,11 +128,12 @@ def test_level_mapping_fast_path_equals_the_generic_one(rng):
 
 
 def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
-    s = rng.uniform(-1.0, 1.0, (9, 2))
-    for Z in (0.5, 7.0, 40.0):
-        nu = rng.normal(0.0, 1.0, 6)
-        expected = (stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)
-        np.testing.assert_allclose(fast_point_flow(s, Z, nu), expected, **TIGHT)
+    for count in (1, 2, 9, 40):  # scalar and numpy arithmetic
+        s = rng.uniform(-1.0, 1.0, (count, 2))
+        for Z in (0.5, 7.0, 40.0):
+            nu = rng.normal(0.0, 1.0, 6)
+            expected = (stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)
+            np.testing.assert_allclose(fast_point_flow(s, Z, nu), expected, **TIGHT)
     with pytest.raises(ValueError, match="depth"):
         fast_point_flow(s, -1.0, nu)
 

@@ -14,7 +14,7 @@ float fast paths in model/fast_polygon.py).
 import cv2
 import numpy as np
 
-from model.fast_polygon import fast_area_centroid, fast_signed_area
+from model.fast_polygon import fast_area_and_centroid, fast_area_centroid
 
 __all__ = ["Outline", "contour_outline", "largest_contour", "region_outline"]
 
@@ -33,10 +33,13 @@ class Outline:
 
     def __init__(self, points):
         points = np.asarray(points, dtype=float)
-        area = fast_signed_area(points)
+        area, centroid = fast_area_and_centroid(points)
         if area < 0:
             points = np.concatenate([points[:1], points[:0:-1]])
             area = -area
+            centroid = fast_area_centroid(points)
+        elif centroid is None:
+            centroid = fast_area_centroid(points)  # raises: degenerate
         self.points = points
         self.closed = np.concatenate([points, points[:1]])
         self.segment = self.closed[1:] - self.closed[:-1]
@@ -45,7 +48,7 @@ class Outline:
         )
         self.perimeter = float(self.cumulative[-1])
         self.area = area
-        self.centroid = fast_area_centroid(points)
+        self.centroid = centroid
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
