@@ -267,20 +267,25 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
         return vertex_motion_map(kinds, tangents)
     N = kinds.size
     codes = kinds.tolist()
+    t = tangents.tolist()
     K = np.zeros((2 * N, 2 * N))
-    diagonal = np.arange(2 * N)
     moving = np.repeat(kinds != _CORNER, 2)
-    K[diagonal[moving], diagonal[moving]] = 1.0
-    crossings = []
+    K[moving, moving] = 1.0
+    # Each crossing's two rows, at its columns 2i and 2i + 1.
+    rows = {}
     for i, kind in enumerate(codes):
         if kind == _EDGE_X or kind == _EDGE_Y:
+            # v = w + mu t with the component across the edge held at zero.
             axis = 1 if kind == _EDGE_X else 0
-            K[2 * i : 2 * i + 2, 2 * i + axis] -= tangents[i] / _capped(
-                float(tangents[i, axis])
-            )
-            crossings.append(i)
-    if not crossings:
+            cap = _capped(t[i][axis])
+            block = [[1.0, 0.0], [0.0, 1.0]]
+            for m in range(2):
+                block[m][axis] -= t[i][m] / cap
+                K[2 * i + m, 2 * i + axis] = block[m][axis]
+            rows[i] = block
+    if not rows:
         return K
+    crossings = list(rows)
     for k, kind in enumerate(codes):
         if kind != _ARC_ROW and kind != _ARC_COLUMN:
             continue
@@ -289,8 +294,14 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
         after = min((c for c in crossings if c > k), default=crossings[0])
         span = (after - before) % N or N
         f = ((k - before) % N) / span
-        slide = tangents[k] / _capped(float(tangents[k, axis]))
-        K[2 * k : 2 * k + 2, 2 * k + axis] -= slide
+        # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
+        cap = _capped(t[k][axis])
+        slide = (t[k][0] / cap, t[k][1] / cap)
+        for m in range(2):
+            K[2 * k + m, 2 * k + axis] -= slide[m]
         for c, weight in ((before, 1.0 - f), (after, f)):
-            K[2 * k : 2 * k + 2] += weight * (slide[:, None] * K[2 * c + axis][None, :])
+            row = rows[c][axis]
+            for m in range(2):
+                for b in range(2):
+                    K[2 * k + m, 2 * c + b] += weight * (slide[m] * row[b])
     return K

@@ -209,6 +209,32 @@ def test_window_polygon_equals_its_loop_form_on_rendered_coast_frames():
     assert tested >= 30
 
 
+def test_window_polygon_equals_its_loop_form_on_clipped_random_regions(rng):
+    """Regions across corners and edges of the window: corners inside,
+    several arcs, arcs of rows and of columns, too many corners."""
+    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    found = set()
+    for k in range(150):
+        center = rng.uniform([-0.9, -0.7], [1.0, 0.7])
+        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7, center=center)
+        if k % 3 == 0:  # a thin band across the window, cut on two sides
+            region = region * [2.5, 0.3]
+        clipped = fast_clip_polygon_to_box(region, lower, upper)
+        if clipped.shape[0] < 3:
+            continue
+        for N in (4, 6, 8, 12):
+            fast = window_polygon(clipped, lower, upper, N)
+            slow = reference_window_polygon(clipped, lower, upper, N)
+            assert (fast is None) == (slow is None)
+            if fast is None:
+                continue
+            found |= set(fast.kinds.tolist())
+            np.testing.assert_allclose(fast.vertices, slow.vertices, **TIGHT)
+            np.testing.assert_array_equal(fast.kinds, slow.kinds)
+            np.testing.assert_allclose(fast.tangents, slow.tangents, **TIGHT)
+    assert found == {1, 2, 3, 4, 5}  # every kind but MATERIAL
+
+
 def test_motion_map_fast_path_equals_the_generic_one_for_any_kinds(rng):
     for _ in range(40):
         N = int(rng.integers(3, 12))

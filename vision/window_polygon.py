@@ -106,46 +106,46 @@ def window_polygon(
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     points = np.asarray(clipped, dtype=float)
-    # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
-    lines = np.stack(
-        [
-            np.abs(points[:, 0] - lower[0]) < _ON_EDGE,
-            np.abs(points[:, 0] - upper[0]) < _ON_EDGE,
-            np.abs(points[:, 1] - lower[1]) < _ON_EDGE,
-            np.abs(points[:, 1] - upper[1]) < _ON_EDGE,
-        ],
-        axis=1,
-    )
-    on_edge = np.any(lines, axis=1)
+    # Which window edge line each point lies on: x_min, x_max, y_min, y_max
+    # (the walk below runs on Python lists: K is small).
+    bounds = np.array([lower[0], upper[0], lower[1], upper[1]])
+    lines = (np.abs(points[:, [0, 0, 1, 1]] - bounds) < _ON_EDGE).tolist()
+    K = len(lines)
+    on_edge = [any(line) for line in lines]
     # A segment runs along the window if both its ends are on one edge line;
     # every other segment is the contour's.
-    K = points.shape[0]
-    following = np.concatenate((np.arange(1, K), [0]))
-    along = np.any(lines & lines[following], axis=1)
-    if not np.any(on_edge) or np.all(along):
+    along = [
+        any(a and b for a, b in zip(lines[k], lines[(k + 1) % K], strict=True))
+        for k in range(K)
+    ]
+    if not any(on_edge) or all(along):
         return None
     # Start the walk where a contour arc begins, so that no arc wraps.
-    begins = on_edge & ~along
-    if not np.any(begins):
+    begins = [e and not a for e, a in zip(on_edge, along, strict=True)]
+    if not any(begins):
         return None
-    start = int(np.flatnonzero(begins)[0])
-    order = (np.arange(K) + start) % K
-    points, lines, on_edge, along = (a[order] for a in (points, lines, on_edge, along))
-    on_x = lines[:, 0] | lines[:, 1]
-    corner = on_x & (lines[:, 2] | lines[:, 3])
-    crossing = on_edge & ~corner & (~along | ~along[(np.arange(K) - 1) % K])
-    # Each arc runs along contour segments from where it begins (an edge
-    # point not followed along the window) to the next edge point.
-    edge_points = np.flatnonzero(on_edge)
-    arc_starts = np.flatnonzero(on_edge & ~along)
-    next_edge = np.searchsorted(edge_points, arc_starts, side="right")
-    arc_ends = np.where(
-        next_edge < edge_points.size,
-        edge_points[np.minimum(next_edge, edge_points.size - 1)],
-        0,
-    )
-    arcs = list(zip(arc_starts.tolist(), arc_ends.tolist(), strict=True))
-    budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
+    start = begins.index(True)
+    points = points[(np.arange(K) + start) % K]
+    lines, on_edge, along = (a[start:] + a[:start] for a in (lines, on_edge, along))
+    on_x = [line[0] or line[1] for line in lines]
+    corner = [x and (line[2] or line[3]) for x, line in zip(on_x, lines, strict=True)]
+    crossing = [
+        on_edge[k] and not corner[k] and (not along[k] or not along[k - 1])
+        for k in range(K)
+    ]
+    # Each arc runs along contour segments from an edge point to the next.
+    arcs = []
+    i = 0
+    while i < K:
+        if on_edge[i] and not along[i]:
+            j = i + 1
+            while j < K and not on_edge[j]:
+                j += 1
+            arcs.append((i, j % K))
+            i = j
+        else:
+            i += 1
+    budget = num_vertices - sum(corner) - sum(crossing)
     if budget < 0 or not arcs:
         return None
     polylines = []
@@ -162,7 +162,7 @@ def window_polygon(
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
     main = int(np.argmax(lengths))
-    flagged = np.flatnonzero(corner | crossing).tolist()
+    flagged = [k for k in range(K) if corner[k] or crossing[k]]
     # The vertex count: a corner or a crossing each, and an arc's samples.
     if len(flagged) + sum(counts[starts[i]] for i in flagged if i in starts) != (
         num_vertices
@@ -173,15 +173,14 @@ def window_polygon(
     tangents = np.zeros((num_vertices, 2))
     end_tangents = {}  # arc -> the tangent at its end
     reference = 0
-    is_corner, is_on_x = corner.tolist(), on_x.tolist()
     v = 0  # the next vertex
     for i in flagged:
-        if is_corner[i]:
+        if corner[i]:
             vertices[v] = points[i]
             kinds[v] = VertexKind.CORNER
             v += 1
             continue
-        kind = VertexKind.EDGE_Y if is_on_x[i] else VertexKind.EDGE_X
+        kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
         if i in ends and i in starts:
             return None  # the contour touches the window at one point
         if i not in starts:
