@@ -1,19 +1,25 @@
 """The slow paths the extractor's fast paths are tested equal to
-(tests/test_extractor_fast_paths.py): the window polygon before its
-vectorisation (vision/window_polygon.py) and the target-motion filter in
-its 6-state form (vision/target_motion.py), as they were.
+(tests/test_extractor_fast_paths.py), as they were: the region outline
+(vision/outline.py), the window polygon before its vectorisation
+(vision/window_polygon.py) and the target-motion filter in its 6-state
+form (vision/target_motion.py).
 """
 
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 
 from model.clipped_region import VertexKind
 from model.interaction import stacked_interaction_matrix
 from vision.target_motion import TargetMotionConfig, centroid_response
 
-__all__ = ["reference_window_polygon", "ReferenceFilteredTargetMotion"]
+__all__ = [
+    "reference_region_outline",
+    "reference_window_polygon",
+    "ReferenceFilteredTargetMotion",
+]
 
 # A clipped vertex within this distance of a window edge is on it
 # [normalized].
@@ -301,3 +307,48 @@ class ReferenceFilteredTargetMotion:
         m = np.linalg.lstsq(M, self._x[2:4], rcond=0.1)[0]
         self.estimate = np.tile(m, N)
         return self.estimate
+
+
+def reference_region_outline(mask, downsample: int = 1, approximation: float = 1.0):
+    """The largest region's outline, corrected to its true edge.
+
+    Args:
+        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
+        downsample: the mask's resolution divisor: outline points are
+            returned in pixels of the full image.
+        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
+            the pixel staircase so that arc lengths are those of the edge
+            (0 for none) [mask px].
+
+    Returns:
+        ``None`` if no region of 3 vertices or more is found, else
+        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
+        with positive signed area, and whether the region touches the
+        image border.
+    """
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    contour = max(contours, key=cv2.contourArea)
+    height, width = mask.shape
+    raw = contour[:, 0, :]
+    touches = bool(
+        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
+    )
+    if approximation > 0:
+        contour = cv2.approxPolyDP(contour, approximation, closed=True)
+    if contour.shape[0] < 3:
+        return None
+    points = contour[:, 0, :].astype(float) + 0.5
+    if cv2.contourArea(contour, oriented=True) < 0:
+        points = points[::-1]
+    # Miter offset of each vertex: every edge moves out by its delta(n).
+    edge = np.concatenate([points[1:], points[:1]]) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
+    delta = 0.5 * np.max(np.abs(normal), axis=1)
+    normal_in = np.concatenate([normal[-1:], normal[:-1]])
+    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
+    denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
+    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
+    return points * downsample, touches

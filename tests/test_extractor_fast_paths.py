@@ -5,9 +5,10 @@ Tolerances:
 - float fast paths of model functions (model/fast_polygon.py, the box
   clip): equal to the generic function to 1e-12 (relative, 1e-15 absolute),
   with the same exception and message where the generic one raises;
-- the vectorised window polygon, the per-axis target-motion filter, the
-  quality of the tracker's own mask and contour: equal to the loop, the
-  6-state form (tests/slow_paths.py) or the image's quality to 1e-12;
+- the region outline, the vectorised window polygon, the per-axis
+  target-motion filter: equal to their first forms (tests/slow_paths.py)
+  to 1e-12; the quality of the tracker's own mask and contour: equal to
+  the image's;
 - the region of interest: on rendered frames of both scenes, including
   frames where the region jumps, the same statuses and vertex kinds, and
   a polygon state within 0.5 px (centroid), 1 % (area) and 0.2 degree
@@ -22,7 +23,11 @@ import numpy as np
 import pytest
 from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
-from slow_paths import ReferenceFilteredTargetMotion, reference_window_polygon
+from slow_paths import (
+    ReferenceFilteredTargetMotion,
+    reference_region_outline,
+    reference_window_polygon,
+)
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
@@ -42,7 +47,7 @@ from model.interaction import stacked_interaction_matrix
 from model.polygon import area_centroid, polygon_state, signed_area
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
 from vision.frame_outline import FrameOutliner
-from vision.outline import largest_contour
+from vision.outline import largest_contour, region_outline
 from vision.quality import contour_quality, region_quality
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 from vision.segmentation import SegmentationConfig, segment_region
@@ -283,6 +288,28 @@ def test_per_axis_filter_equals_the_six_state_filter(rng):
         np.tile(np.linalg.lstsq(np.eye(2), velocity, rcond=0.1)[0], 5),
         **TIGHT,
     )
+
+
+def test_region_outline_equals_its_first_form(rng):
+    """Rendered masks of both scenes, random blobs, a full and an empty
+    mask, with and without approxPolyDP."""
+    segmentation = SegmentationConfig()
+    masks = [
+        segment_region(image, segmentation)
+        for image, _, _ in _coast_frames(3) + _target_frames(3)
+    ]
+    for _ in range(20):
+        blobs = (rng.random((60, 90)) < 0.5).astype(np.uint8) * 255
+        masks.append(cv2.morphologyEx(blobs, cv2.MORPH_OPEN, np.ones((3, 3))))
+    masks += [np.full((40, 60), 255, np.uint8), np.zeros((40, 60), np.uint8)]
+    for mask in masks:
+        for downsample, approximation in ((2, 1.0), (1, 0.0), (4, 2.0)):
+            fast = region_outline(mask, downsample, approximation)
+            slow = reference_region_outline(mask, downsample, approximation)
+            assert (fast is None) == (slow is None)
+            if fast is not None:
+                np.testing.assert_allclose(fast[0], slow[0], **TIGHT)
+                assert fast[1] == slow[1]
 
 
 def test_quality_of_the_trackers_mask_equals_the_image_quality(rng):

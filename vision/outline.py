@@ -90,10 +90,8 @@ def contour_outline(contour, shape, downsample: int = 1, approximation: float = 
         As :func:`region_outline`.
     """
     height, width = shape
-    raw = contour[:, 0, :]
-    touches = bool(
-        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
-    )
+    x, y, w, h = cv2.boundingRect(contour)
+    touches = x == 0 or y == 0 or x + w == width or y + h == height
     if approximation > 0:
         contour = cv2.approxPolyDP(contour, approximation, closed=True)
     if contour.shape[0] < 3:
@@ -104,11 +102,13 @@ def contour_outline(contour, shape, downsample: int = 1, approximation: float = 
     # Miter offset of each vertex: every edge moves out by its delta(n).
     edge = np.concatenate([points[1:], points[:1]]) - points
     length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
-    delta = 0.5 * np.max(np.abs(normal), axis=1)
+    normal = edge[:, ::-1] / length[:, None]  # [e_y, -e_x] / |e|
+    normal[:, 1] = -normal[:, 1]
+    nx, ny = normal[:, 0], normal[:, 1]
+    delta = 0.5 * np.maximum(np.abs(nx), np.abs(ny))
     normal_in = np.concatenate([normal[-1:], normal[:-1]])
     delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
-    denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
+    denominator = np.maximum(1.0 + (nx * normal_in[:, 0] + ny * normal_in[:, 1]), 0.5)
     points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
     return points * downsample, touches
 
