@@ -49,6 +49,20 @@ class Outline:
         self.perimeter = float(self.cumulative[-1])
         self.area = area
         self.centroid = centroid
+        self._squared = None
+
+    @property
+    def start(self) -> np.ndarray:
+        """``(K, 2)`` the start of each segment (the points)."""
+        return self.closed[:-1]
+
+    @property
+    def squared(self) -> np.ndarray:
+        """``(K,)`` each segment's squared length, at least 1e-300."""
+        if self._squared is None:
+            segment = self.segment
+            self._squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
+        return self._squared
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""

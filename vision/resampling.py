@@ -66,11 +66,10 @@ def nearest_outline_point(outline, point) -> float:
         point: ``(2,)`` the point.
     """
     outline = _as_outline(outline)
-    closed, segment, cumulative = outline.closed, outline.segment, outline.cumulative
-    squared = np.maximum(np.sum(segment * segment, axis=1), 1e-300)
-    t = np.clip(np.sum((point - closed[:-1]) * segment, axis=1) / squared, 0.0, 1.0)
-    nearest = closed[:-1] + t[:, None] * segment - point
-    i = int(np.argmin(np.sum(nearest * nearest, axis=1)))
+    start, segment, cumulative = outline.start, outline.segment, outline.cumulative
+    t = np.clip(((point - start) * segment).sum(axis=1) / outline.squared, 0.0, 1.0)
+    nearest = start + t[:, None] * segment - point
+    i = int(np.argmin((nearest * nearest).sum(axis=1)))
     return float(cumulative[i] + t[i] * (cumulative[i + 1] - cumulative[i]))
 
 

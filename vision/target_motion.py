@@ -127,7 +127,9 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
     centroid's (the least-squares solution, without the solver)."""
     velocity = np.asarray(centroid_velocity, float)
     if motion_map is None:
-        return np.tile(velocity, num_vertices)
+        out = np.empty((num_vertices, 2))
+        out[:] = velocity
+        return out.reshape(-1)  # np.tile(velocity, num_vertices)
     M = centroid_response(motion_map, num_vertices)
     m = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
     return np.tile(m, num_vertices)
@@ -324,7 +326,7 @@ class FilteredTargetMotion:
             velocity for every vertex [1/s].
         """
         vertices = np.asarray(vertices, dtype=float)
-        mean = vertices.mean(axis=0)
+        mean = vertices.sum(axis=0) / vertices.shape[0]  # the mean, bit for bit
         previous = self._previous
         self._previous = (vertices, depth, time, motion_map)
         if previous is None or reanchored or not time > previous[2]:

@@ -201,7 +201,7 @@ class FeatureFrame:
     def motion_map(self) -> np.ndarray | None:
         """The vertex motion map ``K`` (``model.clipped_region``), or None
         when every vertex is a material point."""
-        if not np.any(self.vertex_kinds != VertexKind.MATERIAL):
+        if not np.any(self.vertex_kinds != int(VertexKind.MATERIAL)):
             return None
         return fast_vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
