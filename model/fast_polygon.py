@@ -117,40 +117,44 @@ def fast_area_and_centroid(s):
 
 @functools.lru_cache(maxsize=16)
 def _edge_pairs(N: int):
-    """Index arrays of the orientation tests of ``_crossing_edges``: the
-    four ``(a, b, c)`` triples of each pair of non-adjacent edges."""
-    i, j = np.triu_indices(N, k=2)
-    keep = ~((i == 0) & (j == N - 1))
-    i, j = i[keep], j[keep]
-    i1, j1 = (i + 1) % N, (j + 1) % N
-    a = np.concatenate([j, j, i, i])
-    b = np.concatenate([j1, j1, i1, i1])
-    c = np.concatenate([i, i1, j, j1])
-    for array in (a, b, c):
-        array.flags.writeable = False
-    return a, b, c, i.size
+    """The ``(a, b, c)`` index triples of the orientation tests of
+    ``_crossing_edges``, four for each pair ``(i, j)`` of non-adjacent
+    edges, in the order ``(q1, q2, p1), (q1, q2, p2), (p1, p2, q1), (p1,
+    p2, q2)`` (``p`` edge ``i``, ``q`` edge ``j``)."""
+    triples = []
+    for i in range(N):
+        for j in range(i + 2, N):
+            if i == 0 and j == N - 1:
+                continue
+            i1, j1 = (i + 1) % N, (j + 1) % N
+            triples.append(((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)))
+    return tuple(triples)
 
 
 def _is_clearly_simple(s) -> bool:
     """True when ``_crossing_edges(s)`` is None without a collinear case:
     no adjacent edges parallel, no orientation test zero and no pair of
-    edges that cross. False means: ask ``_crossing_edges``."""
-    N = s.shape[0]
-    u = np.concatenate((s[1:], s[:1])) - s
-    v = np.concatenate((u[1:], u[:1]))
-    if not np.all(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0] != 0):
-        return False
-    a, b, c, pairs = _edge_pairs(N)
-    if pairs == 0:
-        return True
-    A, B, C = s[a], s[b], s[c]
-    d = (B[:, 0] - A[:, 0]) * (C[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (
-        C[:, 0] - A[:, 0]
-    )
-    if not np.all(d != 0):
-        return False
-    d = np.sign(d).reshape(4, pairs)
-    return not np.any((d[0] * d[1] < 0) & (d[2] * d[3] < 0))
+    edges that cross. False means: ask ``_crossing_edges``. Scalar
+    arithmetic, the same operations as ``_crossing_edges``'s."""
+    points = s.tolist()
+    N = len(points)
+    for k in range(N):
+        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
+        cx, cy = points[(k + 2) % N]
+        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
+        if not ux * vy - uy * vx != 0:
+            return False
+    for pair in _edge_pairs(N):
+        signs = []
+        for a, b, c in pair:
+            (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
+            d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            if not d != 0:
+                return False
+            signs.append(d > 0)
+        if signs[0] != signs[1] and signs[2] != signs[3]:
+            return False
+    return True
 
 
 def fast_polygon_state(s):
