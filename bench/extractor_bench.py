@@ -24,6 +24,10 @@ scene, for the default configuration and for variants side by side:
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
   moment-based baseline computes.
 
+The CPU columns are the calling thread's CPU time around the same calls
+(``time.thread_time_ns``): on a shared machine they leave out the time
+the thread waited for a core, which the wall times include.
+
 Goal: p99 under 0.5 ms a frame. Run: ``python bench/extractor_bench.py``.
 """
 
@@ -79,16 +83,19 @@ def render_scene(scene: str, frames: int):
 
 
 def time_calls(call, samples, repeats: int):
-    """Per-call times [ms] of ``call(sample, repeat)`` over all samples."""
+    """Per-call wall times and thread CPU times [ms] of ``call(sample,
+    repeat)`` over all samples."""
     for sample in samples[:5]:
         call(sample, -1)
-    times = []
+    times, cpu = [], []
     for repeat in range(repeats):
         for sample in samples:
+            start_cpu = time.thread_time_ns()
             start = time.perf_counter_ns()
             call(sample, repeat)
             times.append(time.perf_counter_ns() - start)
-    return np.array(times) * 1e-6
+            cpu.append(time.thread_time_ns() - start_cpu)
+    return np.array(times) * 1e-6, np.array(cpu) * 1e-6
 
 
 def tracker_call(config: ExtractorConfig):
@@ -164,8 +171,10 @@ def main(argv=None):
         f"{platform.processor() or platform.machine()}, Python "
         f"{platform.python_version()}, OpenCV {cv2.__version__}"
     )
-    print("| scene | variant | median ms | p99 ms | max ms |")
-    print("|---|---|---|---|---|")
+    print(
+        "| scene | variant | median ms | p99 ms | max ms | CPU median ms | CPU p99 ms |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for scene in ("coastline", "target"):
         samples = render_scene(scene, args.frames)
         runs = [(name, call, samples) for name, call in variants.items()]
@@ -174,10 +183,11 @@ def main(argv=None):
         )
         for name, call, frames in runs:
             repeats = args.repeats * max(1, len(samples) // len(frames))
-            times = time_calls(call, frames, repeats)
+            times, cpu = time_calls(call, frames, repeats)
             print(
                 f"| {scene} | {name} | {np.median(times):.3f} | "
-                f"{np.percentile(times, 99):.3f} | {times.max():.3f} |"
+                f"{np.percentile(times, 99):.3f} | {times.max():.3f} | "
+                f"{np.median(cpu):.3f} | {np.percentile(cpu, 99):.3f} |"
             )
 
 

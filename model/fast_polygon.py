@@ -205,21 +205,21 @@ def level_rotation(roll: float, pitch: float) -> np.ndarray:
 
 
 def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
-    """``model.frames.camera_to_level_points`` of ``(K, 2)`` float points.
+    """``model.frames.camera_to_level_points`` of ``(K, 2)`` float points
+    (the generic function's ray rotation, with ``R_VC`` in closed form).
 
     Raises:
         ValueError: as the generic function, if ``min_depth`` is given and
             a ray is not in front of V by more than it.
     """
     R = level_rotation(roll, pitch)
-    x, y = s_C[:, 0], s_C[:, 1]
-    depth = x * R[2, 0] + y * R[2, 1] + R[2, 2]
-    if min_depth is not None and not np.min(depth, initial=np.inf) > min_depth:
+    rays = np.empty((s_C.shape[0], 3))
+    rays[:, :2] = s_C
+    rays[:, 2] = 1.0
+    rays = rays @ R.T
+    if min_depth is not None and not rays[:, 2].min(initial=np.inf) > min_depth:
         return camera_to_level_points(s_C, roll, pitch, min_depth)  # raises
-    out = np.empty_like(s_C, dtype=float)
-    out[:, 0] = (x * R[0, 0] + y * R[0, 1] + R[0, 2]) / depth
-    out[:, 1] = (x * R[1, 0] + y * R[1, 1] + R[1, 2]) / depth
-    return out
+    return rays[:, :2] / rays[:, 2:3]
 
 
 def fast_point_flow(s, Z: float, nu) -> np.ndarray:

@@ -132,6 +132,15 @@ def test_level_mapping_fast_path_equals_the_generic_one(rng):
             )
 
 
+def test_outliners_pixel_map_is_the_intrinsics(rng):
+    intrinsics = CameraIntrinsics(fx=301.5, fy=288.25, cx=351.7, cy=247.1)
+    outliner = FrameOutliner(SegmentationConfig(), intrinsics, None, 100.0, 0.995)
+    uv = rng.uniform(0.0, 720.0, (30, 2))
+    np.testing.assert_array_equal(
+        (uv - outliner._center) / outliner._focal, intrinsics.pixel_to_normalized(uv)
+    )
+
+
 def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
     for count in (1, 2, 9, 40):  # scalar and numpy arithmetic
         s = rng.uniform(-1.0, 1.0, (count, 2))

@@ -83,6 +83,9 @@ class FrameOutliner:
         self.region_of_interest = region_of_interest
         d = segmentation.downsample
         self._shape = (intrinsics.height // d, intrinsics.width // d)
+        # CameraIntrinsics.pixel_to_normalized as (uv - center) / focal.
+        self._center = np.array([intrinsics.cx, intrinsics.cy])
+        self._focal = np.array([intrinsics.fx, intrinsics.fy])
         x_min, x_max, y_min, y_max = intrinsics.normalized_bounds()
         self._image_corners = np.array(
             [[x_min, y_min], [x_max, y_min], [x_max, y_max], [x_min, y_max]]
@@ -192,7 +195,7 @@ class FrameOutliner:
     def _level(self, outlined, roll, pitch):
         """``(status, Outline in V, cut)`` of a pixel outline."""
         outline_px, touches = outlined
-        s_C = self.intrinsics.pixel_to_normalized(outline_px)
+        s_C = (outline_px - self._center) / self._focal
         tilted = roll != 0.0 or pitch != 0.0
         if tilted:
             try:

@@ -67,13 +67,10 @@ class Outline:
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
         arcs = np.mod(arcs, self.perimeter)
-        return np.stack(
-            [
-                np.interp(arcs, self.cumulative, self.closed[:, 0]),
-                np.interp(arcs, self.cumulative, self.closed[:, 1]),
-            ],
-            axis=-1,
-        )
+        out = np.empty((*np.shape(arcs), 2))
+        out[..., 0] = np.interp(arcs, self.cumulative, self.closed[:, 0])
+        out[..., 1] = np.interp(arcs, self.cumulative, self.closed[:, 1])
+        return out
 
 
 def largest_contour(mask):

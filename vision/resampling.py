@@ -13,6 +13,8 @@ the outline's area centroid along +x (image right) first leaves the region:
 :func:`nearest_outline_point` follows an anchor from frame to frame.
 """
 
+import functools
+
 import numpy as np
 
 from vision.outline import Outline
@@ -23,6 +25,14 @@ __all__ = [
     "polygon_from_outline",
     "regular_polygon",
 ]
+
+
+@functools.lru_cache(maxsize=16)
+def _fractions(num_vertices: int) -> np.ndarray:
+    """``(arange(N + 1) - 0.5) / N``, the vertices' arc fractions."""
+    fractions = (np.arange(num_vertices + 1) - 0.5) / num_vertices
+    fractions.flags.writeable = False
+    return fractions
 
 
 def _as_outline(outline) -> Outline:
@@ -90,9 +100,7 @@ def polygon_from_outline(outline, num_vertices: int, anchor_arc: float | None = 
     outline = _as_outline(outline)
     if anchor_arc is None:
         anchor_arc = initial_anchor(outline)
-    arcs = anchor_arc + outline.perimeter * (
-        (np.arange(num_vertices + 1) - 0.5) / num_vertices
-    )
+    arcs = anchor_arc + outline.perimeter * _fractions(num_vertices)
     arcs[-1] = anchor_arc
     points = outline.at(arcs)
     return points[:-1], points[-1]
