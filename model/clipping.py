@@ -79,6 +79,10 @@ def clip_polygon_to_box(points, lower, upper):
     return points
 
 
+# Polygons up to this many vertices are clipped in scalar arithmetic.
+_SCALAR_VERTICES = 64
+
+
 def _fast_clip(points, d):
     """:func:`clip_polygon_to_half_space` of checked float data."""
     inside = d >= 0
@@ -96,6 +100,29 @@ def _fast_clip(points, d):
     return candidates[keep]
 
 
+def _scalar_clip(points, axis, bound, sign):
+    """:func:`_fast_clip` of a list of ``[x, y]`` points, the distance
+    ``sign (p[axis] - bound)``: the same arithmetic, vertex by vertex."""
+    if sign > 0:
+        d = [p[axis] - bound for p in points]
+    else:
+        d = [bound - p[axis] for p in points]
+    if all(v >= 0 for v in d):
+        return points
+    out = []
+    M = len(points)
+    for i in range(M):
+        j = i + 1 if i + 1 < M else 0
+        inside = d[i] >= 0
+        if inside:
+            out.append(points[i])
+        if inside != (d[j] >= 0):
+            fraction = d[i] / (d[i] - d[j])
+            (x, y), (x_next, y_next) = points[i], points[j]
+            out.append([x + fraction * (x_next - x), y + fraction * (y_next - y)])
+    return out
+
+
 def fast_clip_polygon_to_box(points, lower, upper):
     """:func:`clip_polygon_to_box` of an ``(M, 2)`` float array.
 
@@ -106,6 +133,14 @@ def fast_clip_polygon_to_box(points, lower, upper):
     Returns:
         ``(K, 2)`` vertices of the clipped polygon (``K`` may be 0).
     """
+    if points.shape[0] <= _SCALAR_VERTICES:
+        clipped = points.tolist()
+        for axis in range(2):
+            for sign, bound in ((1.0, float(lower[axis])), (-1.0, float(upper[axis]))):
+                if not clipped:
+                    return np.zeros((0, 2))
+                clipped = _scalar_clip(clipped, axis, bound, sign)
+        return np.array(clipped, dtype=float).reshape(-1, 2)
     for axis in range(2):
         for sign, bound in ((1.0, lower[axis]), (-1.0, upper[axis])):
             if points.shape[0] == 0:

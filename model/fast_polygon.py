@@ -145,13 +145,13 @@ def _is_clearly_simple(s) -> bool:
         if not ux * vy - uy * vx != 0:
             return False
     for pair in _edge_pairs(N):
-        signs = []
-        for a, b, c in pair:
+        signs = [False, False, False, False]
+        for n, (a, b, c) in enumerate(pair):
             (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
             d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
             if not d != 0:
                 return False
-            signs.append(d > 0)
+            signs[n] = d > 0
         if signs[0] != signs[1] and signs[2] != signs[3]:
             return False
     return True

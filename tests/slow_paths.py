@@ -1,8 +1,8 @@
 """The slow paths the extractor's fast paths are tested equal to
 (tests/test_extractor_fast_paths.py), as they were: the region outline
-(vision/outline.py), the window polygon before its vectorisation
-(vision/window_polygon.py) and the target-motion filter in its 6-state
-form (vision/target_motion.py).
+(vision/outline.py), the tracker's window check (vision/frame_outline.py),
+the window polygon before its vectorisation (vision/window_polygon.py) and
+the target-motion filter in its 6-state form (vision/target_motion.py).
 """
 
 import dataclasses
@@ -12,11 +12,13 @@ import cv2
 import numpy as np
 
 from model.clipped_region import VertexKind
+from model.frames import camera_to_level_points
 from model.interaction import stacked_interaction_matrix
 from vision.target_motion import TargetMotionConfig, centroid_response
 
 __all__ = [
     "reference_region_outline",
+    "reference_window_in_view",
     "reference_window_polygon",
     "ReferenceFilteredTargetMotion",
 ]
@@ -352,3 +354,27 @@ def reference_region_outline(mask, downsample: int = 1, approximation: float = 1
     denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
     points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
     return points * downsample, touches
+
+
+def reference_window_in_view(intrinsics, window, roll: float, pitch: float) -> bool:
+    """True when the image, seen from the level camera at this attitude,
+    covers the whole level window (the tracker's ``_window_in_view``)."""
+    x_min, x_max, y_min, y_max = intrinsics.normalized_bounds()
+    corners = np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max]])
+    corners = np.vstack([corners, [[x_min, y_max]]])
+    try:
+        footprint = camera_to_level_points(corners, roll, pitch, min_depth=1e-3)
+    except ValueError:
+        return False
+    lower, upper = window
+    window = np.array(
+        [lower, [upper[0], lower[1]], upper, [lower[0], upper[1]]], dtype=float
+    )
+    # Inside a convex quadrilateral: on the same side of every edge.
+    edges = np.roll(footprint, -1, axis=0) - footprint
+    for point in window:
+        offsets = point - footprint
+        cross = edges[:, 0] * offsets[:, 1] - edges[:, 1] * offsets[:, 0]
+        if not (np.all(cross > 0) or np.all(cross < 0)):
+            return False
+    return True

@@ -26,6 +26,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from slow_paths import (
     ReferenceFilteredTargetMotion,
     reference_region_outline,
+    reference_window_in_view,
     reference_window_polygon,
 )
 
@@ -141,6 +142,19 @@ def test_outliners_pixel_map_is_the_intrinsics(rng):
     )
 
 
+def test_window_check_equals_its_first_form(rng):
+    intrinsics = CameraIntrinsics()
+    tracker = ContourFeatureTracker(WINDOW)
+    outcomes = set()
+    attitudes = rng.uniform(-0.5, 0.5, (300, 2)).tolist() + [[1.5, 0.0], [0.0, -1.6]]
+    for roll, pitch in attitudes:
+        fast = tracker._outliner.window_in_view(roll, pitch)
+        slow = reference_window_in_view(intrinsics, tracker._window, roll, pitch)
+        assert fast == slow, (roll, pitch)
+        outcomes.add(fast)
+    assert outcomes == {True, False}
+
+
 def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
     for count in (1, 2, 9, 40):  # scalar and numpy arithmetic
         s = rng.uniform(-1.0, 1.0, (count, 2))
@@ -154,7 +168,9 @@ def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
 
 def test_box_clip_fast_path_equals_the_generic_one(rng):
     lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
-    polygons = [random_polygon(rng, N, scale=s) for N in (3, 8, 40) for s in (0.2, 1)]
+    # Scalar arithmetic up to 64 vertices, numpy beyond.
+    sizes = (3, 8, 40, 100)
+    polygons = [random_polygon(rng, N, scale=s) for N in sizes for s in (0.2, 1)]
     polygons += [np.zeros((0, 2)), np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])]
     for points in polygons:
         fast = fast_clip_polygon_to_box(points, lower, upper)

@@ -234,7 +234,16 @@ class FrameOutliner:
         except ValueError:
             return False
         # Inside a convex quadrilateral: on the same side of every edge.
-        edges = footprint[[1, 2, 3, 0]] - footprint
-        offsets = self._window_corners[:, None, :] - footprint[None, :, :]
-        cross = edges[:, 0] * offsets[..., 1] - edges[:, 1] * offsets[..., 0]
-        return bool(np.all(np.all(cross > 0, axis=1) | np.all(cross < 0, axis=1)))
+        corners = footprint.tolist()
+        edges = [
+            (corners[(k + 1) % 4][0] - x, corners[(k + 1) % 4][1] - y)
+            for k, (x, y) in enumerate(corners)
+        ]
+        for px, py in self._window_corners.tolist():
+            cross = [
+                ex * (py - y) - ey * (px - x)
+                for (ex, ey), (x, y) in zip(edges, corners, strict=True)
+            ]
+            if not (all(c > 0 for c in cross) or all(c < 0 for c in cross)):
+                return False
+        return True
