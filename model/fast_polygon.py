@@ -2,20 +2,24 @@
 
 The image pipeline (vision/) calls these once a frame on float data. Each
 is the float form of a scalar-generic function of ``model/``, without its
-type dispatch and per-call validation, and is tested equal to it
-(tests/test_extractor_fast_paths.py):
+type dispatch and per-call validation, and is tested equal to it to 1e-12
+(tests/test_extractor_fast_paths.py). Small point sets (N vertices, a few
+crossings) are done in scalar Python arithmetic, where numpy's per-call
+cost exceeds the work; IEEE operations in the same order give the same
+bits either way.
 
 - :func:`fast_signed_area`, :func:`fast_area_centroid`,
-  :func:`fast_polygon_state`: ``model.polygon``'s ``signed_area``,
-  ``area_centroid`` and ``polygon_state`` (the same numpy arithmetic, so
-  the same bits; the same ``ValueError`` for a degenerate polygon, raised
-  by the generic function itself);
+  :func:`fast_area_and_centroid`, :func:`fast_polygon_state`:
+  ``model.polygon``'s ``signed_area``, ``area_centroid`` and
+  ``polygon_state`` (the same arithmetic; the same ``ValueError`` for a
+  degenerate polygon, raised by the generic function itself);
 - :func:`level_rotation`, :func:`fast_camera_to_level_points`:
   ``model.frames.camera_to_level_points`` with ``R_VC`` in closed form;
 - :func:`fast_point_flow`: ``model.interaction.stacked_interaction_matrix(s,
   Z) @ nu``, the rows written out;
 - :func:`fast_vertex_motion_map`: ``model.clipped_region.vertex_motion_map``
-  for kinds and tangents a trusted caller built (integer codes, finite).
+  for kinds and tangents a trusted caller built (integer codes, finite),
+  entry by entry.
 
 A value the fast path does not take as is (a coordinate that is not finite
 or beyond ``MAX_NORMALIZED_COORDINATE``, a possibly degenerate polygon) is
