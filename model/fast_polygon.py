@@ -11,8 +11,9 @@ bits either way.
 - :func:`fast_signed_area`, :func:`fast_area_centroid`,
   :func:`fast_area_and_centroid`, :func:`fast_polygon_state`:
   ``model.polygon``'s ``signed_area``, ``area_centroid`` and
-  ``polygon_state`` (the same arithmetic; the same ``ValueError`` for a
-  degenerate polygon, raised by the generic function itself);
+  ``polygon_state`` (the same arithmetic, but for the polygon state's sums,
+  which run in order where numpy's sum pairwise; the same ``ValueError``
+  for a degenerate polygon, raised by the generic function itself);
 - :func:`level_rotation`, :func:`fast_camera_to_level_points`:
   ``model.frames.camera_to_level_points`` with ``R_VC`` in closed form;
 - :func:`fast_point_flow`: ``model.interaction.stacked_interaction_matrix(s,
@@ -37,6 +38,7 @@ from model._validation import MAX_NORMALIZED_COORDINATE, check_fast_depth
 from model.clipped_region import MIN_CROSSING_SINE, vertex_motion_map
 from model.frames import camera_to_level_points
 from model.polygon import (
+    MIN_AREA,
     TAN_DENOMINATOR_TOLERANCE,
     _area_tolerance,
     _crossing_edges,
@@ -135,12 +137,12 @@ def _edge_pairs(N: int):
     return tuple(triples)
 
 
-def _is_clearly_simple(s) -> bool:
+def _is_clearly_simple(points) -> bool:
     """True when ``_crossing_edges(s)`` is None without a collinear case:
     no adjacent edges parallel, no orientation test zero and no pair of
     edges that cross. False means: ask ``_crossing_edges``. Scalar
-    arithmetic, the same operations as ``_crossing_edges``'s."""
-    points = s.tolist()
+    arithmetic on the ``[x, y]`` list ``points``, the same operations as
+    ``_crossing_edges``'s."""
     N = len(points)
     for k in range(N):
         (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
@@ -169,21 +171,32 @@ def fast_polygon_state(s):
             self-intersecting polygon, a singular angle).
     """
     s = np.asarray(s, dtype=float)
-    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
-        return polygon_state(s)
-    N = s.shape[0]
-    mean = s.sum(axis=0) / N
-    d, _, _ = _cross_terms(s)
-    A = 0.5 * d.sum()
-    if not abs(A) > _area_tolerance(s):
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2:
         return polygon_state(s)  # raises
-    if not _is_clearly_simple(s) and _crossing_edges(s) is not None:
+    points = s.tolist()
+    N = len(points)
+    largest = 0.0
+    for x, y in points:
+        a, b = abs(x), abs(y)
+        if not (a <= MAX_NORMALIZED_COORDINATE and b <= MAX_NORMALIZED_COORDINATE):
+            return polygon_state(s)  # raises: not finite, or too large
+        largest = max(largest, a, b)
+    mean_x = sum(x for x, _ in points) / N
+    mean_y = sum(y for _, y in points) / N
+    A = 0.0
+    for (x, y), (x_next, y_next) in zip(points, points[1:] + points[:1], strict=True):
+        A += x * y_next - x_next * y
+    A *= 0.5
+    # model.polygon._area_tolerance.
+    if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return polygon_state(s)  # raises
-    E1 = s[0, 0] + s[1, 0] - 2.0 * mean[0]
-    E2 = s[0, 1] + s[1, 1] - 2.0 * mean[1]
+    if not _is_clearly_simple(points) and _crossing_edges(s) is not None:
+        return polygon_state(s)  # raises
+    E1 = points[0][0] + points[1][0] - 2.0 * mean_x
+    E2 = points[0][1] + points[1][1] - 2.0 * mean_y
     if not abs(E1) > TAN_DENOMINATOR_TOLERANCE:
         return polygon_state(s)  # raises
-    return np.array([mean[0], mean[1], np.log(abs(A)), E2 / E1])
+    return np.array([mean_x, mean_y, math.log(abs(A)), E2 / E1])
 
 
 def level_rotation(roll: float, pitch: float) -> np.ndarray:
