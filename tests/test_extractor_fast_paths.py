@@ -399,10 +399,7 @@ def test_region_of_interest_gives_the_whole_images_features(scene):
         centroid, area, angle = _state_error(a.state, b.state)
         assert centroid < 0.5 and area < 0.01 and angle < 0.2
         np.testing.assert_allclose(a.target_motion, b.target_motion, atol=1e-9)
-    if scene == "coastline":
-        assert used == 0  # the sea fills more than ROI_MAX_FRACTION
-    else:
-        assert used >= len(frames) - 1 - (10 if scene == "target_jumps" else 0)
+    assert used >= len(frames) - 1 - (10 if scene == "target_jumps" else 0)
     if scene == "target_jumps":
         assert fallbacks >= 4  # each jump leaves the box
 

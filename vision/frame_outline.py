@@ -7,19 +7,19 @@ contour), map it to the level frame V and clip it to the level window.
 **Region of interest.** Segmenting the whole image costs the most of a
 frame. With ``region_of_interest`` on, a frame after one with features is
 segmented first in a box around the last region (its bounding box grown
-by :data:`ROI_MARGIN` of its size and at least :data:`ROI_MIN_MARGIN`
-mask pixels, on the segmentation's pixel grid). The box's mask equals the
-whole image's wherever the opening cannot see the box's cut edges, more
-than ``opening_size`` pixels inside them (``INTER_AREA`` at an integer
-factor averages blocks that the grid keeps whole), so a region inside
-that zone has the same contour point for point. The whole image is
-segmented instead when the box would cover more than
-:data:`ROI_MAX_FRACTION` of it (a coastline's sea), and as a fallback
-when the box's region is lost, too small, covers the box, reaches within
-that band of a cut edge (it moved or grew out of the box) or fails the
-quality checks. What lies outside the box is not seen while its region
-holds: a second, larger region appearing elsewhere is taken only after
-the tracked one is lost.
+by :data:`ROI_MARGIN` of its size, within :data:`ROI_MIN_MARGIN` and
+:data:`ROI_MAX_MARGIN` mask pixels, on the segmentation's pixel grid).
+The box's mask equals the whole image's wherever the opening cannot see
+the box's cut edges, more than ``opening_size`` pixels inside them
+(``INTER_AREA`` at an integer factor averages blocks that the grid keeps
+whole), so a region inside that zone has the same contour point for
+point. The whole image is segmented instead when the box would cover
+more than :data:`ROI_MAX_FRACTION` of it, and as a fallback when the
+box's region is lost, too small, covers the box, reaches within that band
+of a cut edge (it moved or grew out of the box) or fails the quality
+checks. What lies outside the box is not seen while its region holds: a
+second, larger region appearing elsewhere is taken only after the
+tracked one is lost.
 """
 
 import cv2
@@ -36,6 +36,7 @@ from vision.segmentation import SegmentationConfig, segment_region
 __all__ = [
     "ROI_MARGIN",
     "ROI_MIN_MARGIN",
+    "ROI_MAX_MARGIN",
     "ROI_MAX_FRACTION",
     "MIN_LEVEL_RAY_DEPTH",
     "FrameOutliner",
@@ -46,12 +47,13 @@ __all__ = [
 MIN_LEVEL_RAY_DEPTH = 1e-3
 
 # The region of interest: the last region's bounding box grown on each side
-# by this fraction of its size [-] and at least this many mask pixels [seg.
-# px]; the whole image when the box would cover more than this fraction of
-# it [-].
+# by this fraction of its size [-], at least ROI_MIN_MARGIN and at most
+# ROI_MAX_MARGIN mask pixels [seg. px]; the whole image when the box would
+# cover more than ROI_MAX_FRACTION of it [-].
 ROI_MARGIN = 0.25
 ROI_MIN_MARGIN = 12
-ROI_MAX_FRACTION = 0.5
+ROI_MAX_MARGIN = 16
+ROI_MAX_FRACTION = 0.85
 
 
 class FrameOutliner:
@@ -152,8 +154,8 @@ class FrameOutliner:
             return None
         height, width = self._shape
         x0, y0, x1, y1 = self.box
-        mx = max(ROI_MIN_MARGIN, int(ROI_MARGIN * (x1 - x0)))
-        my = max(ROI_MIN_MARGIN, int(ROI_MARGIN * (y1 - y0)))
+        mx = min(max(ROI_MIN_MARGIN, int(ROI_MARGIN * (x1 - x0))), ROI_MAX_MARGIN)
+        my = min(max(ROI_MIN_MARGIN, int(ROI_MARGIN * (y1 - y0))), ROI_MAX_MARGIN)
         x0, y0 = max(0, x0 - mx), max(0, y0 - my)
         x1, y1 = min(width, x1 + mx), min(height, y1 + my)
         if (x1 - x0) * (y1 - y0) > ROI_MAX_FRACTION * width * height:
