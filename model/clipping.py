@@ -5,13 +5,20 @@ ground contour to its near plane and to the image; the extractor clips the
 level-frame outline to a fixed window of the level camera.
 
 Float data only (the result's vertex count depends on the values).
+:func:`fast_clip_polygon_to_box` is :func:`clip_polygon_to_box` for an
+``(M, 2)`` float array without the per-call checks and ``np.roll``, the
+same arithmetic (tests/test_extractor_fast_paths.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["clip_polygon_to_half_space", "clip_polygon_to_box"]
+__all__ = [
+    "clip_polygon_to_half_space",
+    "clip_polygon_to_box",
+    "fast_clip_polygon_to_box",
+]
 
 
 def clip_polygon_to_half_space(points, signed_distance):
@@ -69,4 +76,75 @@ def clip_polygon_to_box(points, lower, upper):
     for axis in range(2):
         points = clip_polygon_to_half_space(points, points[:, axis] - lower[axis])
         points = clip_polygon_to_half_space(points, upper[axis] - points[:, axis])
+    return points
+
+
+# Polygons up to this many vertices are clipped in scalar arithmetic.
+_SCALAR_VERTICES = 64
+
+
+def _fast_clip(points, d):
+    """:func:`clip_polygon_to_half_space` of checked float data."""
+    inside = d >= 0
+    if inside.all():
+        return points
+    following = np.concatenate((np.arange(1, d.size), [0]))
+    d_next = d[following]
+    points_next = points[following]
+    crosses = inside != (d_next >= 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = np.where(crosses, d / (d - d_next), 0.0)
+    crossing = points + fraction[:, None] * (points_next - points)
+    candidates = np.stack([points, crossing], axis=1)
+    keep = np.stack([inside, crosses], axis=1)
+    return candidates[keep]
+
+
+def _scalar_clip(points, axis, bound, sign):
+    """:func:`_fast_clip` of a list of ``[x, y]`` points, the distance
+    ``sign (p[axis] - bound)``: the same arithmetic, vertex by vertex."""
+    if sign > 0:
+        d = [p[axis] - bound for p in points]
+    else:
+        d = [bound - p[axis] for p in points]
+    if all(v >= 0 for v in d):
+        return points
+    out = []
+    M = len(points)
+    for i in range(M):
+        j = i + 1 if i + 1 < M else 0
+        inside = d[i] >= 0
+        if inside:
+            out.append(points[i])
+        if inside != (d[j] >= 0):
+            fraction = d[i] / (d[i] - d[j])
+            (x, y), (x_next, y_next) = points[i], points[j]
+            out.append([x + fraction * (x_next - x), y + fraction * (y_next - y)])
+    return out
+
+
+def fast_clip_polygon_to_box(points, lower, upper):
+    """:func:`clip_polygon_to_box` of an ``(M, 2)`` float array.
+
+    Args:
+        points: ``(M, 2)`` float vertices.
+        lower, upper: ``(2,)`` corners of the box.
+
+    Returns:
+        ``(K, 2)`` vertices of the clipped polygon (``K`` may be 0).
+    """
+    if points.shape[0] <= _SCALAR_VERTICES:
+        clipped = points.tolist()
+        for axis in range(2):
+            for sign, bound in ((1.0, float(lower[axis])), (-1.0, float(upper[axis]))):
+                if not clipped:
+                    return np.zeros((0, 2))
+                clipped = _scalar_clip(clipped, axis, bound, sign)
+        return np.array(clipped, dtype=float).reshape(-1, 2)
+    for axis in range(2):
+        for sign, bound in ((1.0, lower[axis]), (-1.0, upper[axis])):
+            if points.shape[0] == 0:
+                return points
+            d = points[:, axis] - bound if sign > 0 else bound - points[:, axis]
+            points = _fast_clip(points, d)
     return points

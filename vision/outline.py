@@ -7,15 +7,16 @@ the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
 |n_y|)`` mask pixels (a miter offset), which removes that bias.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
-with its arc lengths, area and area centroid (model/polygon.py).
+with its arc lengths, area and area centroid (model/polygon.py's, by their
+float fast paths in model/fast_polygon.py).
 """
 
 import cv2
 import numpy as np
 
-from model.polygon import area_centroid, signed_area
+from model.fast_polygon import fast_area_and_centroid, fast_area_centroid
 
-__all__ = ["Outline", "region_outline"]
+__all__ = ["Outline", "contour_outline", "largest_contour", "region_outline"]
 
 
 class Outline:
@@ -32,10 +33,13 @@ class Outline:
 
     def __init__(self, points):
         points = np.asarray(points, dtype=float)
-        area = float(signed_area(points))
+        area, centroid = fast_area_and_centroid(points)
         if area < 0:
             points = np.concatenate([points[:1], points[:0:-1]])
             area = -area
+            centroid = fast_area_centroid(points)
+        elif centroid is None:
+            centroid = fast_area_centroid(points)  # raises: degenerate
         self.points = points
         self.closed = np.concatenate([points, points[:1]])
         self.segment = self.closed[1:] - self.closed[:-1]
@@ -44,22 +48,86 @@ class Outline:
         )
         self.perimeter = float(self.cumulative[-1])
         self.area = area
-        self.centroid = area_centroid(points)
+        self.centroid = centroid
+        self._squared = None
+
+    @property
+    def start(self) -> np.ndarray:
+        """``(K, 2)`` the start of each segment (the points)."""
+        return self.closed[:-1]
+
+    @property
+    def squared(self) -> np.ndarray:
+        """``(K,)`` each segment's squared length, at least 1e-300."""
+        if self._squared is None:
+            segment = self.segment
+            self._squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
+        return self._squared
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
         arcs = np.mod(arcs, self.perimeter)
-        return np.stack(
-            [
-                np.interp(arcs, self.cumulative, self.closed[:, 0]),
-                np.interp(arcs, self.cumulative, self.closed[:, 1]),
-            ],
-            axis=-1,
-        )
+        out = np.empty((*np.shape(arcs), 2))
+        out[..., 0] = np.interp(arcs, self.cumulative, self.closed[:, 0])
+        out[..., 1] = np.interp(arcs, self.cumulative, self.closed[:, 1])
+        return out
+
+
+def largest_contour(mask):
+    """The mask's largest outer contour (``cv2.findContours``,
+    ``RETR_EXTERNAL``, by ``cv2.contourArea``), or None for none.
+
+    Args:
+        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
+
+    Returns:
+        The ``(K, 1, 2)`` int32 contour in mask pixels, or None.
+    """
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    return max(contours, key=cv2.contourArea)
+
+
+def contour_outline(contour, shape, downsample: int = 1, approximation: float = 1.0):
+    """A contour's outline, corrected to the region's true edge.
+
+    Args:
+        contour: ``(K, 1, 2)`` int32 contour of :func:`largest_contour`.
+        shape: ``(h, w)`` of the mask it was found in.
+        downsample, approximation: as :func:`region_outline`.
+
+    Returns:
+        As :func:`region_outline`.
+    """
+    height, width = shape
+    x, y, w, h = cv2.boundingRect(contour)
+    touches = x == 0 or y == 0 or x + w == width or y + h == height
+    if approximation > 0:
+        contour = cv2.approxPolyDP(contour, approximation, closed=True)
+    if contour.shape[0] < 3:
+        return None
+    points = contour[:, 0, :].astype(float) + 0.5
+    if cv2.contourArea(contour, oriented=True) < 0:
+        points = points[::-1]
+    # Miter offset of each vertex: every edge moves out by its delta(n).
+    edge = np.concatenate([points[1:], points[:1]]) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    normal = edge[:, ::-1] / length[:, None]  # [e_y, -e_x] / |e|
+    normal[:, 1] = -normal[:, 1]
+    nx, ny = normal[:, 0], normal[:, 1]
+    delta = 0.5 * np.maximum(np.abs(nx), np.abs(ny))
+    normal_in = np.concatenate([normal[-1:], normal[:-1]])
+    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
+    denominator = np.maximum(1.0 + (nx * normal_in[:, 0] + ny * normal_in[:, 1]), 0.5)
+    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
+    return points * downsample, touches
 
 
 def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
     """The largest region's outline, corrected to its true edge.
+
+    :func:`largest_contour` then :func:`contour_outline`.
 
     Args:
         mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
@@ -75,29 +143,7 @@ def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
         with positive signed area, and whether the region touches the
         image border.
     """
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
+    contour = largest_contour(mask)
+    if contour is None:
         return None
-    contour = max(contours, key=cv2.contourArea)
-    height, width = mask.shape
-    raw = contour[:, 0, :]
-    touches = bool(
-        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
-    )
-    if approximation > 0:
-        contour = cv2.approxPolyDP(contour, approximation, closed=True)
-    if contour.shape[0] < 3:
-        return None
-    points = contour[:, 0, :].astype(float) + 0.5
-    if cv2.contourArea(contour, oriented=True) < 0:
-        points = points[::-1]
-    # Miter offset of each vertex: every edge moves out by its delta(n).
-    edge = np.concatenate([points[1:], points[:1]]) - points
-    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
-    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
-    delta = 0.5 * np.max(np.abs(normal), axis=1)
-    normal_in = np.concatenate([normal[-1:], normal[:-1]])
-    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
-    denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
-    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
-    return points * downsample, touches
+    return contour_outline(contour, mask.shape, downsample, approximation)

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from model._validation import require
-from model.interaction import stacked_interaction_matrix
+from model.fast_polygon import fast_point_flow
 
 __all__ = [
     "image_flow",
@@ -50,11 +50,11 @@ def image_flow(s, Z, nu):
         nu: ``(6,)`` camera twist ``[vx, vy, vz, wx, wy, wz]`` [m/s, rad/s].
 
     Returns:
-        ``(N, 2)`` image velocities of the points [1/s].
+        ``(N, 2)`` image velocities of the points [1/s]: ``(L nu).reshape(-1,
+        2)`` with ``L = model.interaction.stacked_interaction_matrix(s, Z)``,
+        by its float fast path ``model.fast_polygon.fast_point_flow``.
     """
-    return (stacked_interaction_matrix(s, Z) @ np.asarray(nu, dtype=float)).reshape(
-        -1, 2
-    )
+    return fast_point_flow(np.asarray(s, dtype=float), Z, nu)
 
 
 def raw_target_motion(
@@ -121,9 +121,17 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
     """The ``(2N,)`` per-vertex ``ds/dt``: the uniform material velocity of
     the contour that moves the centroid at ``centroid_velocity``, in the
     least-squares sense (a direction that does not move the centroid, such
-    as along a coast the window cuts, gets none)."""
+    as along a coast the window cuts, gets none).
+
+    Without a motion map ``M`` is the identity and the velocity is the
+    centroid's (the least-squares solution, without the solver)."""
+    velocity = np.asarray(centroid_velocity, float)
+    if motion_map is None:
+        out = np.empty((num_vertices, 2))
+        out[:] = velocity
+        return out.reshape(-1)  # np.tile(velocity, num_vertices)
     M = centroid_response(motion_map, num_vertices)
-    m = np.linalg.lstsq(M, np.asarray(centroid_velocity, float), rcond=0.1)[0]
+    m = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
     return np.tile(m, num_vertices)
 
 
@@ -316,57 +324,82 @@ class FilteredTargetMotion(_PolygonPairEstimator):
     def reset(self):
         """Forgets everything; the estimate is zero."""
         super().reset()
-        self._x = np.zeros(6)
-        self._P = np.zeros((6, 6))
-        self._P[2:, 2:] = np.eye(4)
+        # The x and y axes are independent and share one covariance: the
+        # state is held per axis, rows [p, d, r] of (3, 2), and the
+        # covariance of one axis as the 3 x 3 P3 (the 6-state covariance is
+        # P3 kron I2).
+        self._x = np.zeros((3, 2))
+        self._P3 = [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
 
     @property
     def centroid_velocity(self) -> np.ndarray:
         """The filtered ``d``, the centroid's own velocity [1/s]."""
-        return self._x[2:4].copy()
+        return self._x[1].copy()
+
+    @staticmethod
+    def _mean(polygon: _Polygon):
+        vertices = polygon.vertices
+        return vertices.sum(axis=0) / vertices.shape[0]  # the mean, bit for bit
 
     def _start(self, polygon: _Polygon):
         """Restarts ``p`` at the polygon's vertex mean."""
-        self._x[:2] = polygon.vertices.mean(axis=0)
-        self._P[:2, :] = 0.0
-        self._P[:, :2] = 0.0
-        self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
+        self._x[0] = self._mean(polygon)
+        P = self._P3
+        P[0][0], P[0][1], P[0][2] = self.config.position_noise**2, 0.0, 0.0
+        P[1][0] = P[2][0] = 0.0
 
     def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
         config = self.config
         dt = polygon.time - previous.time
         N = self.num_vertices
         # The camera's part, at the previous polygon.
-        c = np.zeros(2)
+        cx = cy = 0.0
         if camera_twist is not None:
             flow = image_flow(previous.vertices, previous.depth, camera_twist)
             flow = flow.reshape(-1)
             if previous.motion_map is not None:
                 flow = np.asarray(previous.motion_map) @ flow
-            c = flow.reshape(N, 2).mean(axis=0)
+            cx, cy = flow.reshape(N, 2).mean(axis=0).tolist()
         decay = math.exp(-dt / config.correlation_time)
-        F = np.eye(6)
-        F[:2, 2:4] = dt * np.eye(2)
-        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
-        F[2:4, 2:4] *= decay
-        F[2:4, 4:6] = dt * decay * np.eye(2)
-        F[4:6, 4:6] *= decay
+        # F3 = [[1, dt, dt^2/2], [0, decay, dt decay], [0, 0, decay]] and
+        # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
+        f01, f02, f12 = dt, 0.5 * dt * dt, dt * decay
         q = config.acceleration_noise
-        Q = np.zeros((6, 6))
-        Q[:2, :2] = config.model_noise * dt * np.eye(2)
-        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
-        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
-        Q[4:6, 4:6] = q * dt * np.eye(2)
-        x = F @ self._x
-        x[:2] += dt * c
-        P = F @ self._P @ F.T + Q
-        # Measurement of the vertex mean.
-        S = P[:2, :2] + config.position_noise**2 * np.eye(2)
-        gain = np.linalg.solve(S, P[:2, :]).T
-        x = x + gain @ (polygon.vertices.mean(axis=0) - x[:2])
-        P = P - gain @ P[:2, :]
-        self._x, self._P = x, 0.5 * (P + P.T)
-        return uniform_material_motion(self._x[2:4], polygon.motion_map, N)
+        (p, d, r), c = self._x.tolist(), (cx, cy)
+        x = [
+            [p[i] + f01 * d[i] + f02 * r[i] + dt * c[i] for i in range(2)],
+            [decay * d[i] + f12 * r[i] for i in range(2)],
+            [decay * r[i] for i in range(2)],
+        ]
+        # P = F3 P3 F3^T + Q3.
+        (a00, a01, a02), (_, a11, a12), (_, _, a22) = self._P3
+        b00 = a00 + f01 * a01 + f02 * a02
+        b01 = a01 + f01 * a11 + f02 * a12
+        b02 = a02 + f01 * a12 + f02 * a22
+        b11, b12, b22 = decay * a11 + f12 * a12, decay * a12 + f12 * a22, decay * a22
+        P00 = b00 + f01 * b01 + f02 * b02 + config.model_noise * dt
+        P01 = decay * b01 + f12 * b02
+        P02 = decay * b02
+        P11 = decay * b11 + f12 * b12 + q * dt**3 / 3.0
+        P12 = decay * b12 + q * dt**2 / 2.0
+        P22 = decay * b22 + q * dt
+        # Measurement of the vertex mean: gain P[:, 0] / S.
+        S = P00 + config.position_noise**2
+        g0, g1, g2 = P00 / S, P01 / S, P02 / S
+        mean = self._mean(polygon)
+        innovation = (float(mean[0]) - x[0][0], float(mean[1]) - x[0][1])
+        self._x = np.array(
+            [
+                [x[k][i] + g * innovation[i] for i in range(2)]
+                for k, g in enumerate((g0, g1, g2))
+            ]
+        )
+        self._P3 = [
+            [P00 - g0 * P00, P01 - g0 * P01, P02 - g0 * P02],
+            [P01 - g0 * P01, P11 - g1 * P01, P12 - g1 * P02],
+            [P02 - g0 * P02, P12 - g1 * P02, P22 - g2 * P02],
+        ]
+        return uniform_material_motion(self._x[1], polygon.motion_map, N)
 
 
 class NoTargetMotion(RawTargetMotion):

@@ -48,13 +48,15 @@ class WindowPolygon:
 
 
 def _at(polyline, cumulative, arcs):
-    return np.stack(
-        [
-            np.interp(arcs, cumulative, polyline[:, 0]),
-            np.interp(arcs, cumulative, polyline[:, 1]),
-        ],
-        axis=-1,
-    )
+    out = np.empty((len(arcs), 2))
+    out[:, 0] = np.interp(arcs, cumulative, polyline[:, 0])
+    out[:, 1] = np.interp(arcs, cumulative, polyline[:, 1])
+    return out
+
+
+def _norms(d):
+    """Row norms of ``(n, 2)`` ``d``, as ``np.linalg.norm(d, axis=1)``."""
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
 
 def _line_samples(polyline, cumulative, count, axis):
@@ -62,17 +64,15 @@ def _line_samples(polyline, cumulative, count, axis):
     coordinate ``axis`` equally spaced between its ends' (exclusive)."""
     start, end = polyline[0, axis], polyline[-1, axis]
     values = polyline[:, axis]
-    arcs = []
-    for f in np.arange(1, count + 1) / (count + 1):
-        target = start + f * (end - start)
-        past = (values - target) * np.sign(end - start) >= 0
-        i = int(np.argmax(past))
-        if i == 0:
-            arcs.append(cumulative[-1] * f)
-            continue
-        w = (target - values[i - 1]) / (values[i] - values[i - 1])
-        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
-    return np.array(arcs)
+    f = np.arange(1, count + 1) / (count + 1)
+    target = start + f * (end - start)
+    past = (values[None, :] - target[:, None]) * np.sign(end - start) >= 0
+    i = np.argmax(past, axis=1)
+    previous = np.maximum(i - 1, 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = (target - values[previous]) / (values[i] - values[previous])
+    arcs = cumulative[previous] + w * (cumulative[i] - cumulative[previous])
+    return np.where(i == 0, cumulative[-1] * f, arcs)
 
 
 def _tangents(polyline, cumulative, arcs, half_width):
@@ -80,8 +80,9 @@ def _tangents(polyline, cumulative, arcs, half_width):
     length = cumulative[-1]
     lower = np.clip(arcs - half_width, 0.0, length)
     upper = np.clip(arcs + half_width, 0.0, length)
-    d = _at(polyline, cumulative, upper) - _at(polyline, cumulative, lower)
-    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    ends = _at(polyline, cumulative, np.concatenate([upper, lower]))
+    d = ends[: arcs.size] - ends[arcs.size :]
+    return d / np.maximum(_norms(d), 1e-12)[:, None]
 
 
 def window_polygon(
@@ -105,34 +106,33 @@ def window_polygon(
     """
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     points = np.asarray(clipped, dtype=float)
-    # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
-    lines = np.stack(
-        [
-            np.abs(points[:, 0] - lower[0]) < _ON_EDGE,
-            np.abs(points[:, 0] - upper[0]) < _ON_EDGE,
-            np.abs(points[:, 1] - lower[1]) < _ON_EDGE,
-            np.abs(points[:, 1] - upper[1]) < _ON_EDGE,
-        ],
-        axis=1,
-    )
-    on_edge = np.any(lines, axis=1)
+    # Which window edge line each point lies on: x_min, x_max, y_min, y_max
+    # (the walk below runs on Python lists: K is small).
+    bounds = np.array([lower[0], upper[0], lower[1], upper[1]])
+    lines = (np.abs(points[:, [0, 0, 1, 1]] - bounds) < _ON_EDGE).tolist()
+    K = len(lines)
+    on_edge = [any(line) for line in lines]
     # A segment runs along the window if both its ends are on one edge line;
     # every other segment is the contour's.
-    along = np.any(lines & np.roll(lines, -1, axis=0), axis=1)
-    if not np.any(on_edge) or np.all(along):
+    along = [
+        any(a and b for a, b in zip(lines[k], lines[(k + 1) % K], strict=True))
+        for k in range(K)
+    ]
+    if not any(on_edge) or all(along):
         return None
     # Start the walk where a contour arc begins, so that no arc wraps.
-    begins = on_edge & ~along
-    if not np.any(begins):
+    begins = [e and not a for e, a in zip(on_edge, along, strict=True)]
+    if not any(begins):
         return None
-    start = int(np.flatnonzero(begins)[0])
-    points, lines, on_edge, along = (
-        np.roll(a, -start, axis=0) for a in (points, lines, on_edge, along)
-    )
-    K = points.shape[0]
-    on_x = lines[:, 0] | lines[:, 1]
-    corner = on_x & (lines[:, 2] | lines[:, 3])
-    crossing = on_edge & ~corner & (~along | ~np.roll(along, 1))
+    start = begins.index(True)
+    points = points[(np.arange(K) + start) % K]
+    lines, on_edge, along = (a[start:] + a[:start] for a in (lines, on_edge, along))
+    on_x = [line[0] or line[1] for line in lines]
+    corner = [x and (line[2] or line[3]) for x, line in zip(on_x, lines, strict=True)]
+    crossing = [
+        on_edge[k] and not corner[k] and (not along[k] or not along[k - 1])
+        for k in range(K)
+    ]
     # Each arc runs along contour segments from an edge point to the next.
     arcs = []
     i = 0
@@ -145,62 +145,72 @@ def window_polygon(
             i = j
         else:
             i += 1
-    budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
+    budget = num_vertices - sum(corner) - sum(crossing)
     if budget < 0 or not arcs:
         return None
     polylines = []
     for a, b in arcs:
         line = points[np.arange(a, a + (b - a) % K + 1) % K]
-        segments = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        segments = _norms(line[1:] - line[:-1])
         polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
     lengths = np.array([cumulative[-1] for _, cumulative in polylines])
     share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
     counts = np.floor(share).astype(int)
     for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
         counts[n] += 1
+    counts = counts.tolist()
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
     main = int(np.argmax(lengths))
-    vertices, kinds, tangents = [], [], []
-    reference = 0
-    for i in range(K):
-        if corner[i]:
-            vertices.append(points[i])
-            kinds.append(VertexKind.CORNER)
-            tangents.append(np.zeros(2))
-        elif crossing[i]:
-            kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
-            if i in ends and i in starts:
-                return None  # the contour touches the window at one point
-            if i in starts:
-                n = starts[i]
-                line, cumulative = polylines[n]
-                chord = np.abs(line[-1] - line[0])
-                axis, sample_kind = (
-                    (1, VertexKind.ARC_ROW)
-                    if chord[1] >= chord[0]
-                    else (0, VertexKind.ARC_COLUMN)
-                )
-                arcs_at = np.concatenate(
-                    [[0.0], _line_samples(line, cumulative, counts[n], axis)]
-                )
-                t = _tangents(line, cumulative, arcs_at, tangent_length)
-                if n == main:
-                    reference = len(vertices) + 1
-                vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
-                kinds.extend([kind] + [sample_kind] * counts[n])
-                tangents.extend(t)
-            else:
-                line, cumulative = polylines[ends[i]]
-                end = np.array([cumulative[-1]])
-                vertices.append(points[i])
-                kinds.append(kind)
-                tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
-    if len(vertices) != num_vertices:
+    flagged = [k for k in range(K) if corner[k] or crossing[k]]
+    # The vertex count: a corner or a crossing each, and an arc's samples.
+    if len(flagged) + sum(counts[starts[i]] for i in flagged if i in starts) != (
+        num_vertices
+    ):
         return None
-    order = np.roll(np.arange(num_vertices), -reference)
-    return WindowPolygon(
-        np.array(vertices)[order],
-        np.array(kinds, dtype=int)[order],
-        np.array(tangents)[order],
-    )
+    vertices = np.empty((num_vertices, 2))
+    kinds = np.empty(num_vertices, dtype=int)
+    tangents = np.zeros((num_vertices, 2))
+    end_tangents = {}  # arc -> the tangent at its end
+    reference = 0
+    v = 0  # the next vertex
+    for i in flagged:
+        if corner[i]:
+            vertices[v] = points[i]
+            kinds[v] = VertexKind.CORNER
+            v += 1
+            continue
+        kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
+        if i in ends and i in starts:
+            return None  # the contour touches the window at one point
+        if i not in starts:
+            vertices[v], kinds[v] = points[i], kind
+            tangents[v] = end_tangents[ends[i]]
+            v += 1
+            continue
+        n = starts[i]
+        count = counts[n]
+        line, cumulative = polylines[n]
+        chord = np.abs(line[-1] - line[0])
+        axis, sample_kind = (
+            (1, VertexKind.ARC_ROW)
+            if chord[1] >= chord[0]
+            else (0, VertexKind.ARC_COLUMN)
+        )
+        # The crossing, its arc's samples and the arc's end, in one batch.
+        arcs_at = np.concatenate(
+            [[0.0], _line_samples(line, cumulative, count, axis), cumulative[-1:]]
+        )
+        t = _tangents(line, cumulative, arcs_at, tangent_length)
+        end_tangents[n] = t[-1]
+        if n == main:
+            reference = v + 1
+        vertices[v] = points[i]
+        vertices[v + 1 : v + 1 + count] = _at(line, cumulative, arcs_at[1:-1])
+        kinds[v], kinds[v + 1 : v + 1 + count] = kind, sample_kind
+        tangents[v : v + 1 + count] = t[:-1]
+        v += 1 + count
+    if v != num_vertices:
+        return None
+    order = (np.arange(num_vertices) + reference) % num_vertices
+    return WindowPolygon(vertices[order], kinds[order], tangents[order])

@@ -1,0 +1,328 @@
+"""Float fast paths of the polygon state, level mapping and point flow.
+
+The image pipeline (vision/) calls these once a frame on float data. Each
+is the float form of a scalar-generic function of ``model/``, without its
+type dispatch and per-call validation, and is tested equal to it to 1e-12
+(tests/test_extractor_fast_paths.py). Small point sets (N vertices, a few
+crossings) are done in scalar Python arithmetic, where numpy's per-call
+cost exceeds the work; IEEE operations in the same order give the same
+bits either way.
+
+- :func:`fast_signed_area`, :func:`fast_area_centroid`,
+  :func:`fast_area_and_centroid`, :func:`fast_polygon_state`:
+  ``model.polygon``'s ``signed_area``, ``area_centroid`` and
+  ``polygon_state`` (the same arithmetic, but for the polygon state's sums,
+  which run in order where numpy's sum pairwise; the same ``ValueError``
+  for a degenerate polygon, raised by the generic function itself);
+- :func:`level_rotation`, :func:`fast_camera_to_level_points`:
+  ``model.frames.camera_to_level_points`` with ``R_VC`` in closed form;
+- :func:`fast_point_flow`: ``model.interaction.stacked_interaction_matrix(s,
+  Z) @ nu``, the rows written out;
+- :func:`fast_vertex_motion_map`: ``model.clipped_region.vertex_motion_map``
+  for kinds and tangents a trusted caller built (integer codes, finite),
+  entry by entry.
+
+A value the fast path does not take as is (a coordinate that is not finite
+or beyond ``MAX_NORMALIZED_COORDINATE``, a possibly degenerate polygon) is
+handed to the generic function, which raises its error.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from model._validation import MAX_NORMALIZED_COORDINATE, check_fast_depth
+from model.clipped_region import MIN_CROSSING_SINE, vertex_motion_map
+from model.frames import camera_to_level_points
+from model.polygon import (
+    MIN_AREA,
+    TAN_DENOMINATOR_TOLERANCE,
+    _area_tolerance,
+    _crossing_edges,
+    area_centroid,
+    polygon_state,
+    signed_area,
+)
+
+__all__ = [
+    "fast_signed_area",
+    "fast_area_centroid",
+    "fast_area_and_centroid",
+    "fast_polygon_state",
+    "level_rotation",
+    "fast_camera_to_level_points",
+    "fast_point_flow",
+    "fast_vertex_motion_map",
+]
+
+# Point sets up to this size are done in scalar arithmetic.
+_SCALAR_POINTS = 16
+
+# VertexKind codes as ints (model.clipped_region.VertexKind).
+_ARC_ROW, _EDGE_X, _EDGE_Y, _CORNER, _ARC_COLUMN = 1, 2, 3, 4, 5
+
+
+def _plain(s) -> bool:
+    """True for finite coordinates within ``MAX_NORMALIZED_COORDINATE``
+    (NaN fails the comparison)."""
+    return bool(np.abs(s).max() <= MAX_NORMALIZED_COORDINATE)
+
+
+def _cross_terms(s):
+    """``model.polygon._cross_terms`` without ``np.roll``."""
+    x, y = s[:, 0], s[:, 1]
+    x_next = np.concatenate((x[1:], x[:1]))
+    y_next = np.concatenate((y[1:], y[:1]))
+    return x * y_next - x_next * y, x_next, y_next
+
+
+def fast_signed_area(s) -> float:
+    """``model.polygon.signed_area`` of an ``(N, 2)`` float array, N >= 3."""
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+        return float(signed_area(s))
+    d, _, _ = _cross_terms(s)
+    return float(0.5 * d.sum())
+
+
+def fast_area_centroid(s):
+    """``model.polygon.area_centroid`` of an ``(N, 2)`` float array.
+
+    Raises:
+        ValueError: as the generic function, for a degenerate polygon.
+    """
+    _, centroid = fast_area_and_centroid(s)
+    return area_centroid(s) if centroid is None else centroid  # raises
+
+
+def fast_area_and_centroid(s):
+    """``(signed_area(s), area_centroid(s))`` of an ``(N, 2)`` float array,
+    from one set of cross terms; the centroid is None for a degenerate
+    polygon (where ``area_centroid`` raises).
+
+    Raises:
+        ValueError: as ``signed_area``, for fewer than 3 points or a
+            coordinate that is not finite or too large.
+    """
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+        signed_area(s)  # raises
+    d, x_next, y_next = _cross_terms(s)
+    A = 0.5 * d.sum()
+    if not abs(A) > _area_tolerance(s):
+        return float(A), None
+    scale = 6.0 * A
+    centroid = np.array(
+        [((s[:, 0] + x_next) * d).sum() / scale, ((s[:, 1] + y_next) * d).sum() / scale]
+    )
+    return float(A), centroid
+
+
+@functools.lru_cache(maxsize=16)
+def _edge_pairs(N: int):
+    """The ``(a, b, c)`` index triples of the orientation tests of
+    ``_crossing_edges``, four for each pair ``(i, j)`` of non-adjacent
+    edges, in the order ``(q1, q2, p1), (q1, q2, p2), (p1, p2, q1), (p1,
+    p2, q2)`` (``p`` edge ``i``, ``q`` edge ``j``)."""
+    triples = []
+    for i in range(N):
+        for j in range(i + 2, N):
+            if i == 0 and j == N - 1:
+                continue
+            i1, j1 = (i + 1) % N, (j + 1) % N
+            triples.append(((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)))
+    return tuple(triples)
+
+
+def _is_clearly_simple(points) -> bool:
+    """True when ``_crossing_edges(s)`` is None without a collinear case:
+    no adjacent edges parallel, no orientation test zero and no pair of
+    edges that cross. False means: ask ``_crossing_edges``. Scalar
+    arithmetic on the ``[x, y]`` list ``points``, the same operations as
+    ``_crossing_edges``'s."""
+    N = len(points)
+    for k in range(N):
+        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
+        cx, cy = points[(k + 2) % N]
+        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
+        if not ux * vy - uy * vx != 0:
+            return False
+    for pair in _edge_pairs(N):
+        signs = [False, False, False, False]
+        for n, (a, b, c) in enumerate(pair):
+            (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
+            d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+            if not d != 0:
+                return False
+            signs[n] = d > 0
+        if signs[0] != signs[1] and signs[2] != signs[3]:
+            return False
+    return True
+
+
+def fast_polygon_state(s):
+    """``model.polygon.polygon_state`` of an ``(N, 2)`` float array.
+
+    Raises:
+        ValueError: as the generic function (a degenerate or
+            self-intersecting polygon, a singular angle).
+    """
+    s = np.asarray(s, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2:
+        return polygon_state(s)  # raises
+    points = s.tolist()
+    N = len(points)
+    largest = 0.0
+    for x, y in points:
+        a, b = abs(x), abs(y)
+        if not (a <= MAX_NORMALIZED_COORDINATE and b <= MAX_NORMALIZED_COORDINATE):
+            return polygon_state(s)  # raises: not finite, or too large
+        largest = max(largest, a, b)
+    mean_x = sum(x for x, _ in points) / N
+    mean_y = sum(y for _, y in points) / N
+    A = 0.0
+    for (x, y), (x_next, y_next) in zip(points, points[1:] + points[:1], strict=True):
+        A += x * y_next - x_next * y
+    A *= 0.5
+    # model.polygon._area_tolerance.
+    if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
+        return polygon_state(s)  # raises
+    if not _is_clearly_simple(points) and _crossing_edges(s) is not None:
+        return polygon_state(s)  # raises
+    E1 = points[0][0] + points[1][0] - 2.0 * mean_x
+    E2 = points[0][1] + points[1][1] - 2.0 * mean_y
+    if not abs(E1) > TAN_DENOMINATOR_TOLERANCE:
+        return polygon_state(s)  # raises
+    return np.array([mean_x, mean_y, math.log(abs(A)), E2 / E1])
+
+
+def level_rotation(roll: float, pitch: float) -> np.ndarray:
+    """``R_VC = R_BC^T Ry(pitch) Rx(roll) R_BC`` (model/frames.py), the
+    rotation of :func:`model.frames.camera_to_level_points`, as a float
+    ``(3, 3)`` array in closed form.
+
+    ``R_BC`` is a signed permutation, so ``R_VC`` is ``R_HB`` with rows and
+    columns swapped and signs flipped: ``R_VC[i, j] = s_i s_j R_HB[p_i,
+    p_j]`` with ``p = (1, 0, 2)``, ``s = (-1, -1, -1)``.
+    """
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    # R_HB = Ry(pitch) Rx(roll) = [[cp, sp sr, sp cr], [0, cr, -sr],
+    # [-sp, cp sr, cp cr]].
+    return np.array(
+        [
+            [cr, 0.0, -sr],
+            [sp * sr, cp, sp * cr],
+            [cp * sr, -sp, cp * cr],
+        ]
+    )
+
+
+def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
+    """``model.frames.camera_to_level_points`` of ``(K, 2)`` float points
+    (the generic function's ray rotation, with ``R_VC`` in closed form).
+
+    Raises:
+        ValueError: as the generic function, if ``min_depth`` is given and
+            a ray is not in front of V by more than it.
+    """
+    R = level_rotation(roll, pitch)
+    rays = np.empty((s_C.shape[0], 3))
+    rays[:, :2] = s_C
+    rays[:, 2] = 1.0
+    rays = rays @ R.T
+    if min_depth is not None and not rays[:, 2].min(initial=np.inf) > min_depth:
+        return camera_to_level_points(s_C, roll, pitch, min_depth)  # raises
+    return rays[:, :2] / rays[:, 2:3]
+
+
+def fast_point_flow(s, Z: float, nu) -> np.ndarray:
+    """``(stacked_interaction_matrix(s, Z) @ nu).reshape(-1, 2)``: the image
+    velocities ``(N, 2)`` of float points ``s`` at depth ``Z`` under the
+    twist ``nu`` [1/s] (model/interaction.py's rows).
+
+    A few points are done in scalar arithmetic, more in numpy: the same
+    operations either way."""
+    check_fast_depth(Z)
+    vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
+    inverse_Z = 1.0 / Z
+    tx, ty, sz = -vx * inverse_Z, -vy * inverse_Z, vz * inverse_Z
+    if s.shape[0] <= _SCALAR_POINTS:
+        rows = []
+        for x, y in s.tolist():
+            xy = x * y
+            rows.append(
+                (
+                    tx + x * sz + xy * wx - (1.0 + x * x) * wy + y * wz,
+                    ty + y * sz + (1.0 + y * y) * wx - xy * wy - x * wz,
+                )
+            )
+        return np.array(rows).reshape(-1, 2)
+    x, y = s[:, 0], s[:, 1]
+    xy = x * y
+    out = np.empty((s.shape[0], 2))
+    out[:, 0] = tx + x * sz + xy * wx - (1.0 + x * x) * wy + y * wz
+    out[:, 1] = ty + y * sz + (1.0 + y * y) * wx - xy * wy - x * wz
+    return out
+
+
+def _capped(component: float) -> float:
+    if abs(component) >= MIN_CROSSING_SINE:
+        return component
+    return math.copysign(MIN_CROSSING_SINE, component)
+
+
+def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
+    """``model.clipped_region.vertex_motion_map`` for ``(N,)`` integer
+    kinds and ``(N, 2)`` finite float tangents (not checked; any other
+    input goes to the generic function)."""
+    if not (
+        isinstance(kinds, np.ndarray)
+        and kinds.dtype.kind == "i"
+        and isinstance(tangents, np.ndarray)
+        and tangents.shape == (kinds.size, 2)
+    ):
+        return vertex_motion_map(kinds, tangents)
+    N = kinds.size
+    codes = kinds.tolist()
+    t = tangents.tolist()
+    K = np.zeros((2 * N, 2 * N))
+    moving = np.repeat(kinds != _CORNER, 2)
+    K[moving, moving] = 1.0
+    # Each crossing's two rows, at its columns 2i and 2i + 1.
+    rows = {}
+    for i, kind in enumerate(codes):
+        if kind == _EDGE_X or kind == _EDGE_Y:
+            # v = w + mu t with the component across the edge held at zero.
+            axis = 1 if kind == _EDGE_X else 0
+            cap = _capped(t[i][axis])
+            block = [[1.0, 0.0], [0.0, 1.0]]
+            for m in range(2):
+                block[m][axis] -= t[i][m] / cap
+                K[2 * i + m, 2 * i + axis] = block[m][axis]
+            rows[i] = block
+    if not rows:
+        return K
+    crossings = list(rows)
+    for k, kind in enumerate(codes):
+        if kind != _ARC_ROW and kind != _ARC_COLUMN:
+            continue
+        axis = 1 if kind == _ARC_ROW else 0
+        before = max((c for c in crossings if c < k), default=crossings[-1])
+        after = min((c for c in crossings if c > k), default=crossings[0])
+        span = (after - before) % N or N
+        f = ((k - before) % N) / span
+        # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
+        cap = _capped(t[k][axis])
+        slide = (t[k][0] / cap, t[k][1] / cap)
+        for m in range(2):
+            K[2 * k + m, 2 * k + axis] -= slide[m]
+        for c, weight in ((before, 1.0 - f), (after, f)):
+            row = rows[c][axis]
+            for m in range(2):
+                for b in range(2):
+                    K[2 * k + m, 2 * c + b] += weight * (slide[m] * row[b])
+    return K

@@ -1,0 +1,380 @@
+"""The slow paths the extractor's fast paths are tested equal to
+(tests/test_extractor_fast_paths.py), as they were: the region outline
+(vision/outline.py), the tracker's window check (vision/frame_outline.py),
+the window polygon before its vectorisation (vision/window_polygon.py) and
+the target-motion filter in its 6-state form (vision/target_motion.py).
+"""
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+
+from model.clipped_region import VertexKind
+from model.frames import camera_to_level_points
+from model.interaction import stacked_interaction_matrix
+from vision.target_motion import TargetMotionConfig, centroid_response
+
+__all__ = [
+    "reference_region_outline",
+    "reference_window_in_view",
+    "reference_window_polygon",
+    "ReferenceFilteredTargetMotion",
+]
+
+# A clipped vertex within this distance of a window edge is on it
+# [normalized].
+_ON_EDGE = 1e-9
+
+
+@dataclasses.dataclass
+class WindowPolygon:
+    """A window-cut region's polygon and what each vertex is."""
+
+    vertices: np.ndarray  # (N, 2) normalized, positive signed area
+    kinds: np.ndarray  # (N,) VertexKind codes
+    tangents: np.ndarray  # (N, 2) unit contour tangents (ARC_*, EDGE_*), else 0
+
+
+def _at(polyline, cumulative, arcs):
+    return np.stack(
+        [
+            np.interp(arcs, cumulative, polyline[:, 0]),
+            np.interp(arcs, cumulative, polyline[:, 1]),
+        ],
+        axis=-1,
+    )
+
+
+def _line_samples(polyline, cumulative, count, axis):
+    """Arc lengths where the polyline first reaches ``count`` values of its
+    coordinate ``axis`` equally spaced between its ends' (exclusive)."""
+    start, end = polyline[0, axis], polyline[-1, axis]
+    values = polyline[:, axis]
+    arcs = []
+    for f in np.arange(1, count + 1) / (count + 1):
+        target = start + f * (end - start)
+        past = (values - target) * np.sign(end - start) >= 0
+        i = int(np.argmax(past))
+        if i == 0:
+            arcs.append(cumulative[-1] * f)
+            continue
+        w = (target - values[i - 1]) / (values[i] - values[i - 1])
+        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
+    return np.array(arcs)
+
+
+def _tangents(polyline, cumulative, arcs, half_width):
+    """Unit secant directions over ``[arc - h, arc + h]`` (clamped)."""
+    length = cumulative[-1]
+    lower = np.clip(arcs - half_width, 0.0, length)
+    upper = np.clip(arcs + half_width, 0.0, length)
+    d = _at(polyline, cumulative, upper) - _at(polyline, cumulative, lower)
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+
+
+def reference_window_polygon(
+    clipped, lower, upper, num_vertices: int, tangent_length: float = 0.05
+):
+    """Builds the :class:`WindowPolygon` of a region clipped to a window.
+
+    Args:
+        clipped: ``(K, 2)`` the region's outline clipped to the window
+            (``model.clipping.clip_polygon_to_box``), positive signed area.
+        lower, upper: the window's corners ``(x_min, y_min)`` and
+            ``(x_max, y_max)`` [normalized].
+        num_vertices: ``N``.
+        tangent_length: the arc length on each side over which a tangent
+            is measured [normalized].
+
+    Returns:
+        The polygon, or None when the window does not cut the region (no
+        crossing), the region covers it, or it has more corners and
+        crossings than ``N`` vertices.
+    """
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    points = np.asarray(clipped, dtype=float)
+    # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
+    lines = np.stack(
+        [
+            np.abs(points[:, 0] - lower[0]) < _ON_EDGE,
+            np.abs(points[:, 0] - upper[0]) < _ON_EDGE,
+            np.abs(points[:, 1] - lower[1]) < _ON_EDGE,
+            np.abs(points[:, 1] - upper[1]) < _ON_EDGE,
+        ],
+        axis=1,
+    )
+    on_edge = np.any(lines, axis=1)
+    # A segment runs along the window if both its ends are on one edge line;
+    # every other segment is the contour's.
+    along = np.any(lines & np.roll(lines, -1, axis=0), axis=1)
+    if not np.any(on_edge) or np.all(along):
+        return None
+    # Start the walk where a contour arc begins, so that no arc wraps.
+    begins = on_edge & ~along
+    if not np.any(begins):
+        return None
+    start = int(np.flatnonzero(begins)[0])
+    points, lines, on_edge, along = (
+        np.roll(a, -start, axis=0) for a in (points, lines, on_edge, along)
+    )
+    K = points.shape[0]
+    on_x = lines[:, 0] | lines[:, 1]
+    corner = on_x & (lines[:, 2] | lines[:, 3])
+    crossing = on_edge & ~corner & (~along | ~np.roll(along, 1))
+    # Each arc runs along contour segments from an edge point to the next.
+    arcs = []
+    i = 0
+    while i < K:
+        if on_edge[i] and not along[i]:
+            j = i + 1
+            while j < K and not on_edge[j]:
+                j += 1
+            arcs.append((i, j % K))
+            i = j
+        else:
+            i += 1
+    budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
+    if budget < 0 or not arcs:
+        return None
+    polylines = []
+    for a, b in arcs:
+        line = points[np.arange(a, a + (b - a) % K + 1) % K]
+        segments = np.linalg.norm(np.diff(line, axis=0), axis=1)
+        polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
+    lengths = np.array([cumulative[-1] for _, cumulative in polylines])
+    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
+    counts = np.floor(share).astype(int)
+    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
+        counts[n] += 1
+    starts = {a: n for n, (a, _) in enumerate(arcs)}
+    ends = {b: n for n, (_, b) in enumerate(arcs)}
+    main = int(np.argmax(lengths))
+    vertices, kinds, tangents = [], [], []
+    reference = 0
+    for i in range(K):
+        if corner[i]:
+            vertices.append(points[i])
+            kinds.append(VertexKind.CORNER)
+            tangents.append(np.zeros(2))
+        elif crossing[i]:
+            kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
+            if i in ends and i in starts:
+                return None  # the contour touches the window at one point
+            if i in starts:
+                n = starts[i]
+                line, cumulative = polylines[n]
+                chord = np.abs(line[-1] - line[0])
+                axis, sample_kind = (
+                    (1, VertexKind.ARC_ROW)
+                    if chord[1] >= chord[0]
+                    else (0, VertexKind.ARC_COLUMN)
+                )
+                arcs_at = np.concatenate(
+                    [[0.0], _line_samples(line, cumulative, counts[n], axis)]
+                )
+                t = _tangents(line, cumulative, arcs_at, tangent_length)
+                if n == main:
+                    reference = len(vertices) + 1
+                vertices.extend([points[i], *_at(line, cumulative, arcs_at[1:])])
+                kinds.extend([kind] + [sample_kind] * counts[n])
+                tangents.extend(t)
+            else:
+                line, cumulative = polylines[ends[i]]
+                end = np.array([cumulative[-1]])
+                vertices.append(points[i])
+                kinds.append(kind)
+                tangents.append(_tangents(line, cumulative, end, tangent_length)[0])
+    if len(vertices) != num_vertices:
+        return None
+    order = np.roll(np.arange(num_vertices), -reference)
+    return WindowPolygon(
+        np.array(vertices)[order],
+        np.array(kinds, dtype=int)[order],
+        np.array(tangents)[order],
+    )
+
+
+class ReferenceFilteredTargetMotion:
+    """A Kalman filter of the target's own image motion.
+
+    The filter runs on the image-plane velocity of the paper's eq.
+    (velocity_errors_ekf): the state is the vertex mean ``p`` (2), the
+    centroid's own velocity ``d`` (2: what the target's motion, not the
+    camera's, does to it) and its rate ``r`` (2). Between frames, over
+    ``dt``::
+
+        p' = p + dt (c + d) + dt^2 / 2 r,   d' = d + dt r,   r' = r,
+
+    with ``c`` the centroid's velocity the camera's twist causes (the mean
+    of ``K L(s) nu``, ``K`` the vertex motion map of a window-cut polygon);
+    ``d`` and ``r`` forget with the correlation time. The measurement is the
+    vertex mean. The estimate handed on is the contour's uniform material
+    velocity that moves the centroid at ``d``
+    (:func:`uniform_material_motion`). A frame without features, or a
+    polygon whose reference vertices were re-chosen, restarts ``p`` at the
+    next measurement and keeps ``d`` and ``r``.
+
+    Args:
+        num_vertices: ``N``.
+        config: the noise model.
+    """
+
+    def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
+        self.num_vertices = int(num_vertices)
+        self.config = dataclasses.replace(config or TargetMotionConfig())
+        self.reset()
+
+    def reset(self):
+        """Forgets everything; the estimate is zero."""
+        self._x = np.zeros(6)
+        self._P = np.zeros((6, 6))
+        self._P[2:, 2:] = np.eye(4)
+        self._previous = None  # (vertices, depth, time, motion map)
+        self.estimate = np.zeros(2 * self.num_vertices)
+
+    @property
+    def centroid_velocity(self) -> np.ndarray:
+        """The filtered ``d``, the centroid's own velocity [1/s]."""
+        return self._x[2:4].copy()
+
+    def interrupt(self):
+        """A frame without features: the next polygon restarts ``p``."""
+        self._previous = None
+
+    def _restart_position(self, mean):
+        self._x[:2] = mean
+        self._P[:2, :] = 0.0
+        self._P[:, :2] = 0.0
+        self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
+
+    def update(
+        self,
+        vertices,
+        depth,
+        time,
+        camera_twist=None,
+        reanchored=False,
+        motion_map=None,
+    ):
+        """Takes the polygon of a new frame; arguments as
+        :meth:`RawTargetMotion.update`.
+
+        Returns:
+            ``(2N,)`` the estimate ``ds/dt``: the contour's uniform material
+            velocity for every vertex [1/s].
+        """
+        vertices = np.asarray(vertices, dtype=float)
+        mean = vertices.mean(axis=0)
+        previous = self._previous
+        self._previous = (vertices, depth, time, motion_map)
+        if previous is None or reanchored or not time > previous[2]:
+            self._restart_position(mean)
+            return self.estimate
+        config = self.config
+        dt = time - previous[2]
+        N = self.num_vertices
+        # The camera's part, at the previous polygon.
+        c = np.zeros(2)
+        if camera_twist is not None:
+            L = stacked_interaction_matrix(previous[0], previous[1])
+            flow = L @ np.asarray(camera_twist, dtype=float)
+            if previous[3] is not None:
+                flow = np.asarray(previous[3]) @ flow
+            c = flow.reshape(N, 2).mean(axis=0)
+        decay = math.exp(-dt / config.correlation_time)
+        F = np.eye(6)
+        F[:2, 2:4] = dt * np.eye(2)
+        F[:2, 4:6] = 0.5 * dt * dt * np.eye(2)
+        F[2:4, 2:4] *= decay
+        F[2:4, 4:6] = dt * decay * np.eye(2)
+        F[4:6, 4:6] *= decay
+        q = config.acceleration_noise
+        Q = np.zeros((6, 6))
+        Q[:2, :2] = config.model_noise * dt * np.eye(2)
+        Q[2:4, 2:4] = q * dt**3 / 3.0 * np.eye(2)
+        Q[2:4, 4:6] = Q[4:6, 2:4] = q * dt**2 / 2.0 * np.eye(2)
+        Q[4:6, 4:6] = q * dt * np.eye(2)
+        x = F @ self._x
+        x[:2] += dt * c
+        P = F @ self._P @ F.T + Q
+        # Measurement of the vertex mean.
+        S = P[:2, :2] + config.position_noise**2 * np.eye(2)
+        gain = np.linalg.solve(S, P[:2, :]).T
+        x = x + gain @ (mean - x[:2])
+        P = P - gain @ P[:2, :]
+        self._x, self._P = x, 0.5 * (P + P.T)
+        M = centroid_response(motion_map, N)
+        m = np.linalg.lstsq(M, self._x[2:4], rcond=0.1)[0]
+        self.estimate = np.tile(m, N)
+        return self.estimate
+
+
+def reference_region_outline(mask, downsample: int = 1, approximation: float = 1.0):
+    """The largest region's outline, corrected to its true edge.
+
+    Args:
+        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
+        downsample: the mask's resolution divisor: outline points are
+            returned in pixels of the full image.
+        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
+            the pixel staircase so that arc lengths are those of the edge
+            (0 for none) [mask px].
+
+    Returns:
+        ``None`` if no region of 3 vertices or more is found, else
+        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
+        with positive signed area, and whether the region touches the
+        image border.
+    """
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return None
+    contour = max(contours, key=cv2.contourArea)
+    height, width = mask.shape
+    raw = contour[:, 0, :]
+    touches = bool(
+        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
+    )
+    if approximation > 0:
+        contour = cv2.approxPolyDP(contour, approximation, closed=True)
+    if contour.shape[0] < 3:
+        return None
+    points = contour[:, 0, :].astype(float) + 0.5
+    if cv2.contourArea(contour, oriented=True) < 0:
+        points = points[::-1]
+    # Miter offset of each vertex: every edge moves out by its delta(n).
+    edge = np.concatenate([points[1:], points[:1]]) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
+    delta = 0.5 * np.max(np.abs(normal), axis=1)
+    normal_in = np.concatenate([normal[-1:], normal[:-1]])
+    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
+    denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
+    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
+    return points * downsample, touches
+
+
+def reference_window_in_view(intrinsics, window, roll: float, pitch: float) -> bool:
+    """True when the image, seen from the level camera at this attitude,
+    covers the whole level window (the tracker's ``_window_in_view``)."""
+    x_min, x_max, y_min, y_max = intrinsics.normalized_bounds()
+    corners = np.array([[x_min, y_min], [x_max, y_min], [x_max, y_max]])
+    corners = np.vstack([corners, [[x_min, y_max]]])
+    try:
+        footprint = camera_to_level_points(corners, roll, pitch, min_depth=1e-3)
+    except ValueError:
+        return False
+    lower, upper = window
+    window = np.array(
+        [lower, [upper[0], lower[1]], upper, [lower[0], upper[1]]], dtype=float
+    )
+    # Inside a convex quadrilateral: on the same side of every edge.
+    edges = np.roll(footprint, -1, axis=0) - footprint
+    for point in window:
+        offsets = point - footprint
+        cross = edges[:, 0] * offsets[:, 1] - edges[:, 1] * offsets[:, 0]
+        if not (np.all(cross > 0) or np.all(cross < 0)):
+            return False
+    return True
