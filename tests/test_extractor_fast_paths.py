@@ -15,6 +15,7 @@ Tolerances:
   (angle) of the whole-image tracker (measured: identical).
 """
 
+import copy
 import dataclasses
 import math
 
@@ -417,3 +418,40 @@ def test_region_of_interest_falls_back_on_clutter_and_lost_frames(rng):
     assert outliner.find(image, 0.0, 0.0)[0].has_features
     assert not outliner.find(np.zeros_like(image), 0.0, 0.0)[0].has_features
     assert outliner.used_box is None and outliner.roi() is None
+
+
+def _frame_fields(frame):
+    return (
+        frame.status,
+        frame.reanchored,
+        frame.vertices.tolist(),
+        frame.state.tolist(),
+        frame.target_motion.tolist(),
+        frame.vertex_kinds.tolist(),
+    )
+
+
+def test_a_copied_tracker_goes_on_as_the_original_and_apart_from_it():
+    # Drake clones the extractor's state with copy.deepcopy; the tracker's
+    # own __deepcopy__ shares only what never changes.
+    frames = _coast_frames(12)
+    twist = np.array([0.1, 0.0, 0.0, 0.0, 0.0, -0.2])
+    original = ContourFeatureTracker(WINDOW)
+
+    def step(tracker, k):
+        image, roll, pitch = frames[k]
+        kwargs = {"roll": roll, "pitch": pitch, "altitude": 14.0, "time": k / 30.0}
+        return _frame_fields(tracker.process(image, camera_twist=twist, **kwargs))
+
+    truth = ContourFeatureTracker(WINDOW)
+    expected = [step(truth, k) for k in range(12)]
+    for k in range(6):
+        step(original, k)
+    clone = copy.deepcopy(original)
+    # A clone run on other frames leaves the original as it was ...
+    for k in (11, 10, 3):
+        step(copy.deepcopy(original), k)
+    # ... and the original and a clone go on as one tracker would have.
+    for k in range(6, 12):
+        assert step(original, k) == expected[k]
+        assert step(clone, k) == expected[k]

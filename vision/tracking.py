@@ -54,6 +54,7 @@ vertices, state and motion; before any, a regular N-gon of radius 0.1
 centred in the image stands in. Nothing non-finite is ever returned.
 """
 
+import copy
 import dataclasses
 import math
 
@@ -249,6 +250,20 @@ class ContourFeatureTracker:
             self.config.region_of_interest,
         )
         self.reset()
+
+    def __deepcopy__(self, memo):
+        """A copy that shares what never changes after construction (the
+        configuration, intrinsics, window and the outliner's constants) and
+        copies the memory of past frames: Drake clones the extractor's
+        state at every update, and a full deep copy cost about a third of a
+        millisecond."""
+        clone = copy.copy(self)
+        clone._motion = copy.deepcopy(self._motion, memo)
+        # The outliner's only memory is its boxes, tuples it replaces.
+        clone._outliner = copy.copy(self._outliner)
+        clone.last = copy.deepcopy(self.last, memo)
+        clone._anchor = copy.deepcopy(self._anchor, memo)
+        return clone
 
     def reset(self):
         """Forgets every frame: back to the placeholder polygon, lost."""
