@@ -311,6 +311,14 @@ def _coastline_ibvs():
     return MomentsIbvsConfig(nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5])
 
 
+def _coastline_pid():
+    # The autopilot's tilt limit inside what the level window tolerates
+    # (17 degrees of roll, 14.6 of pitch at the coastline's inset): a hard
+    # turn saturates the tilt instead of turning the frames DEGENERATE. 3 N
+    # of wind takes 11.5 degrees of roll to hold.
+    return CascadedPidGains(max_tilt=math.radians(13.75))
+
+
 def _quadrotor_simulator():
     # RK3 at a fixed 1/60 s, the loop's event grid (30 Hz camera, 20 Hz
     # control): the fastest hover mode (-51 /s) at h lambda = -0.86; within
@@ -348,7 +356,7 @@ class CoastlineTrackingScenario(SensingAndControlConfig):
     simulator: SimulatorConfig = dataclasses.field(default_factory=_quadrotor_simulator)
     coastline: CoastlineConfig = dataclasses.field(default_factory=CoastlineConfig)
     quadrotor: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams.iris)
-    pid: CascadedPidGains = dataclasses.field(default_factory=CascadedPidGains)
+    pid: CascadedPidGains = dataclasses.field(default_factory=_coastline_pid)
     altitude: float = 15.0  # initial and desired height above the water [m]
     waterline_offset: float = 0.0  # desired waterline image x [normalized]
     forward_speed: float = 1.5  # feed-forward along the coast [m/s]
@@ -408,10 +416,13 @@ def _deformable_target_mpc():
     # R_vz = 300); a target that grows and shrinks needs it weighed above
     # the centroid. (Q_33, R_vz) = (3000, 10) is the best of (1000, 10),
     # (3000, 10) and (1000, 30) on the five targets, seed 0: a mean
-    # normalised area error of 0.021 against 0.11 with (100, 30).
+    # normalised area error of 0.021 against 0.11 with (100, 30). The
+    # centroid's weight is 1500, not the authors' 650: with R centred on
+    # the following twist, the approach from 48 px ends within 1 px in
+    # 6 s (3 px with 650).
     return MpcConfig(
-        Q=[650.0, 650.0, 3000.0, 180.0],
-        P=[650.0, 650.0, 3000.0, 180.0],
+        Q=[1500.0, 1500.0, 3000.0, 180.0],
+        P=[1500.0, 1500.0, 3000.0, 180.0],
         R=[5.0, 10.0, 10.0, 5.0],
         # A drifting target is followed without a steady offset
         # (docs/design.md, "The twist R weighs").

@@ -91,7 +91,7 @@ def test_coastline_run_keeps_the_sea_in_view_and_converges(coastline_run):
     late = result.times > 8.0
     assert _mean_abs(e.centroid_u, late) < 0.2 * abs(e.centroid_u[first])
     assert _mean_abs(e.angle, late) < 0.5 * abs(e.angle[first])
-    # Bounds on the last third (measured: 3.8 px, 0.05, 1.5 deg).
+    # Bounds on the last third (measured: 7.3 px, 0.065, 2.9 deg).
     assert result.summary["tail_mean_abs_centroid_u"] < 10.0
     assert result.summary["tail_mean_abs_area"] < 0.15
     assert result.summary["tail_mean_abs_angle"] < 3.0

@@ -140,7 +140,12 @@ def test_controller_comparison_smoke_run(tmp_path):
         "barrier_margin_fraction",
     ):
         assert all(name in r for r in report["runs"]), name
-    assert all(r["altitude_error"] < 1.0 for r in report["runs"])
+    altitude = {r["controller"]: r["altitude_error"] for r in report["runs"]}
+    # The NMPCs hold the altitude; the IBVS steers the area with vz, which
+    # a window-cut sea does not have, and sinks (measured 1.1 m in these
+    # 2 s, 3.7 m over 30 s: README).
+    assert altitude["vs_nmpc"] < 1.0 and altitude["moments_nmpc"] < 1.0
+    assert altitude["moments_ibvs"] > 0.5
 
 
 def test_controller_comparison_on_a_deformable_target(tmp_path):
