@@ -34,12 +34,13 @@ from studies.sessions import Session
 
 # The base design: per unit time, the autopilot's lag in the prediction.
 BASE_Q = np.array([52000.0, 1000.0, 2000.0, 7200.0])
-BASE_R = [50.0, 100.0, 2000.0, 50.0]
+BASE_R = [50.0, 1000.0, 2000.0, 50.0]
 BASE = [
     "mpc.weighting=per_time",
     f"mpc.R={BASE_R}",
     "mpc.actuation_time_constant=0.5",
     "mpc.recovery=true",
+    "mpc.angle_error=angle",
 ]
 # The authors' weights, summed per step, with the kinematic model.
 AUTHORS = [
@@ -49,6 +50,7 @@ AUTHORS = [
     "mpc.R=[5.0, 10.0, 300.0, 5.0]",
     "mpc.actuation_time_constant=0.0",
     "mpc.recovery=false",
+    "mpc.angle_error=tangent",
 ]
 Q_SCALES = (0.5, 1.0, 2.0)
 HORIZONS = (10, 20)
