@@ -93,8 +93,11 @@ def _within(measured, predicted):
     return np.abs(measured - predicted) <= np.maximum(0.1 * np.abs(predicted), 0.02)
 
 
+# Poses where the waterline crosses the window's top and bottom edges away
+# from its corners under every twist (the model is of one polygon kind:
+# at (0, 0) the [0.65, 0.4] window's corner is on the waterline).
 COAST_POSES = [
-    RigidTransform(RollPitchYaw(0.0, 0.0, 0.0), [0.0, 0.0, 15.0]),
+    RigidTransform(RollPitchYaw(0.0, 0.0, 0.0), [-2.0, 1.0, 15.0]),
     RigidTransform(RollPitchYaw(0.05, -0.04, 0.25), [20.0, -3.0, 14.0]),
     RigidTransform(RollPitchYaw(0.0, 0.0, -0.2), [-40.0, 4.0, 17.0]),
 ]

@@ -74,7 +74,7 @@ def _imported_packages(path: pathlib.Path):
 def test_vision_imports_only_the_model_and_libraries():
     root = pathlib.Path(__file__).resolve().parents[1] / "vision"
     allowed = {"model", "vision", "numpy", "scipy", "cv2", "pydrake"}
-    allowed |= {"dataclasses", "functools", "math", "pathlib"}
+    allowed |= {"copy", "dataclasses", "functools", "math", "pathlib"}
     for path in sorted(root.glob("*.py")):
         assert set(_imported_packages(path)) <= allowed, path.name
     for path in sorted(root.glob("*.py")):
