@@ -51,8 +51,24 @@ def clip_polygon_to_half_space(points, signed_distance):
     inside = d >= 0
     if np.all(inside):
         return points
-    d_next = np.roll(d, -1)
-    points_next = np.roll(points, -1, axis=0)
+    return _clipped_edges(
+        points, d, inside, np.roll(points, -1, axis=0), np.roll(d, -1)
+    )
+
+
+def _clipped_edges(points, d, inside, points_next, d_next):
+    """The clipped polygon from each edge ``(i, i+1)``: its start if inside
+    and its crossing if it crosses, in order.
+
+    Args:
+        points: ``(M, D)`` vertices.
+        d: ``(M,)`` their signed distances.
+        inside: ``(M,)`` ``d >= 0``.
+        points_next, d_next: the vertices and distances at each edge's end.
+
+    Returns:
+        ``(K, D)`` vertices of the clipped polygon.
+    """
     crosses = inside != (d_next >= 0)
     with np.errstate(divide="ignore", invalid="ignore"):
         fraction = np.where(crosses, d / (d - d_next), 0.0)
@@ -89,15 +105,7 @@ def _fast_clip(points, d):
     if inside.all():
         return points
     following = np.concatenate((np.arange(1, d.size), [0]))
-    d_next = d[following]
-    points_next = points[following]
-    crosses = inside != (d_next >= 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        fraction = np.where(crosses, d / (d - d_next), 0.0)
-    crossing = points + fraction[:, None] * (points_next - points)
-    candidates = np.stack([points, crossing], axis=1)
-    keep = np.stack([inside, crosses], axis=1)
-    return candidates[keep]
+    return _clipped_edges(points, d, inside, points[following], d[following])
 
 
 def _scalar_clip(points, axis, bound, sign):
