@@ -15,6 +15,14 @@ from model.clipped_region import VertexKind
 from model.frames import camera_to_level_points
 from model.interaction import stacked_interaction_matrix
 from vision.target_motion import TargetMotionConfig, centroid_response
+from vision.window_polygon import (
+    _ON_EDGE,
+    WindowPolygon,
+    _contour_arcs,
+    _sample_axis,
+    _secant_ends,
+    _shared_budget,
+)
 
 __all__ = [
     "reference_region_outline",
@@ -22,19 +30,6 @@ __all__ = [
     "reference_window_polygon",
     "ReferenceFilteredTargetMotion",
 ]
-
-# A clipped vertex within this distance of a window edge is on it
-# [normalized].
-_ON_EDGE = 1e-9
-
-
-@dataclasses.dataclass
-class WindowPolygon:
-    """A window-cut region's polygon and what each vertex is."""
-
-    vertices: np.ndarray  # (N, 2) normalized, positive signed area
-    kinds: np.ndarray  # (N,) VertexKind codes
-    tangents: np.ndarray  # (N, 2) unit contour tangents (ARC_*, EDGE_*), else 0
 
 
 def _at(polyline, cumulative, arcs):
@@ -48,8 +43,7 @@ def _at(polyline, cumulative, arcs):
 
 
 def _line_samples(polyline, cumulative, count, axis):
-    """Arc lengths where the polyline first reaches ``count`` values of its
-    coordinate ``axis`` equally spaced between its ends' (exclusive)."""
+    """``vision.window_polygon._line_samples``, one sample at a time."""
     start, end = polyline[0, axis], polyline[-1, axis]
     values = polyline[:, axis]
     arcs = []
@@ -66,10 +60,8 @@ def _line_samples(polyline, cumulative, count, axis):
 
 
 def _tangents(polyline, cumulative, arcs, half_width):
-    """Unit secant directions over ``[arc - h, arc + h]`` (clamped)."""
-    length = cumulative[-1]
-    lower = np.clip(arcs - half_width, 0.0, length)
-    upper = np.clip(arcs + half_width, 0.0, length)
+    """``vision.window_polygon._tangents``, each end interpolated apart."""
+    lower, upper = _secant_ends(cumulative, arcs, half_width)
     d = _at(polyline, cumulative, upper) - _at(polyline, cumulative, lower)
     return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
 
@@ -77,22 +69,9 @@ def _tangents(polyline, cumulative, arcs, half_width):
 def reference_window_polygon(
     clipped, lower, upper, num_vertices: int, tangent_length: float = 0.05
 ):
-    """Builds the :class:`WindowPolygon` of a region clipped to a window.
-
-    Args:
-        clipped: ``(K, 2)`` the region's outline clipped to the window
-            (``model.clipping.clip_polygon_to_box``), positive signed area.
-        lower, upper: the window's corners ``(x_min, y_min)`` and
-            ``(x_max, y_max)`` [normalized].
-        num_vertices: ``N``.
-        tangent_length: the arc length on each side over which a tangent
-            is measured [normalized].
-
-    Returns:
-        The polygon, or None when the window does not cut the region (no
-        crossing), the region covers it, or it has more corners and
-        crossings than ``N`` vertices.
-    """
+    """``vision.window_polygon.window_polygon`` before its vectorisation:
+    the same arguments and result, on numpy masks and a vertex-by-vertex
+    assembly."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     points = np.asarray(clipped, dtype=float)
     # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
@@ -123,18 +102,7 @@ def reference_window_polygon(
     on_x = lines[:, 0] | lines[:, 1]
     corner = on_x & (lines[:, 2] | lines[:, 3])
     crossing = on_edge & ~corner & (~along | ~np.roll(along, 1))
-    # Each arc runs along contour segments from an edge point to the next.
-    arcs = []
-    i = 0
-    while i < K:
-        if on_edge[i] and not along[i]:
-            j = i + 1
-            while j < K and not on_edge[j]:
-                j += 1
-            arcs.append((i, j % K))
-            i = j
-        else:
-            i += 1
+    arcs = _contour_arcs(on_edge, along)
     budget = num_vertices - int(np.sum(corner)) - int(np.sum(crossing))
     if budget < 0 or not arcs:
         return None
@@ -144,10 +112,7 @@ def reference_window_polygon(
         segments = np.linalg.norm(np.diff(line, axis=0), axis=1)
         polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
     lengths = np.array([cumulative[-1] for _, cumulative in polylines])
-    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
-    counts = np.floor(share).astype(int)
-    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
-        counts[n] += 1
+    counts = _shared_budget(budget, lengths)
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
     main = int(np.argmax(lengths))
@@ -165,12 +130,7 @@ def reference_window_polygon(
             if i in starts:
                 n = starts[i]
                 line, cumulative = polylines[n]
-                chord = np.abs(line[-1] - line[0])
-                axis, sample_kind = (
-                    (1, VertexKind.ARC_ROW)
-                    if chord[1] >= chord[0]
-                    else (0, VertexKind.ARC_COLUMN)
-                )
+                axis, sample_kind = _sample_axis(line)
                 arcs_at = np.concatenate(
                     [[0.0], _line_samples(line, cumulative, counts[n], axis)]
                 )

@@ -75,14 +75,60 @@ def _line_samples(polyline, cumulative, count, axis):
     return np.where(i == 0, cumulative[-1] * f, arcs)
 
 
+def _secant_ends(cumulative, arcs, half_width):
+    """The arc lengths ``arc - h`` and ``arc + h`` a tangent's secant runs
+    between, clamped to the polyline."""
+    length = cumulative[-1]
+    return (
+        np.clip(arcs - half_width, 0.0, length),
+        np.clip(arcs + half_width, 0.0, length),
+    )
+
+
 def _tangents(polyline, cumulative, arcs, half_width):
     """Unit secant directions over ``[arc - h, arc + h]`` (clamped)."""
-    length = cumulative[-1]
-    lower = np.clip(arcs - half_width, 0.0, length)
-    upper = np.clip(arcs + half_width, 0.0, length)
+    lower, upper = _secant_ends(cumulative, arcs, half_width)
     ends = _at(polyline, cumulative, np.concatenate([upper, lower]))
     d = ends[: arcs.size] - ends[arcs.size :]
     return d / np.maximum(_norms(d), 1e-12)[:, None]
+
+
+def _contour_arcs(on_edge, along):
+    """The contour's arcs: ``(i, j)`` from each edge point ``i`` where a
+    contour segment begins along contour segments to the next edge point
+    ``j`` (modulo ``K``), for a walk that starts where an arc begins."""
+    K = len(on_edge)
+    arcs = []
+    i = 0
+    while i < K:
+        if on_edge[i] and not along[i]:
+            j = i + 1
+            while j < K and not on_edge[j]:
+                j += 1
+            arcs.append((i, j % K))
+            i = j
+        else:
+            i += 1
+    return arcs
+
+
+def _shared_budget(budget, lengths):
+    """``budget`` samples shared among arcs in proportion to their
+    ``lengths`` (largest remainders): an int array, one count an arc."""
+    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
+    counts = np.floor(share).astype(int)
+    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
+        counts[n] += 1
+    return counts
+
+
+def _sample_axis(line):
+    """The coordinate an arc's samples are equally spaced in, and their
+    kind: rows for an arc that runs more up the image than across it."""
+    chord = np.abs(line[-1] - line[0])
+    if chord[1] >= chord[0]:
+        return 1, VertexKind.ARC_ROW
+    return 0, VertexKind.ARC_COLUMN
 
 
 def window_polygon(
@@ -133,18 +179,7 @@ def window_polygon(
         on_edge[k] and not corner[k] and (not along[k] or not along[k - 1])
         for k in range(K)
     ]
-    # Each arc runs along contour segments from an edge point to the next.
-    arcs = []
-    i = 0
-    while i < K:
-        if on_edge[i] and not along[i]:
-            j = i + 1
-            while j < K and not on_edge[j]:
-                j += 1
-            arcs.append((i, j % K))
-            i = j
-        else:
-            i += 1
+    arcs = _contour_arcs(on_edge, along)
     budget = num_vertices - sum(corner) - sum(crossing)
     if budget < 0 or not arcs:
         return None
@@ -154,11 +189,7 @@ def window_polygon(
         segments = _norms(line[1:] - line[:-1])
         polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
     lengths = np.array([cumulative[-1] for _, cumulative in polylines])
-    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
-    counts = np.floor(share).astype(int)
-    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
-        counts[n] += 1
-    counts = counts.tolist()
+    counts = _shared_budget(budget, lengths).tolist()
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
     main = int(np.argmax(lengths))
@@ -191,12 +222,7 @@ def window_polygon(
         n = starts[i]
         count = counts[n]
         line, cumulative = polylines[n]
-        chord = np.abs(line[-1] - line[0])
-        axis, sample_kind = (
-            (1, VertexKind.ARC_ROW)
-            if chord[1] >= chord[0]
-            else (0, VertexKind.ARC_COLUMN)
-        )
+        axis, sample_kind = _sample_axis(line)
         # The crossing, its arc's samples and the arc's end, in one batch.
         arcs_at = np.concatenate(
             [[0.0], _line_samples(line, cumulative, count, axis), cumulative[-1:]]
