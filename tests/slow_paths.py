@@ -8,12 +8,12 @@ the target-motion filter in its 6-state form (vision/target_motion.py).
 import dataclasses
 import math
 
-import cv2
 import numpy as np
 
 from model.clipped_region import VertexKind
 from model.frames import camera_to_level_points
 from model.interaction import stacked_interaction_matrix
+from vision.outline import approximated_points, largest_contour
 from vision.target_motion import TargetMotionConfig, centroid_response
 from vision.window_polygon import (
     _ON_EDGE,
@@ -271,40 +271,9 @@ class ReferenceFilteredTargetMotion:
         return self.estimate
 
 
-def reference_region_outline(mask, downsample: int = 1, approximation: float = 1.0):
-    """The largest region's outline, corrected to its true edge.
-
-    Args:
-        mask: a binary ``(h, w)`` uint8 mask (nonzero inside).
-        downsample: the mask's resolution divisor: outline points are
-            returned in pixels of the full image.
-        approximation: ``cv2.approxPolyDP`` tolerance, which straightens
-            the pixel staircase so that arc lengths are those of the edge
-            (0 for none) [mask px].
-
-    Returns:
-        ``None`` if no region of 3 vertices or more is found, else
-        ``(outline, touches)``: ``(K, 2)`` continuous pixel coordinates
-        with positive signed area, and whether the region touches the
-        image border.
-    """
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-    if not contours:
-        return None
-    contour = max(contours, key=cv2.contourArea)
-    height, width = mask.shape
-    raw = contour[:, 0, :]
-    touches = bool(
-        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
-    )
-    if approximation > 0:
-        contour = cv2.approxPolyDP(contour, approximation, closed=True)
-    if contour.shape[0] < 3:
-        return None
-    points = contour[:, 0, :].astype(float) + 0.5
-    if cv2.contourArea(contour, oriented=True) < 0:
-        points = points[::-1]
-    # Miter offset of each vertex: every edge moves out by its delta(n).
+def _miter_offset(points):
+    """The outline's vertices moved out to the region's true edge: every
+    edge moves out by its ``delta(n)`` (a new array)."""
     edge = np.concatenate([points[1:], points[:1]]) - points
     length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
     normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / length[:, None]
@@ -312,8 +281,24 @@ def reference_region_outline(mask, downsample: int = 1, approximation: float = 1
     normal_in = np.concatenate([normal[-1:], normal[:-1]])
     delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
     denominator = np.maximum(1.0 + np.sum(normal * normal_in, axis=1), 0.5)
-    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
-    return points * downsample, touches
+    return points + (delta_vertex / denominator)[:, None] * (normal + normal_in)
+
+
+def reference_region_outline(mask, downsample: int = 1, approximation: float = 1.0):
+    """``vision.outline.region_outline`` as it was: the border test on the
+    contour's points and the miter offset in its first arithmetic."""
+    contour = largest_contour(mask)
+    if contour is None:
+        return None
+    height, width = mask.shape
+    raw = contour[:, 0, :]
+    touches = bool(
+        raw.min() == 0 or raw[:, 0].max() == width - 1 or raw[:, 1].max() == height - 1
+    )
+    points = approximated_points(contour, approximation)
+    if points is None:
+        return None
+    return _miter_offset(points) * downsample, touches
 
 
 def reference_window_in_view(intrinsics, window, roll: float, pitch: float) -> bool:

@@ -16,7 +16,13 @@ import numpy as np
 
 from model.fast_polygon import fast_area_and_centroid, fast_area_centroid
 
-__all__ = ["Outline", "contour_outline", "largest_contour", "region_outline"]
+__all__ = [
+    "Outline",
+    "approximated_points",
+    "contour_outline",
+    "largest_contour",
+    "region_outline",
+]
 
 
 class Outline:
@@ -89,6 +95,28 @@ def largest_contour(mask):
     return max(contours, key=cv2.contourArea)
 
 
+def approximated_points(contour, approximation: float = 1.0):
+    """A contour's vertices as continuous pixel coordinates, straightened
+    and with positive signed area.
+
+    Args:
+        contour: ``(K, 1, 2)`` int32 contour of :func:`largest_contour`.
+        approximation: as :func:`region_outline`.
+
+    Returns:
+        ``(K', 2)`` pixel centres of the ``cv2.approxPolyDP`` vertices
+        (all of them for ``approximation`` 0), or None for fewer than 3.
+    """
+    if approximation > 0:
+        contour = cv2.approxPolyDP(contour, approximation, closed=True)
+    if contour.shape[0] < 3:
+        return None
+    points = contour[:, 0, :].astype(float) + 0.5
+    if cv2.contourArea(contour, oriented=True) < 0:
+        points = points[::-1]
+    return points
+
+
 def contour_outline(contour, shape, downsample: int = 1, approximation: float = 1.0):
     """A contour's outline, corrected to the region's true edge.
 
@@ -103,13 +131,9 @@ def contour_outline(contour, shape, downsample: int = 1, approximation: float = 
     height, width = shape
     x, y, w, h = cv2.boundingRect(contour)
     touches = x == 0 or y == 0 or x + w == width or y + h == height
-    if approximation > 0:
-        contour = cv2.approxPolyDP(contour, approximation, closed=True)
-    if contour.shape[0] < 3:
+    points = approximated_points(contour, approximation)
+    if points is None:
         return None
-    points = contour[:, 0, :].astype(float) + 0.5
-    if cv2.contourArea(contour, oriented=True) < 0:
-        points = points[::-1]
     # Miter offset of each vertex: every edge moves out by its delta(n).
     edge = np.concatenate([points[1:], points[:1]]) - points
     length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
