@@ -5,7 +5,6 @@ the window polygon before its vectorisation (vision/window_polygon.py) and
 the target-motion filter in its 6-state form (vision/target_motion.py).
 """
 
-import dataclasses
 import math
 
 import numpy as np
@@ -14,7 +13,7 @@ from model.clipped_region import VertexKind
 from model.frames import camera_to_level_points
 from model.interaction import stacked_interaction_matrix
 from vision.outline import approximated_points, largest_contour
-from vision.target_motion import TargetMotionConfig, centroid_response
+from vision.target_motion import FilteredTargetMotion, centroid_response
 from vision.window_polygon import (
     _ON_EDGE,
     WindowPolygon,
@@ -156,92 +155,44 @@ def reference_window_polygon(
     )
 
 
-class ReferenceFilteredTargetMotion:
-    """A Kalman filter of the target's own image motion.
-
-    The filter runs on the image-plane velocity of the paper's eq.
-    (velocity_errors_ekf): the state is the vertex mean ``p`` (2), the
-    centroid's own velocity ``d`` (2: what the target's motion, not the
-    camera's, does to it) and its rate ``r`` (2). Between frames, over
-    ``dt``::
-
-        p' = p + dt (c + d) + dt^2 / 2 r,   d' = d + dt r,   r' = r,
-
-    with ``c`` the centroid's velocity the camera's twist causes (the mean
-    of ``K L(s) nu``, ``K`` the vertex motion map of a window-cut polygon);
-    ``d`` and ``r`` forget with the correlation time. The measurement is the
-    vertex mean. The estimate handed on is the contour's uniform material
-    velocity that moves the centroid at ``d``
-    (:func:`uniform_material_motion`). A frame without features, or a
-    polygon whose reference vertices were re-chosen, restarts ``p`` at the
-    next measurement and keeps ``d`` and ``r``.
-
-    Args:
-        num_vertices: ``N``.
-        config: the noise model.
+class ReferenceFilteredTargetMotion(FilteredTargetMotion):
+    """:class:`vision.target_motion.FilteredTargetMotion` in its 6-state
+    form: the state ``[p, d, r]`` (6) with its ``(6, 6)`` covariance and
+    numpy matrices ``F``, ``Q`` and gain, the camera's part through the
+    stacked interaction matrix and the estimate through least squares even
+    without a motion map. The polygon pairs and restarts are the filter's.
     """
 
-    def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
-        self.num_vertices = int(num_vertices)
-        self.config = dataclasses.replace(config or TargetMotionConfig())
-        self.reset()
-
     def reset(self):
-        """Forgets everything; the estimate is zero."""
+        """Forgets everything: ``d`` and ``r`` have unit variance."""
+        super().reset()
         self._x = np.zeros(6)
         self._P = np.zeros((6, 6))
         self._P[2:, 2:] = np.eye(4)
-        self._previous = None  # (vertices, depth, time, motion map)
-        self.estimate = np.zeros(2 * self.num_vertices)
 
     @property
     def centroid_velocity(self) -> np.ndarray:
-        """The filtered ``d``, the centroid's own velocity [1/s]."""
+        """``d``, the state's elements 2 and 3 [1/s]."""
         return self._x[2:4].copy()
 
-    def interrupt(self):
-        """A frame without features: the next polygon restarts ``p``."""
-        self._previous = None
-
-    def _restart_position(self, mean):
-        self._x[:2] = mean
+    def _start(self, polygon):
+        """Restarts ``p`` at the polygon's vertex mean."""
+        self._x[:2] = polygon.vertices.mean(axis=0)
         self._P[:2, :] = 0.0
         self._P[:, :2] = 0.0
         self._P[:2, :2] = np.eye(2) * self.config.position_noise**2
 
-    def update(
-        self,
-        vertices,
-        depth,
-        time,
-        camera_twist=None,
-        reanchored=False,
-        motion_map=None,
-    ):
-        """Takes the polygon of a new frame; arguments as
-        :meth:`RawTargetMotion.update`.
-
-        Returns:
-            ``(2N,)`` the estimate ``ds/dt``: the contour's uniform material
-            velocity for every vertex [1/s].
-        """
-        vertices = np.asarray(vertices, dtype=float)
-        mean = vertices.mean(axis=0)
-        previous = self._previous
-        self._previous = (vertices, depth, time, motion_map)
-        if previous is None or reanchored or not time > previous[2]:
-            self._restart_position(mean)
-            return self.estimate
+    def _pair(self, previous, polygon, camera_twist):
         config = self.config
-        dt = time - previous[2]
+        dt = polygon.time - previous.time
         N = self.num_vertices
         # The camera's part, at the previous polygon.
         c = np.zeros(2)
         if camera_twist is not None:
-            L = stacked_interaction_matrix(previous[0], previous[1])
+            L = stacked_interaction_matrix(previous.vertices, previous.depth)
             flow = L @ np.asarray(camera_twist, dtype=float)
-            if previous[3] is not None:
-                flow = np.asarray(previous[3]) @ flow
+            if previous.motion_map is not None:
+                flow = np.asarray(previous.motion_map) @ flow
             c = flow.reshape(N, 2).mean(axis=0)
         decay = math.exp(-dt / config.correlation_time)
         F = np.eye(6)
@@ -262,13 +213,12 @@ class ReferenceFilteredTargetMotion:
         # Measurement of the vertex mean.
         S = P[:2, :2] + config.position_noise**2 * np.eye(2)
         gain = np.linalg.solve(S, P[:2, :]).T
-        x = x + gain @ (mean - x[:2])
+        x = x + gain @ (polygon.vertices.mean(axis=0) - x[:2])
         P = P - gain @ P[:2, :]
         self._x, self._P = x, 0.5 * (P + P.T)
-        M = centroid_response(motion_map, N)
+        M = centroid_response(polygon.motion_map, N)
         m = np.linalg.lstsq(M, self._x[2:4], rcond=0.1)[0]
-        self.estimate = np.tile(m, N)
-        return self.estimate
+        return np.tile(m, N)
 
 
 def _miter_offset(points):
