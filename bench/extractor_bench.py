@@ -42,9 +42,14 @@ import numpy as np
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
-from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.contours import CoastlineConfig, contour_at
 from vision.outline import region_outline
-from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.sample_frames import (
+    TARGET_ALTITUDE,
+    TARGET_YAW_RATE,
+    noisy_renderer,
+    target_frames,
+)
 from vision.segmentation import SegmentationConfig, segment_region
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 
@@ -56,7 +61,7 @@ def render_scene(scene: str, frames: int):
     samples = []
     if scene == "coastline":
         config = CoastlineConfig(seed=1)
-        renderer = GroundRenderer(DownwardCameraConfig(noise_std=3.0, blur_sigma=0.7))
+        renderer = noisy_renderer()
         for k in range(frames):
             t = k / 30.0
             roll, pitch = 0.05 * math.sin(t), 0.04 * math.cos(0.7 * t)
@@ -64,21 +69,10 @@ def render_scene(scene: str, frames: int):
             image = renderer.render(X_WB, contour_at(config, t)[0], t)
             samples.append((image, roll, pitch, 15.0, t, np.zeros(6)))
     else:
-        config = deformable_target_preset("wobbling_amoeba")
-        renderer = GroundRenderer(
-            DownwardCameraConfig(
-                region_rgb=TARGET_RGB,
-                background_rgb=GRASS_RGB,
-                noise_std=3.0,
-                blur_sigma=0.7,
-            )
-        )
-        twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.2])
-        for k in range(frames):
-            t = k / 30.0
-            X_WB = RigidTransform(RollPitchYaw(0.0, 0.0, 0.2 * t), [0.5, 0.2, 14.0])
-            image = renderer.render(X_WB, contour_at(config, t)[0], t)
-            samples.append((image, 0.0, 0.0, 14.0, t, twist))
+        # The camera's z axis points down: its yaw rate is -TARGET_YAW_RATE.
+        twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -TARGET_YAW_RATE])
+        for image, t in target_frames(frames):
+            samples.append((image, 0.0, 0.0, TARGET_ALTITUDE, t, twist))
     return samples
 
 

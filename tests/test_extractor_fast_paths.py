@@ -47,11 +47,11 @@ from model.fast_polygon import (
 from model.frames import R_BC, camera_to_level_points, rotation_rpy
 from model.interaction import stacked_interaction_matrix
 from model.polygon import area_centroid, polygon_state, signed_area
-from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.contours import CoastlineConfig, contour_at
 from vision.frame_outline import FrameOutliner
 from vision.outline import largest_contour, region_outline
 from vision.quality import contour_quality, region_quality
-from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.sample_frames import noisy_renderer, target_frames
 from vision.segmentation import SegmentationConfig, segment_region
 from vision.target_motion import (
     FilteredTargetMotion,
@@ -184,7 +184,7 @@ def _coast_frames(count, inset=(0.5, 0.3)):
     """Rendered coastline frames ``(image, roll, pitch)`` from a drifting,
     rolling drone."""
     config = CoastlineConfig(seed=1)
-    renderer = GroundRenderer(DownwardCameraConfig(noise_std=3.0, blur_sigma=0.7))
+    renderer = noisy_renderer()
     frames = []
     for k in range(count):
         t = k / 10.0
@@ -195,24 +195,9 @@ def _coast_frames(count, inset=(0.5, 0.3)):
 
 
 def _target_frames(count, jump_every=0):
-    """Rendered deformable-target frames under a yawing camera; with
-    ``jump_every`` the camera jumps sideways by 4 m that often."""
-    config = deformable_target_preset("wobbling_amoeba")
-    renderer = GroundRenderer(
-        DownwardCameraConfig(
-            region_rgb=TARGET_RGB,
-            background_rgb=GRASS_RGB,
-            noise_std=3.0,
-            blur_sigma=0.7,
-        )
-    )
-    frames = []
-    for k in range(count):
-        t = k / 30.0
-        shift = 4.0 * (k // jump_every % 2) if jump_every else 0.0
-        X_WB = RigidTransform(RollPitchYaw(0.0, 0.0, 0.2 * t), [0.5 + shift, 0.2, 14.0])
-        frames.append((renderer.render(X_WB, contour_at(config, t)[0], t), 0.0, 0.0))
-    return frames
+    """Rendered deformable-target frames ``(image, roll, pitch)`` under a
+    level, yawing camera (:func:`vision.sample_frames.target_frames`)."""
+    return [(image, 0.0, 0.0) for image, _ in target_frames(count, jump_every)]
 
 
 def test_window_polygon_equals_its_loop_form_on_rendered_coast_frames():
