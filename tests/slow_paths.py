@@ -3,6 +3,9 @@
 (vision/outline.py), the tracker's window check (vision/frame_outline.py),
 the window polygon before its vectorisation (vision/window_polygon.py) and
 the target-motion filter in its 6-state form (vision/target_motion.py).
+The sub-steps the fast paths kept as they were (the arc walk, the budget's
+share, the contour search, the filter's polygon pairs) are imported from
+the production modules, so only the slow forms stand here.
 """
 
 import math
