@@ -62,7 +62,7 @@ import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
 from control.mpc import PredictiveController
-from control.ocp import (
+from control.penalties import (
     change_penalty,
     change_penalty_hessian,
     stage_and_change_weights,
