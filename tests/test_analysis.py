@@ -37,6 +37,7 @@ from analysis.stage_cost_bounds import (
     state_boxes,
 )
 from analysis.symbolic_g import compare_g, exactly_equal, row3_ratio_on_samples
+from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from systems.quadrotor_plant import QuadrotorParams
 
 
@@ -246,8 +247,9 @@ def test_verify_model_checks_the_scenario_it_is_given(tmp_path):
     opening = " ".join(report.split("## Glossary")[0].split())
     assert f"Configuration checked: the coastline scenario {scenario}." in opening
     assert "horizon 8" in opening and "Depth 12.0 m" in opening
-    # The level window: 360 px / 300 px, less the coastline's 0.5 inset.
-    assert "field of view [-0.7, 0.7," in opening
+    # The level window: 360 px / 300 px, less the coastline's inset.
+    half_width = round(360.0 / 300.0 - COASTLINE_WINDOW_INSET[0], 6)
+    assert f"field of view [{-half_width:g}, {half_width:g}," in opening
     rows = [line.split(" | ")[0] for line in report.splitlines()]
     assert "| 8" in rows and "| 9" not in rows  # Lemma 1's rows: i = 1 .. n = 8
     assert (output / DERIVED_G34_FILE).is_file()
