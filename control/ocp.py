@@ -315,25 +315,29 @@ class VisualServoOcp:
     def _holding_command(self, data: OcpData):
         """The least-R-norm command ``U`` with ``G (U + ff) = -d``: ``G`` the
         centroid's velocity per free twist component, ``d`` its velocity
-        from the target's motion alone (one Euler step of the rollout,
-        which is affine in the twist). Clipped to half the limits."""
+        from the target's motion alone, from one rollout step (affine in
+        the twist to first order; probed with 0.1 m/s or rad/s). Clipped to
+        half the limits; zero where the rollout or the solve fails."""
         dt = self.config.dt
         twists = np.zeros((self.dof + 1, 6))
-        probe = 0.1  # [m/s, rad/s]: small, as the closed-form step is not affine
+        probe = 0.1
         twists[1:, self.free] = probe * np.eye(self.dof)
         if data.feed_forward is not None:
             twists += data.feed_forward
-        means = [
-            vertex_rollout(
-                data.vertices,
-                twist[None, :],
-                data.depth,
-                dt,
-                data.target_motion,
-                data.motion_map,
-            )[1].mean(axis=0)
-            for twist in twists
-        ]
+        try:
+            means = [
+                vertex_rollout(
+                    data.vertices,
+                    twist[None, :],
+                    data.depth,
+                    dt,
+                    data.target_motion,
+                    data.motion_map,
+                )[1].mean(axis=0)
+                for twist in twists
+            ]
+        except ValueError:
+            return np.zeros(self.dof)
         start = data.vertices.mean(axis=0)
         drift = (means[0] - start) / dt
         G = (np.array(means[1:]) - means[0]).T / (probe * dt)
