@@ -8,7 +8,11 @@
 with the recentred state barrier ``B_x`` and the input barrier ``B_nu``
 of :mod:`model.barriers`; ``Q`` and ``R`` are diagonal. The NMPC's
 horizon cost, the Lipschitz study of Lemma 3 and the check of Assumption
-2 all evaluate this function.
+2 all evaluate this function. Two options of the NMPC depart from it (the
+analysis is of the paper's form): its orientation error may be the
+wrapped angle (:func:`angle_residual`, ``MpcConfig.angle_error``), and
+its twist terms may be centred on a reference twist (``nu_reference``,
+``MpcConfig.twist_reference``).
 
 Two forms, as the rest of ``model/``: :func:`stage_cost` is
 scalar-generic (float, ``AutoDiffXd``, ``Expression``) for one stage;
