@@ -84,6 +84,7 @@ class _Evaluation(NamedTuple):
     dJ_dx: np.ndarray | None  # (n + 1, 4) partial derivatives of J_n
     dJ_dU: np.ndarray | None  # (n, dof)
     error: str  # why the polygon degenerates, or ""
+    angle_slope: np.ndarray | None = None  # (n + 1,) of _angle_errors, or None
 
 
 @dataclasses.dataclass
@@ -281,10 +282,10 @@ class VisualServoOcp:
         x_traj[0] = data.state
         np.cumsum(increments, axis=0, out=x_traj[1:])
         x_traj[1:] += data.state
-        J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
+        J, dJ_dx, dJ_dU, slope = self._terms(U, x_traj, data)
         if not math.isfinite(J):
             J = math.inf
-        return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "")
+        return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "", slope)
 
     def _angle_errors(self, x_traj, data: OcpData):
         """``(x~ with its tan(a) replaced so that x~ - x~_des is the error
@@ -368,9 +369,8 @@ class VisualServoOcp:
         )
 
     def _terms(self, U, x_traj, data: OcpData):
-        """J_n and its partial derivatives w.r.t. every x~_k and nu_k."""
-        # The state barrier does not depend on tan(a), so it sees x_error
-        # as it would x_traj.
+        """J_n, its partials w.r.t. every x~_k and nu_k, the angle slope."""
+        # The state barrier does not depend on tan(a): x_error serves it.
         x_error, slope = self._angle_errors(x_traj, data)
         F, dF_dx, dF_dU = stage_costs_and_gradients(
             x_error[:-1],
@@ -393,7 +393,7 @@ class VisualServoOcp:
         dJ_dx[-1] = 2.0 * self._P * e_n
         if slope is not None:
             dJ_dx[:, 3] *= slope
-        return J, dJ_dx, w * dF_dU + dchange_dU
+        return J, dJ_dx, w * dF_dU + dchange_dU, slope
 
     def evaluate(self, U, data: OcpData):
         """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where the
@@ -477,7 +477,7 @@ class VisualServoOcp:
         if not data.relaxed:
             curvature = state_barrier_curvature(evaluation.x_traj[:-1], self.barrier)
         state_weights = self._state_weights
-        slope = self._angle_errors(evaluation.x_traj, data)[1]
+        slope = evaluation.angle_slope
         if slope is not None:
             # The Gauss-Newton weight of the residual through its slope.
             state_weights = state_weights.copy()
