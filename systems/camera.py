@@ -87,8 +87,7 @@ class DownwardCamera(LeafSystem):
 
     def _Render(self, context, state):
         p_WP = self._contour_W.Eval(context).reshape(-1, 3)
-        image = ImageRgba8U(self.config.intrinsics.width, self.config.intrinsics.height)
-        image.mutable_data[:] = self.renderer.render(
-            self._X_WB.Eval(context), p_WP, context.get_time()
-        )
-        state.get_mutable_abstract_state(self._image_index).set_value(image)
+        rgba = self.renderer.render(self._X_WB.Eval(context), p_WP, context.get_time())
+        # Written into the state's image in place (no image allocated).
+        image = state.get_mutable_abstract_state(self._image_index).get_mutable_value()
+        image.mutable_data[:] = rgba

@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
+from model.frames import R_BC
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
 from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
@@ -74,3 +75,46 @@ def test_flat_and_textured_cameras_give_the_same_state(scene):
     np.testing.assert_array_less(np.abs(np.expm1(flat[:, 2] - textured[:, 2])), 0.01)
     angle = np.degrees(np.abs(np.arctan(flat[:, 3]) - np.arctan(textured[:, 3])))
     np.testing.assert_array_less(angle, 0.2)
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 6.0])
+def test_flat_image_is_the_coverage_blend_of_the_two_colours(noise_std):
+    # The flat path's lookup table and saturating 8-bit noise, against the
+    # blend written out in floating point: round(b + (r - b) c / 255), plus
+    # the rounded noise, clipped to [0, 255] (a region colour near both ends
+    # of the range, so that the noise saturates).
+    config = DownwardCameraConfig(
+        texture=False, noise_std=noise_std, seed=3, region_rgb=[2, 95, 253]
+    )
+    renderer = GroundRenderer(config)
+    contour, _ = contour_at(CoastlineConfig(seed=1), 0.0)
+    X_WB = RigidTransform(RollPitchYaw(0.03, -0.02, 0.4), [1.0, 0.5, 15.0])
+    t = 0.6
+    image = renderer.render(X_WB, contour, t)
+    X_WC = RigidTransform(
+        X_WB.rotation().multiply(RotationMatrix(R_BC)), X_WB.translation()
+    )
+    coverage = np.rint(255.0 * renderer.region_coverage(X_WC, contour))
+    b = np.array(config.background_rgb, float)
+    r = np.array(config.region_rgb, float)
+    clean = GroundRenderer(dataclasses.replace(config, noise_std=0.0)).render(
+        X_WB, contour, t
+    )
+    expected = np.rint(b + (r - b) * coverage[..., None] / 255.0)
+    assert np.array_equal(clean[..., :3], expected)
+    assert 0.05 < np.mean(coverage == 255) < 0.95  # the coast is in view
+    assert np.all(image[..., 3] == 255)
+    if noise_std > 0:
+        h, w = image.shape[:2]
+        m = GroundRenderer._NOISE_MARGIN
+        noise = np.round(
+            noise_std
+            * np.random.default_rng([3, 2]).standard_normal((h + m, w + m, 3))
+        )
+        dy, dx = np.random.default_rng([3, 1, renderer.frame_index(t)]).integers(
+            0, m + 1, size=2
+        )
+        expected = np.clip(expected + noise[dy : dy + h, dx : dx + w], 0, 255)
+        assert np.array_equal(image[..., :3], expected)
+        assert np.any(image[..., :3] != clean[..., :3])
+        assert np.any(expected == 0) and np.any(expected == 255)

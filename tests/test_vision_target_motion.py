@@ -208,3 +208,26 @@ def test_bad_target_motion_config_is_named():
     ):
         with pytest.raises(ValueError, match=field):
             TargetMotionConfig(**{field: value})
+
+
+def test_a_copied_filter_goes_on_as_the_original_and_apart_from_it():
+    # Drake clones the extractor's state with copy.deepcopy; the filter's
+    # own copy shares what is only replaced whole and copies the rest.
+    import copy
+
+    from vision.target_motion import FilteredTargetMotion
+
+    def feed(estimator, k):
+        offset = (0.01 * k + 0.002 * np.sin(k), -0.004 * k)
+        return estimator.update(_polygon(offset), 14.0, k / 30.0, NU).tolist()
+
+    truth, original = FilteredTargetMotion(6), FilteredTargetMotion(6)
+    expected = [feed(truth, k) for k in range(12)]
+    for k in range(6):
+        feed(original, k)
+    clone = copy.deepcopy(original)
+    for k in (11, 10, 3):  # a clone run on other polygons ...
+        feed(copy.deepcopy(original), k)
+    for k in range(6, 12):  # ... leaves the original as it was
+        assert feed(original, k) == expected[k]
+        assert feed(clone, k) == expected[k]

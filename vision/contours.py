@@ -321,6 +321,50 @@ def _waterline_offsets(config: CoastlineConfig, xi: np.ndarray, t: float):
     return offset, rate
 
 
+# The generated coasts' rest geometry, by the fields it depends on (a few
+# scenarios at a time; the arrays are read-only, as they are shared).
+_REST_GEOMETRY: dict[tuple, tuple] = {}
+_REST_GEOMETRY_SIZE = 8
+
+
+def _generated_rest_geometry(config: CoastlineConfig):
+    """``(rest, tangents, sea_normals, xi, moves)`` of a generated coast:
+    what does not change with time, computed once per shape."""
+    key = (
+        config.seed,
+        config.direction,
+        config.length,
+        config.num_waterline_points,
+        tuple(float(c) for c in config.center_W),
+        config.shape_amplitude,
+        config.shape_longest_wavelength,
+        config.shape_shortest_wavelength,
+        config.shape_components,
+        config.shape_spectral_exponent,
+    )
+    cached = _REST_GEOMETRY.get(key)
+    if cached is not None:
+        return cached
+    k, amplitude, phase = _coastline_shape_terms(config)
+    xi = np.linspace(-config.length / 2, config.length / 2, config.num_waterline_points)
+    tangent = np.array([math.cos(config.direction), math.sin(config.direction)])
+    normal = np.array([-tangent[1], tangent[0]])
+    shape = np.sin(np.outer(xi, k) + phase) @ amplitude
+    center = np.asarray(config.center_W, dtype=float)
+    rest = center + np.outer(xi, tangent) + np.outer(shape, normal)
+    moves = np.tile(normal, (xi.size, 1))
+    tangents = np.gradient(rest, axis=0)
+    tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
+    sea_normals = np.stack([-tangents[:, 1], tangents[:, 0]], axis=1)
+    geometry = (rest, tangents, sea_normals, xi, moves)
+    for array in geometry:
+        array.flags.writeable = False
+    if len(_REST_GEOMETRY) >= _REST_GEOMETRY_SIZE:
+        _REST_GEOMETRY.pop(next(iter(_REST_GEOMETRY)))
+    _REST_GEOMETRY[key] = geometry
+    return geometry
+
+
 def waterline_at(config: CoastlineConfig, t: float) -> Waterline:
     """The coastline's waterline at time ``t`` (:class:`Waterline`)."""
     if not math.isfinite(t):
@@ -333,19 +377,7 @@ def waterline_at(config: CoastlineConfig, t: float) -> Waterline:
         xi = curve.abscissa
         moves = sea_normals
     else:
-        k, amplitude, phase = _coastline_shape_terms(config)
-        xi = np.linspace(
-            -config.length / 2, config.length / 2, config.num_waterline_points
-        )
-        tangent = np.array([math.cos(config.direction), math.sin(config.direction)])
-        normal = np.array([-tangent[1], tangent[0]])
-        shape = np.sin(np.outer(xi, k) + phase) @ amplitude
-        center = np.asarray(config.center_W, dtype=float)
-        rest = center + np.outer(xi, tangent) + np.outer(shape, normal)
-        moves = np.tile(normal, (xi.size, 1))
-        tangents = np.gradient(rest, axis=0)
-        tangents /= np.linalg.norm(tangents, axis=1, keepdims=True)
-        sea_normals = np.stack([-tangents[:, 1], tangents[:, 0]], axis=1)
+        rest, tangents, sea_normals, xi, moves = _generated_rest_geometry(config)
     offset, rate = _waterline_offsets(config, xi, t)
     return Waterline(
         points=rest + offset[:, None] * moves,

@@ -45,7 +45,10 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from model._validation import require
 from model.camera import CameraIntrinsics
-from model.clipping import clip_polygon_to_box, clip_polygon_to_half_space
+from model.clipping import (
+    clip_polygon_to_half_space,
+    fast_clip_polygon_to_box,
+)
 from model.frames import R_BC
 
 __all__ = [
@@ -168,8 +171,8 @@ def project_ground_polygon(
         return np.zeros((0, 2))
     uv = intrinsics.normalized_to_pixel(p_CP[:, :2] / p_CP[:, 2:3])
     if margin is not None:
-        uv = clip_polygon_to_box(
-            uv,
+        uv = fast_clip_polygon_to_box(
+            np.ascontiguousarray(uv, dtype=float),
             (-margin, -margin),
             (intrinsics.width + margin, intrinsics.height + margin),
         )
@@ -225,7 +228,28 @@ class GroundRenderer:
             noise = self.config.noise_std * np.random.default_rng(
                 [self.config.seed, 2]
             ).standard_normal((intrinsics.height + m, intrinsics.width + m, 3))
-            self._noise_field = np.round(noise).astype(np.int16)
+            noise = np.round(noise)
+            # Its positive and negative parts as RGBA (alpha untouched): a
+            # saturating add of one and subtract of the other is
+            # clip(rgb + noise, 0, 255), as only one of the two is non-zero.
+            self._noise_field = tuple(
+                np.concatenate(
+                    [np.clip(sign * noise, 0, 255), np.zeros((*noise.shape[:2], 1))],
+                    axis=2,
+                ).astype(np.uint8)
+                for sign in (1.0, -1.0)
+            )
+        # The flat colours as a lookup table from the 8-bit coverage to an
+        # RGBA pixel (its four bytes as one int32, so one single-channel
+        # lookup makes the image), each entry rounded as an 8-bit blend.
+        ramp = np.arange(256, dtype=np.uint8)[None, :]
+        colours = np.empty((256, 4), np.uint8)
+        for k, (b, r) in enumerate(
+            zip(self.config.background_rgb, self.config.region_rgb, strict=True)
+        ):
+            colours[:, k] = cv2.addWeighted(ramp, (r - b) / 255.0, ramp, 0.0, float(b))
+        colours[:, 3] = 255
+        self._flat_colours = colours.view(np.int32).reshape(1, 256)
         rng = np.random.default_rng([self.config.seed, 0])
         self._tiles = np.stack(
             [
@@ -337,26 +361,23 @@ class GroundRenderer:
         return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
 
     def _render_flat(self, X_WC: RigidTransform, p_WP, t: float):
-        """The fast path: flat colours blended by the coverage, 8-bit."""
+        """The fast path: flat colours by the coverage, 8-bit: a lookup
+        table from coverage to RGBA, then blur and noise in saturating
+        8-bit arithmetic."""
         coverage = self._coverage(X_WC, p_WP)
-        rgb = cv2.merge(
-            [
-                cv2.addWeighted(coverage, (r - b) / 255.0, coverage, 0.0, float(b))
-                for b, r in zip(
-                    self.config.background_rgb, self.config.region_rgb, strict=True
-                )
-            ]
-        )
+        height, width = coverage.shape
+        rgba = cv2.LUT(coverage, self._flat_colours).view(np.uint8)
+        rgba = rgba.reshape(height, width, 4)
         if self.config.blur_sigma > 0:
-            rgb = cv2.GaussianBlur(rgb, (0, 0), self.config.blur_sigma)
+            # The alpha channel is 255 everywhere, and stays so blurred.
+            rgba = cv2.GaussianBlur(rgba, (0, 0), self.config.blur_sigma)
         if self._noise_field is not None:
-            height, width = coverage.shape
             dy, dx = np.random.default_rng(
                 [self.config.seed, 1, self.frame_index(t)]
             ).integers(0, self._NOISE_MARGIN + 1, size=2)
-            noisy = (
-                rgb.astype(np.int16)
-                + self._noise_field[dy : dy + height, dx : dx + width]
+            positive, negative = (
+                field[dy : dy + height, dx : dx + width] for field in self._noise_field
             )
-            rgb = np.clip(noisy, 0, 255).astype(np.uint8)
-        return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
+            cv2.add(rgba, positive, dst=rgba)
+            cv2.subtract(rgba, negative, dst=rgba)
+        return rgba

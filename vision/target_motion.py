@@ -20,6 +20,7 @@ Both have the same ``reset`` / ``interrupt`` / ``update`` interface, and
 :class:`TargetMotionConfig` picks one.
 """
 
+import copy
 import dataclasses
 import math
 
@@ -160,9 +161,22 @@ class _PolygonPairEstimator:
         num_vertices: ``N``.
     """
 
+    # The attributes changed in place; the others (the configuration, the
+    # estimate and the kept polygon) are only ever replaced whole, so a copy
+    # shares them. A subclass names its own.
+    _CHANGED_IN_PLACE: tuple[str, ...] = ()
+
     def __init__(self, num_vertices: int):
         self.num_vertices = int(num_vertices)
         self.reset()
+
+    def __deepcopy__(self, memo):
+        """A copy that goes on apart from the original (Drake clones the
+        extractor's state at every update; see :data:`_CHANGED_IN_PLACE`)."""
+        clone = copy.copy(self)
+        for name in self._CHANGED_IN_PLACE:
+            setattr(clone, name, copy.deepcopy(getattr(self, name), memo))
+        return clone
 
     def reset(self):
         """Forgets every polygon; the estimate is zero."""
@@ -316,6 +330,8 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         num_vertices: ``N``.
         config: the noise model.
     """
+
+    _CHANGED_IN_PLACE = ("_x", "_P3")
 
     def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
         self.config = dataclasses.replace(config or TargetMotionConfig())

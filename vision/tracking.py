@@ -252,17 +252,16 @@ class ContourFeatureTracker:
         self.reset()
 
     def __deepcopy__(self, memo):
-        """A copy that shares what never changes after construction (the
-        configuration, intrinsics, window and the outliner's constants) and
-        copies the memory of past frames: Drake clones the extractor's
-        state at every update, and a full deep copy cost about a third of a
-        millisecond."""
+        """A copy that goes on apart from the original: Drake clones the
+        extractor's state at every update. It shares what never changes
+        after construction (the configuration, intrinsics, window and the
+        outliner's constants) and what is only ever replaced whole, never
+        changed in place (the last frame and the anchor); the target-motion
+        filter copies its own memory."""
         clone = copy.copy(self)
         clone._motion = copy.deepcopy(self._motion, memo)
         # The outliner's only memory is its boxes, tuples it replaces.
         clone._outliner = copy.copy(self._outliner)
-        clone.last = copy.deepcopy(self.last, memo)
-        clone._anchor = copy.deepcopy(self._anchor, memo)
         return clone
 
     def reset(self):
