@@ -12,10 +12,13 @@ from control.config import MpcConfig
 from control.mpc import VisualServoMpc
 from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
+from model.fast_polygon import fast_vertex_motion_map
 from model.status import FeatureStatus
 from systems.held_twist import HeldMpcController
 
 __all__ = ["VisualServoMpcSystem"]
+
+_KIND_CODES = [int(kind) for kind in VertexKind]
 
 
 class VisualServoMpcSystem(HeldMpcController):
@@ -131,8 +134,15 @@ class VisualServoMpcSystem(HeldMpcController):
             self._vertex_tangents.Eval(context)
             if self._vertex_tangents.HasValue(context)
             else np.zeros(kinds.size * 2)
-        )
-        return vertex_motion_map(kinds, tangents.reshape(-1, 2))
+        ).reshape(-1, 2)
+        codes = kinds.astype(int)
+        if (
+            np.array_equal(codes, kinds)
+            and np.isin(codes, _KIND_CODES).all()
+            and np.isfinite(tangents).all()
+        ):
+            return fast_vertex_motion_map(codes, tangents)
+        return vertex_motion_map(kinds, tangents)  # raises for what is not kinds
 
     def _ComputeTwist(self, context):
         N = self._num_vertices
