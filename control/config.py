@@ -19,6 +19,7 @@ from model.barriers import StateBarrierParams
 
 __all__ = [
     "FREE_TWIST_COMPONENTS",
+    "MAX_MEASUREMENT_LATENCY",
     "STATS_FIELDS",
     "SOLVERS",
     "QP_SOLVERS",
@@ -32,6 +33,10 @@ __all__ = [
     "MpcStats",
     "check_twist_limits",
 ]
+
+# The largest MpcConfig.measurement_latency [s]: the controller keeps a
+# control period's twist for every dt of it.
+MAX_MEASUREMENT_LATENCY = 1.0
 
 # Indices into nu = [vx, vy, vz, wx, wy, wz] of the decision variables.
 FREE_TWIST_COMPONENTS = {4: (0, 1, 2, 5), 6: (0, 1, 2, 3, 4, 5)}
@@ -243,6 +248,12 @@ class MpcConfig:
     # vehicle makes, modelled as first order [s]; 0 for the paper's
     # kinematic camera (the twist made at once).
     actuation_time_constant: float = 0.0
+    # The believed latency of the measurement: the age of the image the
+    # vertices come from when the controller reads them [s], at most
+    # MAX_MEASUREMENT_LATENCY. The polygon is rolled forward over it with
+    # the twists the camera made meanwhile (control.latency); 0 takes the
+    # measurement as of now, as the paper does.
+    measurement_latency: float = 0.0
 
     def __post_init__(self):
         for name in ("horizon", "max_iterations", "rti_iterations"):
@@ -275,6 +286,17 @@ class MpcConfig:
             raise ValueError(
                 "MpcConfig.actuation_time_constant must be finite and "
                 f"non-negative, got {value!r}"
+            )
+        value = self.measurement_latency
+        if not (
+            isinstance(value, int | float)
+            and not isinstance(value, bool)
+            and math.isfinite(value)
+            and 0 <= value <= MAX_MEASUREMENT_LATENCY
+        ):
+            raise ValueError(
+                "MpcConfig.measurement_latency must be finite and within "
+                f"[0, {MAX_MEASUREMENT_LATENCY}] s, got {value!r}"
             )
         for name in ("recovery", "deterministic"):
             if not isinstance(getattr(self, name), bool):

@@ -8,7 +8,10 @@ seed, and checks each against its mark:
   and L2 (the area barrier) never 0.
 - ``inland``: the start 25 m landward of the desired view (no sea in the
   image) and no yaw error; the sea in view within 10 s.
-- ``delay``: every image 100 ms late (``faults.image.latency``); and
+- ``delay``: every image 100 ms late (``faults.image.latency``), the
+  NMPC told so (``mpc.measurement_latency``: it rolls the measurement
+  forward over the latency, as a system that reads its images' capture
+  times would); and
 - ``wind``: a constant 3 N wind from the sea, landward: each of the four
   mean errors (second half) at most twice the default run's (``default``,
   the same seed and duration).
@@ -69,7 +72,11 @@ def Variants(duration: float) -> dict[str, Session]:
             duration=duration,
             overrides=["initial_lateral_error=25.0", "initial_yaw_error=0.0"],
         ),
-        "delay": Session(duration=duration, overrides=["faults.image.latency=0.1"]),
+        # The controller believes the latency the images have.
+        "delay": Session(
+            duration=duration,
+            overrides=["faults.image.latency=0.1", "mpc.measurement_latency=0.1"],
+        ),
         "wind": Session(duration=duration, overrides=[_wind_from_the_sea(3.0)]),
         "half_step": Session(
             duration=duration, overrides=["mpc.dt=0.025", "mpc.horizon=20"]

@@ -4,14 +4,21 @@ A thin adapter over :class:`control.mpc.VisualServoMpc` (the OCP of eq.
 (initial_ocp) with barrier costs, its solvers and its fallback policy):
 once a control period it reads the extractor's features, solves, and holds
 the first twist of the plan (:class:`systems.held_twist.HeldTwistController`).
+With a believed ``MpcConfig.measurement_latency`` it first rolls the
+measured polygon forward to the present (:mod:`control.latency`) over the
+twists of the last control periods, which it keeps as discrete state.
 """
+
+import math
 
 import numpy as np
 
 from control.config import MpcConfig
+from control.latency import compensate_latency, history_length
 from control.mpc import VisualServoMpc
 from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
+from model.polygon import polygon_state
 from model.status import FeatureStatus
 from systems.held_twist import HeldMpcController
 
@@ -63,6 +70,20 @@ class VisualServoMpcSystem(HeldMpcController):
         camera_twist, heading_command, stats: see
             :class:`systems.held_twist.HeldTwistController`.
 
+    With ``config.measurement_latency`` ``d > 0`` the vertices (and
+    depth, and x~) are taken as of ``d`` seconds ago: before each solve
+    they are rolled forward to the present by
+    :func:`control.latency.compensate_latency`, over the camera's twists of
+    the last ``ceil(d / dt)`` control periods. Those are discrete state
+    (``twist_history``: the count recorded, then the twists, oldest
+    first), recorded at every update from ``measured_twist`` when it is
+    connected and finite, else as the twist just applied plus the
+    feed-forward; an initialization event empties it, and periods before
+    the first record count as the oldest twist recorded (the current one
+    while none is). A compensation that fails (a degenerate polygon, a
+    non-finite value) leaves the measurement as it is. With ``d = 0`` the
+    system has no such state and solves on the measurement.
+
     The warm start lives in the :class:`VisualServoMpc` the system holds,
     not in the Context; an initialization event resets it, so one system
     serves one simulation at a time.
@@ -97,6 +118,12 @@ class VisualServoMpcSystem(HeldMpcController):
         self._measured_twist = self.DeclareVectorInputPort("measured_twist", 6)
         self._feed_forward = self.DeclareVectorInputPort("feed_forward", 6)
         self.DeclareHeldOutputs(self._vertices, self._status)
+        config = self._mpc.config
+        self._latency = float(config.measurement_latency)
+        self._history_length = history_length(self._latency, config.dt)
+        self._history = None
+        if self._history_length:
+            self._history = self.DeclareDiscreteState(1 + 6 * self._history_length)
 
     def get_state_input_port(self):
         return self._state
@@ -134,6 +161,39 @@ class VisualServoMpcSystem(HeldMpcController):
         )
         return vertex_motion_map(kinds, tangents.reshape(-1, 2))
 
+    def _TwistHistory(self, context, now):
+        """The ``(m, 6)`` twists of the last ``m`` control periods, oldest
+        first, the periods not yet recorded filled in (see the class)."""
+        m = self._history_length
+        values = context.get_discrete_state(self._history).value()
+        count = int(values[0])
+        twists = values[1:].reshape(m, 6).copy()
+        if count < m:
+            twists[: m - count] = twists[m - count] if count else now
+        return twists
+
+    def _Compensated(self, context, vertices, depth, x_tilde, ds_dt, motion_map, now):
+        """``(vertices, depth, x_tilde)`` rolled forward over the believed
+        latency, or as given when that fails or is not finite."""
+        try:
+            s, Z = compensate_latency(
+                vertices,
+                depth,
+                self._TwistHistory(context, now),
+                self._latency,
+                self.update_period,
+                ds_dt,
+                motion_map,
+            )
+            if not (np.all(np.isfinite(s)) and math.isfinite(Z) and Z > 0):
+                return vertices, depth, x_tilde
+            x = polygon_state(s)
+        except ValueError:  # a degenerate polygon or a depth out of range
+            return vertices, depth, x_tilde
+        if not np.all(np.isfinite(x)):
+            return vertices, depth, x_tilde
+        return s, Z, (None if x_tilde is None else x)
+
     def _ComputeTwist(self, context):
         N = self._num_vertices
         vertices = self._vertices.Eval(context).reshape(N, 2)
@@ -162,6 +222,15 @@ class VisualServoMpcSystem(HeldMpcController):
                 motion_map = self._MotionMap(context)
             except ValueError:  # not kinds: no usable features
                 usable = False
+        if usable and self._history is not None:
+            now = measured
+            if now is None:
+                now = context.get_discrete_state(self._held).value()[:6].copy()
+                if feed_forward is not None:
+                    now = now + feed_forward
+            vertices, depth, x_tilde = self._Compensated(
+                context, vertices, depth, x_tilde, ds_dt, motion_map, now
+            )
         if usable:
             nu, stats = self._mpc.solve(
                 vertices,
@@ -178,6 +247,33 @@ class VisualServoMpcSystem(HeldMpcController):
         else:
             nu, stats = self._mpc.lost_target()
         return nu, stats.to_vector()
+
+    def _Initialize(self, context, discrete_state):
+        super()._Initialize(context, discrete_state)
+        if self._history is not None:
+            discrete_state.set_value(
+                self._history, np.zeros(1 + 6 * self._history_length)
+            )
+
+    def _Update(self, context, discrete_state):
+        super()._Update(context, discrete_state)
+        if self._history is None:
+            return
+        # The twist the camera makes over the period starting now.
+        sample = None
+        if self._measured_twist.HasValue(context):
+            sample = self._measured_twist.Eval(context)
+        if sample is None or not np.all(np.isfinite(sample)):
+            sample = discrete_state.get_value(self._held)[:6].copy()
+            if self._feed_forward.HasValue(context):
+                feed_forward = self._feed_forward.Eval(context)
+                if np.all(np.isfinite(feed_forward)):
+                    sample = sample + feed_forward
+        m = self._history_length
+        values = context.get_discrete_state(self._history).value()
+        twists = np.vstack([values[1:].reshape(m, 6)[1:], sample])
+        count = min(int(values[0]) + 1, m)
+        discrete_state.set_value(self._history, [float(count), *twists.reshape(-1)])
 
     def _Degenerate(self, context) -> bool:
         return (
