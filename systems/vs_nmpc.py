@@ -76,9 +76,9 @@ class VisualServoMpcSystem(HeldMpcController):
     :func:`control.latency.compensate_latency`, over the camera's twists of
     the last ``ceil(d / dt)`` control periods. Those are discrete state
     (``twist_history``: the count recorded, then the twists, oldest
-    first), recorded at every update from ``measured_twist`` when it is
-    connected and finite, else as the twist just applied plus the
-    feed-forward; an initialization event empties it, and periods before
+    first), recorded at every update from the measured twist input when it
+    is connected and finite, else as the twist just applied plus the
+    feed-forward input; an initialization event empties it, and periods before
     the first record count as the oldest twist recorded (the current one
     while none is). A compensation that fails (a degenerate polygon, a
     non-finite value) leaves the measurement as it is. With ``d = 0`` the
