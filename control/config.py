@@ -251,8 +251,10 @@ class MpcConfig:
     # The believed latency of the measurement: the age of the image the
     # vertices come from when the controller reads them [s], at most
     # MAX_MEASUREMENT_LATENCY. The polygon is rolled forward over it with
-    # the twists the camera made meanwhile (control.latency); 0 takes the
-    # measurement as of now, as the paper does.
+    # the twists the camera made meanwhile (control.latency), and the
+    # closed loops pair each image with the pose of its capture time
+    # (systems.capture_pose); 0 takes the measurement as of now, as the
+    # paper does.
     measurement_latency: float = 0.0
 
     def __post_init__(self):

@@ -16,6 +16,7 @@ from model.barriers import StateBarrierParams
 from model.camera import CameraIntrinsics
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
+from systems.capture_pose import CapturePose
 from systems.cascaded_pid import CascadedPidController
 from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureExtractor
@@ -66,6 +67,7 @@ EXAMPLE_SYSTEMS = {
     "systems.camera_view_recorder.CameraViewRecorder": lambda N, M: CameraViewRecorder(
         N, CameraIntrinsics()
     ),
+    "systems.capture_pose.CapturePose": lambda N, M: CapturePose(3, 30.0),
     "systems.cascaded_pid.CascadedPidController": lambda N, M: CascadedPidController(),
     "systems.contour_source.EvolvingContourSource": lambda N, M: EvolvingContourSource(
         DeformableTargetConfig(num_points=M)

@@ -27,6 +27,7 @@ from diagrams.faults import AddDepthError, AddImageFaults, AddSolverFaults
 from diagrams.scenarios import SensingAndControlConfig
 from systems.camera import DownwardCamera
 from systems.camera_view_recorder import CameraViewRecorder
+from systems.capture_pose import CapturePose
 from systems.contour_source import EvolvingContourSource
 from systems.feature_extractor import ContourFeatureExtractor
 from systems.meshcat_overlay import SceneOverlay
@@ -84,8 +85,12 @@ def AddSensingAndControl(
     (``scenario.believed_intrinsics()``). The camera and the extractor take
     their seeds from ``scenario.seed``. The image, depth and solver faults
     of ``scenario.faults`` are wired here by :mod:`diagrams.faults` (the
-    extractor and the recorder receive the faulted image). The caller
-    connects the extractor's camera-twist input (the twist actually
+    extractor and the recorder receive the faulted image). With a believed
+    image latency (``scenario.mpc.measurement_latency``) of ``D >= 1``
+    camera frames the extractor reads the pose of its images' capture time
+    (:class:`systems.capture_pose.CapturePose`, named ``capture_pose``),
+    as a system that knows its images' capture times pairs them. The
+    caller connects the extractor's camera-twist input (the twist actually
     applied) and the controller's outputs to the vehicle.
 
     Args:
@@ -119,7 +124,16 @@ def AddSensingAndControl(
     )
     image_port = AddImageFaults(builder, scenario, camera, X_WB_port)
     builder.Connect(image_port, extractor.get_color_image_input_port())
-    builder.Connect(X_WB_port, extractor.get_pose_input_port())
+    frame_rate = scenario.camera.frame_rate
+    latency_frames = round(scenario.mpc.measurement_latency * frame_rate)
+    pose_port = X_WB_port
+    if latency_frames >= 1:
+        capture = builder.AddNamedSystem(
+            "capture_pose", CapturePose(latency_frames, frame_rate)
+        )
+        builder.Connect(X_WB_port, capture.get_pose_input_port())
+        pose_port = capture.get_captured_pose_output_port()
+    builder.Connect(pose_port, extractor.get_pose_input_port())
     N = scenario.extractor.num_vertices
     field_of_view = scenario.controller_field_of_view()
     if scenario.controller in ("moments_ibvs", "moments_nmpc") and moments_ibvs is None:

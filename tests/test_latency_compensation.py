@@ -1,6 +1,7 @@
 """Measurement-latency compensation: the pure roll-forward
-(control/latency.py) against the exact kinematics, and the NMPC system with
-and without a believed latency."""
+(control/latency.py) against the exact kinematics, the NMPC system with and
+without a believed latency, and the pose of a late image's capture time
+(systems/capture_pose.py)."""
 
 import math
 
@@ -8,8 +9,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 from conftest import square
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from control.config import MpcConfig
@@ -17,6 +20,7 @@ from control.latency import compensate_latency, history_length, latency_steps
 from control.mpc import VisualServoMpc
 from model.clipped_region import VertexKind, vertex_motion_map
 from model.polygon import polygon_state
+from systems.capture_pose import CapturePose
 from systems.vs_nmpc import VisualServoMpcSystem
 
 X_DESIRED = polygon_state(square([0.0, 0.0], 0.3, 0.0))
@@ -269,3 +273,76 @@ def test_a_failed_compensation_solves_on_the_measurement():
         )
         np.testing.assert_allclose(twist, expected, rtol=0, atol=1e-12)
         assert np.all(np.isfinite(twist))
+
+
+# ------------------------------------------------------------ capture pose
+
+
+class _Clock(LeafSystem):
+    """A pose whose x is the time [m]."""
+
+    def __init__(self):
+        super().__init__()
+        self.DeclareAbstractOutputPort(
+            "X_WB",
+            lambda: AbstractValue.Make(RigidTransform()),
+            lambda context, output: output.set_value(
+                RigidTransform([context.get_time(), 0.0, 10.0])
+            ),
+        )
+
+
+class _Reader(LeafSystem):
+    """Reads a pose at every frame, as the extractor does (a periodic
+    update at the frame rate), and remembers the x it read."""
+
+    def __init__(self, frame_rate):
+        super().__init__()
+        self.read = []
+        self._pose = self.DeclareAbstractInputPort(
+            "X_WB", AbstractValue.Make(RigidTransform())
+        )
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            1.0 / frame_rate, 0.0, self._Update
+        )
+
+    def _Update(self, context, state):
+        self.read.append(self._pose.Eval(context).translation()[0])
+
+
+@pytest.mark.parametrize("frames", [1, 3])
+def test_capture_pose_reads_the_pose_of_d_frames_ago(frames):
+    rate = 30.0
+    builder = DiagramBuilder()
+    clock = builder.AddSystem(_Clock())
+    capture = builder.AddSystem(CapturePose(frames, rate))
+    reader = builder.AddSystem(_Reader(rate))
+    builder.Connect(clock.get_output_port(), capture.get_pose_input_port())
+    builder.Connect(capture.get_captured_pose_output_port(), reader.get_input_port())
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(10.5 / rate)
+    # Frame k reads the pose of frame k - D, frame 0's before D frames.
+    expected = [max(k - frames, 0) / rate for k in range(11)]
+    np.testing.assert_allclose(reader.read, expected, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("frames", "rate"), [(0, 30.0), (1.5, 30.0), (True, 30.0), (2, 0.0), (2, math.inf)]
+)
+def test_capture_pose_rejects_bad_arguments(frames, rate):
+    with pytest.raises(ValueError, match="frames|frame_rate"):
+        CapturePose(frames, rate)
+
+
+def test_the_loop_pairs_images_with_their_capture_pose_only_with_a_latency():
+    from diagrams.coastline import MakeCoastlineTrackingDiagram
+    from diagrams.scenarios import CoastlineTrackingScenario
+
+    def names(scenario):
+        built = MakeCoastlineTrackingDiagram(scenario, record_video=False)
+        return {system.get_name() for system in built.diagram.GetSystems()}
+
+    scenario = CoastlineTrackingScenario()
+    assert "capture_pose" not in names(scenario)
+    scenario.mpc.measurement_latency = 0.1
+    assert "capture_pose" in names(scenario)
