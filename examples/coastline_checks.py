@@ -9,9 +9,10 @@ seed, and checks each against its mark:
 - ``inland``: the start 25 m landward of the desired view (no sea in the
   image) and no yaw error; the sea in view within 10 s.
 - ``delay``: every image 100 ms late (``faults.image.latency``), the
-  NMPC told so (``mpc.measurement_latency``: it rolls the measurement
-  forward over the latency, as a system that reads its images' capture
-  times would); and
+  loop told so (``mpc.measurement_latency``), as a system that reads its
+  images' capture times would be: the extractor pairs each image with the
+  pose it was taken at and the NMPC rolls the polygon forward to now
+  (docs/design.md, "Measurement latency"); and
 - ``wind``: a constant 3 N wind from the sea, landward: each of the four
   mean errors (second half) at most twice the default run's (``default``,
   the same seed and duration).
