@@ -34,6 +34,7 @@ Exit code 1 if a mark is failed.
 Examples:
     python examples/coastline_checks.py
     python examples/coastline_checks.py --seeds 0 1 2 --duration 30
+    python examples/coastline_checks.py --variants default delay
 """
 
 import argparse
@@ -126,11 +127,21 @@ def main(argv=None):
         default=30.0,
         help="simulated time of the default, inland, delay and wind runs [s]",
     )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=list(Variants(1.0)),
+        default=None,
+        help="run only these variants (the delay and wind marks need default); "
+        "all if omitted",
+    )
     add_study_arguments(parser, "output/coastline_checks", "the study folder")
     args = parser.parse_args(argv)
     if args.duration <= 0 or not math.isfinite(args.duration):
         parser.error(f"--duration must be positive, got {args.duration}")
     variants = Variants(args.duration)
+    if args.variants is not None:
+        variants = {name: variants[name] for name in variants if name in args.variants}
     sessions = {
         (name, seed): dataclasses.replace(session, seed=seed)
         for name, session in variants.items()
