@@ -9,6 +9,7 @@ the name (:func:`BuildClosedLoopDiagram`).
 """
 
 import dataclasses
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -125,7 +126,8 @@ def AddSensingAndControl(
     image_port = AddImageFaults(builder, scenario, camera, X_WB_port)
     builder.Connect(image_port, extractor.get_color_image_input_port())
     frame_rate = scenario.camera.frame_rate
-    latency_frames = round(scenario.mpc.measurement_latency * frame_rate)
+    # Whole frames, rounded as systems.image_faults rounds the injected one.
+    latency_frames = math.floor(scenario.mpc.measurement_latency * frame_rate + 0.5)
     pose_port = X_WB_port
     if latency_frames >= 1:
         capture = builder.AddNamedSystem(

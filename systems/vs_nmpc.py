@@ -74,9 +74,9 @@ class VisualServoMpcSystem(HeldMpcController):
     depth, and x~) are taken as of ``d`` seconds ago: before each solve
     they are rolled forward to the present by
     :func:`control.latency.compensate_latency`, over the camera's twists of
-    the last ``ceil(d / dt)`` control periods. Those are discrete state
-    (``twist_history``: the count recorded, then the twists, oldest
-    first), recorded at every update from the measured twist input when it
+    the last ``ceil(d / dt)`` control periods. Those are the system's
+    third discrete state group (the count recorded, then the twists,
+    oldest first), recorded at every update from the measured twist input when it
     is connected and finite, else as the twist just applied plus the
     feed-forward input; an initialization event empties it, and periods before
     the first record count as the oldest twist recorded (the current one

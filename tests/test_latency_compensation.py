@@ -302,9 +302,7 @@ class _Reader(LeafSystem):
         self._pose = self.DeclareAbstractInputPort(
             "X_WB", AbstractValue.Make(RigidTransform())
         )
-        self.DeclarePeriodicUnrestrictedUpdateEvent(
-            1.0 / frame_rate, 0.0, self._Update
-        )
+        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / frame_rate, 0.0, self._Update)
 
     def _Update(self, context, state):
         self.read.append(self._pose.Eval(context).translation()[0])
