@@ -8,7 +8,11 @@ seed, and checks each against its mark:
   and L2 (the area barrier) never 0.
 - ``inland``: the start 25 m landward of the desired view (no sea in the
   image) and no yaw error; the sea in view within 10 s.
-- ``delay``: every image 100 ms late (``faults.image.latency``); and
+- ``delay``: every image 100 ms late (``faults.image.latency``), the
+  loop told so (``mpc.measurement_latency``), as a system that reads its
+  images' capture times would be: the extractor pairs each image with the
+  pose it was taken at and the NMPC rolls the polygon forward to now
+  (docs/design.md, "Measurement latency"); and
 - ``wind``: a constant 3 N wind from the sea, landward: each of the four
   mean errors (second half) at most twice the default run's (``default``,
   the same seed and duration).
@@ -30,6 +34,7 @@ Exit code 1 if a mark is failed.
 Examples:
     python examples/coastline_checks.py
     python examples/coastline_checks.py --seeds 0 1 2 --duration 30
+    python examples/coastline_checks.py --variants default delay
 """
 
 import argparse
@@ -69,7 +74,11 @@ def Variants(duration: float) -> dict[str, Session]:
             duration=duration,
             overrides=["initial_lateral_error=25.0", "initial_yaw_error=0.0"],
         ),
-        "delay": Session(duration=duration, overrides=["faults.image.latency=0.1"]),
+        # The controller believes the latency the images have.
+        "delay": Session(
+            duration=duration,
+            overrides=["faults.image.latency=0.1", "mpc.measurement_latency=0.1"],
+        ),
         "wind": Session(duration=duration, overrides=[_wind_from_the_sea(3.0)]),
         "half_step": Session(
             duration=duration, overrides=["mpc.dt=0.025", "mpc.horizon=20"]
@@ -118,11 +127,21 @@ def main(argv=None):
         default=30.0,
         help="simulated time of the default, inland, delay and wind runs [s]",
     )
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        choices=list(Variants(1.0)),
+        default=None,
+        help="run only these variants (the delay and wind marks need default); "
+        "all if omitted",
+    )
     add_study_arguments(parser, "output/coastline_checks", "the study folder")
     args = parser.parse_args(argv)
     if args.duration <= 0 or not math.isfinite(args.duration):
         parser.error(f"--duration must be positive, got {args.duration}")
     variants = Variants(args.duration)
+    if args.variants is not None:
+        variants = {name: variants[name] for name in variants if name in args.variants}
     sessions = {
         (name, seed): dataclasses.replace(session, seed=seed)
         for name, session in variants.items()

@@ -108,8 +108,7 @@ def test_flat_image_is_the_coverage_blend_of_the_two_colours(noise_std):
         h, w = image.shape[:2]
         m = GroundRenderer._NOISE_MARGIN
         noise = np.round(
-            noise_std
-            * np.random.default_rng([3, 2]).standard_normal((h + m, w + m, 3))
+            noise_std * np.random.default_rng([3, 2]).standard_normal((h + m, w + m, 3))
         )
         dy, dx = np.random.default_rng([3, 1, renderer.frame_index(t)]).integers(
             0, m + 1, size=2
