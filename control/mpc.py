@@ -329,8 +329,9 @@ class VisualServoMpc(PredictiveController):
             x_tilde: the measured ``(4,)`` x~, or None for
                 ``polygon_state(vertices)``.
             measured_twist: ``(6,)`` the twist the camera makes now [m/s,
-                rad/s], the start of the actuation lag; None for the twist
-                applied last.
+                rad/s], feed-forward included; less the feed-forward, the
+                start of the actuation lag. None for the command applied
+                last.
             feed_forward: ``(6,)`` a twist added to the command downstream
                 (the coastline's forward flight) [m/s, rad/s], which the
                 prediction includes; None for none.
@@ -353,9 +354,13 @@ class VisualServoMpc(PredictiveController):
                 data.state = polygon_state(data.vertices)
             except ValueError:  # the vertices are valid: a degenerate polygon
                 return self._hover("degenerate", start, None)
-        if measured_twist is not None:
-            twist = _twist(measured_twist, "measured_twist")
-            data.measured_twist = twist[self._ocp.free]
         if feed_forward is not None:
             data.feed_forward = _twist(feed_forward, "feed_forward")
+        if measured_twist is not None:
+            twist = _twist(measured_twist, "measured_twist")
+            # The lag acts on the command, to which the feed-forward is
+            # added downstream: it starts from the measured twist less it.
+            if data.feed_forward is not None:
+                twist = twist - data.feed_forward
+            data.measured_twist = twist[self._ocp.free]
         return self._step(data, start)
