@@ -28,13 +28,14 @@ least 95 % of the control samples, and its last-third mean |u| and |v|
 are both at most 25 px (the nominal run: about 18 px each).
 
 Levels: dropped, stale and blank frames 10 / 30 / 60 %; latency 50 / 100 /
-200 ms; one occlusion of 0.5 / 2 / 5 s from 30 % of the run; focal length
--10 / +10 / +20 %; depth x0.5 / x1.5 / x2; steady wind of 3 / 6 / 9 N from
-land and from the sea; random gusts (0.2 a second, 2 s long) of 3 / 6 /
-9 N; turbulence of 1 / 2 / 4 N (standard deviation on each horizontal
-axis, 1 s correlation time); solver failures 10 / 30 % and one 1 s outage
-from 30 % of the run; solver exceptions 10 / 30 % and 30 % in bursts of 10
-solves. ``--quick`` runs the middle level of each fault, one seed, 8 s.
+200 ms, unknown to the controller and known to it
+(``latency_compensated``: ``mpc.measurement_latency``); one occlusion of
+0.5 / 2 / 5 s from 30 % of the run; focal length -10 / +10 / +20 %; depth
+x0.5 / x1.5 / x2; steady wind of 3 / 6 / 9 N from land and from the sea;
+random gusts (0.2 a second, 2 s long) of 3 / 6 / 9 N; turbulence of
+1 / 2 / 4 N (standard deviation on each horizontal axis, 1 s correlation time);
+solver failures 10 / 30 % and one 1 s outage from 30 % of the run; solver
+exceptions 10 / 30 % and 30 % in bursts of 10 solves. ``--quick`` runs the middle level of each fault, one seed, 8 s.
 
 Each run is :func:`run_session`, a top-level function of plain arguments
 that returns the row as a dict, so any process pool or cluster can run it.
@@ -107,6 +108,18 @@ def fault_levels(duration: float, sea_normal_W) -> dict[str, list]:
         "blank_frames": rates("image.blank"),
         "latency": [
             (f"{ms}ms", [f"faults.image.latency={ms / 1000}"]) for ms in (50, 100, 200)
+        ],
+        # The same latency, known to the controller (as from the images'
+        # capture times): MpcConfig.measurement_latency.
+        "latency_compensated": [
+            (
+                f"{ms}ms",
+                [
+                    f"faults.image.latency={ms / 1000}",
+                    f"mpc.measurement_latency={ms / 1000}",
+                ],
+            )
+            for ms in (50, 100, 200)
         ],
         "occlusion": [
             (
