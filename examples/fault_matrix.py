@@ -33,9 +33,10 @@ Levels: dropped, stale and blank frames 10 / 30 / 60 %; latency 50 / 100 /
 0.5 / 2 / 5 s from 30 % of the run; focal length -10 / +10 / +20 %; depth
 x0.5 / x1.5 / x2; steady wind of 3 / 6 / 9 N from land and from the sea;
 random gusts (0.2 a second, 2 s long) of 3 / 6 / 9 N; turbulence of
-1 / 2 / 4 N (standard deviation on each horizontal axis, 1 s correlation time);
-solver failures 10 / 30 % and one 1 s outage from 30 % of the run; solver
-exceptions 10 / 30 % and 30 % in bursts of 10 solves. ``--quick`` runs the middle level of each fault, one seed, 8 s.
+1 / 2 / 4 N (standard deviation on each horizontal axis, 1 s correlation
+time); solver failures 10 / 30 % and one 1 s outage from 30 % of the run;
+solver exceptions 10 / 30 % and 30 % in bursts of 10 solves. ``--quick``
+runs the middle level of each fault, one seed, 8 s.
 
 Each run is :func:`run_session`, a top-level function of plain arguments
 that returns the row as a dict, so any process pool or cluster can run it.
