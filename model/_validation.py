@@ -62,6 +62,14 @@ def is_real(value) -> bool:
     )
 
 
+def check_rate(value, name: str = "frame_rate") -> float:
+    """``value`` as a float; ``ValueError`` naming ``name`` unless it is a
+    positive, finite real number (a rate [Hz])."""
+    if not (is_real(value) and value > 0):
+        raise ValueError(f"{name} must be positive and finite [Hz], got {value!r}")
+    return float(value)
+
+
 def _as_real_array(a, name: str):
     """``a`` as an array: float for numbers, object for symbolic or
     autodiff values; ``TypeError`` naming ``name`` for anything else."""

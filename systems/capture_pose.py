@@ -9,12 +9,13 @@ that knows its images' latency (their capture times) pairs them so;
 :class:`CapturePose` gives the extractor that pose.
 """
 
-import math
 import numbers
 
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
+
+from model._validation import check_rate
 
 __all__ = ["CapturePose"]
 
@@ -51,16 +52,8 @@ class CapturePose(LeafSystem):
             isinstance(frames, numbers.Integral) and frames >= 1
         ):
             raise ValueError(f"frames must be an integer >= 1, got {frames!r}")
-        if not (
-            isinstance(frame_rate, numbers.Real)
-            and math.isfinite(frame_rate)
-            and frame_rate > 0
-        ):
-            raise ValueError(
-                f"frame_rate must be positive and finite [Hz], got {frame_rate!r}"
-            )
         self.frames = int(frames)
-        self.frame_rate = float(frame_rate)
+        self.frame_rate = check_rate(frame_rate)
         self._X_WB = self.DeclareAbstractInputPort(
             "X_WB", AbstractValue.Make(RigidTransform())
         )

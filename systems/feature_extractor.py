@@ -7,15 +7,13 @@ inputs at the camera's frame rate, pairs each image with the pose and twist
 of the moment it was taken, and holds the tracker's frame as discrete state.
 """
 
-import math
-import numbers
-
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import BasicVector, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
+from model._validation import check_rate
 from model.camera import CameraIntrinsics
 from vision.tracking import ContourFeatureTracker, ExtractorConfig, FeatureFrame
 
@@ -110,16 +108,8 @@ class ContourFeatureExtractor(LeafSystem):
         super().__init__()
         if image_delay not in (0, 1):
             raise ValueError(f"image_delay must be 0 or 1, got {image_delay!r}")
-        if not (
-            isinstance(frame_rate, numbers.Real)
-            and math.isfinite(frame_rate)
-            and frame_rate > 0
-        ):
-            raise ValueError(
-                f"frame_rate must be positive and finite [Hz], got {frame_rate!r}"
-            )
         self.image_delay = image_delay
-        self.frame_rate = float(frame_rate)
+        self.frame_rate = check_rate(frame_rate)
         tracker = ContourFeatureTracker(config, intrinsics)
         self.config = tracker.config
         self.intrinsics = tracker.intrinsics
