@@ -12,12 +12,9 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import ImageRgba8U
-from test_feature_extractor import _extract, _pose
+from test_feature_extractor import TARGET_CAMERA, F, _extract, _pose
 
-from model.camera import CameraIntrinsics
-from model.frames import (
-    R_BC,
-)
+from model.frames import R_BC
 from model.status import FeatureStatus
 from systems.feature_extractor import ContourFeatureExtractor
 from vision.contours import (
@@ -32,13 +29,6 @@ from vision.rendering import (
     GroundRenderer,
 )
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
-
-F = CameraIntrinsics().fx
-
-TARGET_CAMERA = DownwardCameraConfig(
-    region_rgb=TARGET_RGB, background_rgb=GRASS_RGB, noise_std=3.0, blur_sigma=0.7
-)
-COAST_CAMERA = DownwardCameraConfig(noise_std=4.0, blur_sigma=0.8)
 
 
 def test_extractor_system_in_a_diagram():
