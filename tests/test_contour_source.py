@@ -159,3 +159,38 @@ def test_source_system_ports_and_values():
     np.testing.assert_array_equal(velocity.Eval(context), v.reshape(-1))
     with pytest.raises(TypeError):
         EvolvingContourSource(object())
+
+
+def test_a_coasts_rest_geometry_is_kept_per_shape_and_cannot_be_changed():
+    # The generated coast's time-invariant geometry is computed once per
+    # shape: a field of the shape changes it, the waves and the time do
+    # not, and the shared arrays are read-only.
+    from vision.contours import waterline_at
+
+    config = CoastlineConfig(seed=4)
+    first = waterline_at(config, 0.0)
+    later = waterline_at(config, 3.0)
+    assert later.rest is first.rest
+    assert not np.array_equal(later.points, first.points)
+    with pytest.raises(ValueError):
+        first.rest[0, 0] = 0.0
+    for field, value in (
+        ("shape_amplitude", 12.0),
+        ("seed", 5),
+        ("direction", 0.3),
+        ("num_waterline_points", 1201),
+    ):
+        changed = waterline_at(dataclasses.replace(config, **{field: value}), 0.0)
+        assert changed.rest.shape != first.rest.shape or not np.allclose(
+            changed.rest, first.rest
+        ), field
+    # Changing a kept config in place (as a study might) is seen too.
+    config.shape_amplitude = 2.0
+    assert not np.allclose(waterline_at(config, 0.0).rest, first.rest)
+    # And the kept geometry is the one computed afresh.
+    from vision import contours
+
+    contours._REST_GEOMETRY.clear()
+    np.testing.assert_array_equal(
+        waterline_at(CoastlineConfig(seed=4), 3.0).points, later.points
+    )
