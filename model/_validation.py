@@ -22,6 +22,7 @@ __all__ = [
     "check_depth",
     "check_fast_depth",
     "check_motion_map",
+    "check_rate",
     "is_numeric",
     "is_real",
     "require",

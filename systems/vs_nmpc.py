@@ -171,6 +171,21 @@ class VisualServoMpcSystem(HeldMpcController):
             return fast_vertex_motion_map(codes, tangents)
         return vertex_motion_map(kinds, tangents)  # raises for what is not kinds
 
+    def _CameraTwist(self, context, held):
+        """The twist the camera makes: the measured one when connected and
+        finite, else the command in ``held`` (the held-twist state) plus the
+        feed-forward when connected and finite."""
+        if self._measured_twist.HasValue(context):
+            measured = self._measured_twist.Eval(context)
+            if np.all(np.isfinite(measured)):
+                return measured
+        twist = np.array(held[:6])
+        if self._feed_forward.HasValue(context):
+            feed_forward = self._feed_forward.Eval(context)
+            if np.all(np.isfinite(feed_forward)):
+                twist = twist + feed_forward
+        return twist
+
     def _TwistHistory(self, context, now):
         """The ``(m, 6)`` twists of the last ``m`` control periods, oldest
         first, the periods not yet recorded filled in (see the class)."""
@@ -202,7 +217,7 @@ class VisualServoMpcSystem(HeldMpcController):
             return vertices, depth, x_tilde
         if not np.all(np.isfinite(x)):
             return vertices, depth, x_tilde
-        return s, Z, (None if x_tilde is None else x)
+        return s, Z, x
 
     def _ComputeTwist(self, context):
         N = self._num_vertices
@@ -233,11 +248,8 @@ class VisualServoMpcSystem(HeldMpcController):
             except ValueError:  # not kinds: no usable features
                 usable = False
         if usable and self._history is not None:
-            now = measured
-            if now is None:
-                now = context.get_discrete_state(self._held).value()[:6].copy()
-                if feed_forward is not None:
-                    now = now + feed_forward
+            held = context.get_discrete_state(self._held).value()
+            now = self._CameraTwist(context, held)
             vertices, depth, x_tilde = self._Compensated(
                 context, vertices, depth, x_tilde, ds_dt, motion_map, now
             )
@@ -270,15 +282,7 @@ class VisualServoMpcSystem(HeldMpcController):
         if self._history is None:
             return
         # The twist the camera makes over the period starting now.
-        sample = None
-        if self._measured_twist.HasValue(context):
-            sample = self._measured_twist.Eval(context)
-        if sample is None or not np.all(np.isfinite(sample)):
-            sample = discrete_state.get_value(self._held)[:6].copy()
-            if self._feed_forward.HasValue(context):
-                feed_forward = self._feed_forward.Eval(context)
-                if np.all(np.isfinite(feed_forward)):
-                    sample = sample + feed_forward
+        sample = self._CameraTwist(context, discrete_state.get_value(self._held))
         m = self._history_length
         values = context.get_discrete_state(self._history).value()
         twists = np.vstack([values[1:].reshape(m, 6)[1:], sample])
