@@ -40,8 +40,12 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.cost import angle_residual, stage_costs_and_gradients
-from model.fast_increments import state_increment_jacobians, state_increments
-from model.fast_prediction import vertex_rollout, vertex_sensitivities
+from model.fast_increments import checked_state_increments, state_increment_jacobians
+from model.fast_prediction import (
+    checked_vertex_rollout,
+    vertex_rollout,
+    vertex_sensitivities,
+)
 
 __all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
 
@@ -267,7 +271,8 @@ class VisualServoOcp:
         nus = self._twists(U, data)
         config = self.config
         try:
-            s_traj = vertex_rollout(
+            # make_data checked the data; the plan's twists are floats.
+            s_traj = checked_vertex_rollout(
                 data.vertices,
                 nus,
                 data.depth,
@@ -275,7 +280,9 @@ class VisualServoOcp:
                 data.target_motion,
                 data.motion_map,
             )
-            increments = state_increments(*self._increment_model(s_traj, nus, data))
+            increments = checked_state_increments(
+                *self._increment_model(s_traj, nus, data)
+            )
         except ValueError as error:
             return _Evaluation(math.inf, None, None, nus, None, None, str(error))
         x_traj = np.empty((U.shape[0] + 1, 4))
@@ -387,7 +394,7 @@ class VisualServoOcp:
         w = self._stage_weight
         e_n = x_error[-1] - data.x_desired
         change, dchange_dU = self._change_terms(U, data)
-        J = float(w * np.sum(F) + np.sum(self._P * e_n * e_n) + change)
+        J = float(w * F.sum() + (self._P * e_n * e_n).sum() + change)
         dJ_dx = np.empty_like(x_traj)
         dJ_dx[:-1] = w * dF_dx
         dJ_dx[-1] = 2.0 * self._P * e_n

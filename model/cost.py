@@ -127,10 +127,14 @@ def stage_costs_and_gradients(
     B_nu, dB_nu = input_barrier_and_gradient(nu, nu_max)
     d_nu = nu
     if nu_reference is not None:
+        nu_reference = np.asarray(nu_reference, dtype=float)
+    # A zero reference is the paper's: B_nu(0) and its slope there are
+    # zero in floats (1/m + 1/m = 2/m exactly), so the recentring would
+    # change nothing.
+    if nu_reference is not None and nu_reference.any():
         # Both terms on the twist recentred at the reference, as B_x is at
         # the goal: each is then least there, the barrier still infinite
         # at the limits.
-        nu_reference = np.asarray(nu_reference, dtype=float)
         d_nu = nu - nu_reference
         B_ref, dB_ref = input_barrier_and_gradient(nu_reference[None, :], nu_max)
         B_nu = B_nu - B_ref[0] - d_nu @ dB_ref[0]

@@ -20,6 +20,7 @@ from model.polygon import MIN_AREA, TAN_DENOMINATOR_TOLERANCE, select_feature_ma
 
 __all__ = [
     "state_increments",
+    "checked_state_increments",
     "IncrementJacobians",
     "state_increment_jacobians",
     "StepJacobians",
@@ -157,6 +158,19 @@ def state_increments(s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=
     """
     select_feature_matrix(g_form)
     check_fast_depth(Z)
+    return checked_state_increments(s_traj, nus, Z, dt, ds_dt, g_form, motion_map)
+
+
+def checked_state_increments(
+    s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None
+):
+    """:func:`state_increments` of inputs already checked (``g_form`` a
+    known form, ``Z`` a float in ``DEPTH_RANGE``), as the NMPC's data are
+    once a control step. The same arithmetic, without the checks.
+
+    Raises:
+        ValueError: for a degenerate polygon or a singular angle.
+    """
     increments = _exact_increments(_as_complex(s_traj), jacobians=False)[0]
     if g_form == "paper":
         increments[:, 2] = _paper_log_area_increment(

@@ -14,7 +14,12 @@ import numpy as np
 
 from model._validation import check_fast_depth, check_motion_map
 
-__all__ = ["vertex_rollout", "vertex_sensitivities", "MAX_CLOSED_FORM_RATE"]
+__all__ = [
+    "vertex_rollout",
+    "checked_vertex_rollout",
+    "vertex_sensitivities",
+    "MAX_CLOSED_FORM_RATE",
+]
 
 
 # ------------------------------------------------------ vectorised, float
@@ -170,8 +175,16 @@ def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
     s = np.asarray(s, dtype=float)
     nus = np.asarray(nus, dtype=float)
     K = check_motion_map(motion_map, s.shape[0])
+    return checked_vertex_rollout(s, nus, Z, dt, ds_dt, K)
+
+
+def checked_vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):
+    """:func:`vertex_rollout` of inputs already checked: float arrays of
+    the right shapes, ``Z`` a float in ``DEPTH_RANGE`` and a finite motion
+    map (the NMPC checks its data once a control step, then rolls out many
+    plans). The same arithmetic, without the checks."""
     drift = None if ds_dt is None else _as_complex(ds_dt)
-    return _as_points(_complex_rollout(_as_complex(s), nus, Z, dt, drift, K))
+    return _as_points(_complex_rollout(_as_complex(s), nus, Z, dt, drift, motion_map))
 
 
 def _interaction_columns(z, Z, dt, components):

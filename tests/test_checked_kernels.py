@@ -1,0 +1,90 @@
+"""The NMPC's unchecked inner-loop kernels give the checked functions'
+results to the bit, and a zero twist reference is the paper's cost."""
+
+import numpy as np
+import pytest
+from conftest import TEST_Q, TEST_R4, random_polygon
+
+from model.barriers import StateBarrierParams, input_barrier_and_gradient
+from model.cost import stage_costs_and_gradients
+from model.fast_increments import checked_state_increments, state_increments
+from model.fast_prediction import checked_vertex_rollout, vertex_rollout
+
+
+def _twists(rng, n, level):
+    nus = rng.normal(0.0, 0.3, (n, 6))
+    if level:
+        nus[:, 3:5] = 0.0  # the affine flow
+    return nus
+
+
+@pytest.mark.parametrize("level", [True, False])
+@pytest.mark.parametrize("drift", [False, True])
+@pytest.mark.parametrize("mapped", [False, True])
+def test_checked_rollout_is_the_rollout_to_the_bit(rng, level, drift, mapped):
+    N = 6
+    s = random_polygon(rng, N)
+    nus = _twists(rng, 10, level)
+    ds_dt = rng.normal(0.0, 0.1, (N, 2)) if drift else None
+    K = np.eye(2 * N) + rng.normal(0.0, 0.05, (2 * N, 2 * N)) if mapped else None
+    expected = vertex_rollout(s, nus, 2.0, 0.05, ds_dt, K)
+    np.testing.assert_array_equal(
+        checked_vertex_rollout(s, nus, 2.0, 0.05, ds_dt, K), expected
+    )
+
+
+@pytest.mark.parametrize("g_form", ["exact", "paper"])
+def test_checked_increments_are_the_increments_to_the_bit(rng, g_form):
+    N = 5
+    s = random_polygon(rng, N)
+    nus = _twists(rng, 8, level=False)
+    ds_dt = rng.normal(0.0, 0.1, (N, 2))
+    s_traj = vertex_rollout(s, nus, 2.0, 0.05, ds_dt)
+    expected = state_increments(s_traj, nus, 2.0, 0.05, ds_dt, g_form)
+    np.testing.assert_array_equal(
+        checked_state_increments(s_traj, nus, 2.0, 0.05, ds_dt, g_form), expected
+    )
+
+
+def test_checked_increments_still_reject_a_degenerate_polygon():
+    collinear = np.array([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.3]])
+    s_traj = np.stack([collinear, collinear])
+    with pytest.raises(ValueError, match="degenerate"):
+        checked_state_increments(s_traj, np.zeros((1, 6)), 2.0, 0.05)
+
+
+def test_a_zero_twist_reference_is_the_recentred_cost_written_out(rng):
+    # The recentring at nu_ref subtracts B_nu(nu_ref) and its slope there;
+    # at zero both are zero, which the cost relies on to skip it.
+    params = StateBarrierParams()
+    x_desired = np.array([0.1, -0.05, np.log(0.5), 0.2])
+    x = x_desired + rng.normal(0.0, 0.05, (10, 4))
+    nu_max = np.array([2.0, 2.0, 1.0, 0.5])
+    nu = rng.uniform(-0.9, 0.9, (10, 4)) * nu_max
+    args = (x, nu, x_desired, TEST_Q, TEST_R4, params, nu_max)
+    F, dF_dx, dF_dnu = stage_costs_and_gradients(*args, nu_reference=np.zeros(4))
+    B_0, dB_0 = input_barrier_and_gradient(np.zeros((1, 4)), nu_max)
+    assert B_0[0] == 0.0 and not dB_0.any()
+    F_paper, dF_dx_paper, dF_dnu_paper = stage_costs_and_gradients(*args)
+    assert np.isfinite(F_paper).all()
+    B, dB = input_barrier_and_gradient(nu, nu_max)
+    np.testing.assert_array_equal(F, F_paper)
+    np.testing.assert_array_equal(dF_dx, dF_dx_paper)
+    np.testing.assert_array_equal(dF_dnu, dF_dnu_paper)
+    # And the recentring itself, where the reference is not zero.
+    reference = 0.2 * nu_max
+    F_ref, _, dF_dnu_ref = stage_costs_and_gradients(*args, nu_reference=reference)
+    B_r, dB_r = input_barrier_and_gradient(reference[None, :], nu_max)
+    d = nu - reference
+    np.testing.assert_allclose(
+        F_ref - F_paper,
+        (d * d) @ np.asarray(TEST_R4)
+        - (nu * nu) @ np.asarray(TEST_R4)
+        - B_r[0]
+        - d @ dB_r[0],
+        rtol=1e-12,
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        dF_dnu_ref, 2.0 * np.asarray(TEST_R4) * d + dB - dB_r[0], rtol=1e-12
+    )
