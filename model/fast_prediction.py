@@ -101,19 +101,40 @@ def _step_matrices(rate, nus, z, dt, K):
     the point flow's (block diagonal) Jacobian at the ``(n, N)`` vertices
     ``z`` (``K = I`` for None)."""
     n, N = z.shape
-    x, y = z.real, z.imag
     a, wz = rate.real[:, None], -rate.imag[:, None]
     wx, wy = dt * nus[:, 3, None], dt * nus[:, 4, None]
+    if not (wx.any() or wy.any()):
+        # The affine flow: D_k = a_k I + wz_k J, the same for every vertex
+        # (J the block diagonal of [[0, 1], [-1, 0]]); its entries are a,
+        # wz and -wz to the bit, as the general form's are.
+        D = a[:, :, None] * np.eye(2 * N) + wz[:, :, None] * _rotation_generator(N)
+    else:
+        D = _general_flow_jacobian(z, a, wz, wx, wy)
+    if K is not None:
+        D = K @ D
+    return np.eye(2 * N) + D
+
+
+@functools.lru_cache(maxsize=64)
+def _rotation_generator(N):
+    """``(2N, 2N)``: the block diagonal of ``[[0, 1], [-1, 0]]``, read-only."""
+    J = np.kron(np.eye(N), np.array([[0.0, 1.0], [-1.0, 0.0]]))
+    J.flags.writeable = False
+    return J
+
+
+def _general_flow_jacobian(z, a, wz, wx, wy):
+    """The point flow's block diagonal Jacobian ``(n, 2N, 2N)`` at the
+    ``(n, N)`` vertices ``z`` (see :func:`_step_matrices`)."""
+    n, N = z.shape
+    x, y = z.real, z.imag
     D = np.zeros((n, N, 2, N, 2))
     j = np.arange(N)
     D[:, j, 0, j, 0] = a + y * wx - 2.0 * x * wy
     D[:, j, 0, j, 1] = x * wx + wz
     D[:, j, 1, j, 0] = -y * wy - wz
     D[:, j, 1, j, 1] = a + 2.0 * y * wx - x * wy
-    D = D.reshape(n, 2 * N, 2 * N)
-    if K is not None:
-        D = K @ D
-    return np.eye(2 * N) + D
+    return D.reshape(n, 2 * N, 2 * N)
 
 
 def _complex_rollout(z0, nus, Z, dt, drift, K):
@@ -130,7 +151,8 @@ def _complex_rollout(z0, nus, Z, dt, drift, K):
         # P_k = prod_{i <= k} lambda_i.
         z[1:] = products[:, None] * (z0 + (offset / products[:, None]).cumsum(axis=0))
         return z
-    offset = np.broadcast_to(offset, (n, N))
+    if offset.shape != (n, N):
+        offset = np.broadcast_to(offset, (n, N))
     if affine:
         # s_{k+1} = M_k s_k + K offset_k, on the float view of z.
         M = _step_matrices(rate, nus, np.zeros((n, N)), dt, K)
