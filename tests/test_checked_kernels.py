@@ -88,3 +88,26 @@ def test_a_zero_twist_reference_is_the_recentred_cost_written_out(rng):
     np.testing.assert_allclose(
         dF_dnu_ref, 2.0 * np.asarray(TEST_R4) * d + dB - dB_r[0], rtol=1e-12
     )
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+def test_the_affine_flows_step_matrices_are_the_general_forms(rng, mapped):
+    from model.fast_prediction import (
+        _flow_terms,
+        _general_flow_jacobian,
+        _step_matrices,
+    )
+
+    N, n, dt = 5, 6, 0.05
+    z = random_polygon(rng, N).view(np.complex128)[:, 0] * np.ones((n, 1))
+    nus = _twists(rng, n, level=True)
+    K = np.eye(2 * N) + rng.normal(0.0, 0.05, (2 * N, 2 * N)) if mapped else None
+    rate = _flow_terms(nus, 2.0, dt)[0]
+    a, wz = rate.real[:, None], -rate.imag[:, None]
+    wx, wy = dt * nus[:, 3, None], dt * nus[:, 4, None]
+    D = _general_flow_jacobian(z, a, wz, wx, wy)
+    if K is not None:
+        D = K @ D
+    np.testing.assert_array_equal(
+        _step_matrices(rate, nus, z, dt, K), np.eye(2 * N) + D
+    )
