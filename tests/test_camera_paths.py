@@ -4,12 +4,14 @@ The flat path (``DownwardCameraConfig.texture = False``) renders the region
 and the ground in flat colours blended by the pixel coverage; the textured
 path warps the ground texture under them. On the same frames the extractor
 must find the same polygon state: the centroid within 0.5 px, the area
-within 1 %, the angle within 0.2 degrees.
+within 1 %, the angle within 0.2 degrees. The coverage both share, summed
+near the boundary only, is the sum of every sample's fill to the bit.
 """
 
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
@@ -17,7 +19,15 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from model.frames import R_BC
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
-from vision.rendering import GRASS_RGB, TARGET_RGB, DownwardCameraConfig, GroundRenderer
+from vision.rendering import (
+    GRASS_RGB,
+    TARGET_RGB,
+    DownwardCameraConfig,
+    GroundRenderer,
+    _boundary_box,
+    _inset_polygon,
+    project_ground_polygon,
+)
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 
 
@@ -117,3 +127,54 @@ def test_flat_image_is_the_coverage_blend_of_the_two_colours(noise_std):
         assert np.array_equal(image[..., :3], expected)
         assert np.any(image[..., :3] != clean[..., :3])
         assert np.any(expected == 0) and np.any(expected == 255)
+
+
+def _coverage_of_every_sample(renderer, X_WC, p_WP):
+    """The coverage as the supersampled fills of the whole image, summed
+    (the definition :meth:`GroundRenderer._coverage` computes near the
+    boundary only)."""
+    config = renderer.config
+    intrinsics, s = config.intrinsics, config.supersampling
+    uv = project_ground_polygon(
+        intrinsics, X_WC, p_WP, config.near_distance, margin=4.0
+    )
+    shape = (intrinsics.height, intrinsics.width)
+    coverage = np.zeros(shape, np.uint8)
+    inset = _inset_polygon(uv, 0.5) - 0.5
+    offsets = (np.arange(s) + 0.5) / s - 0.5
+    for dx in offsets:
+        for dy in offsets:
+            sample = np.zeros(shape, np.uint8)
+            points = np.round((inset + [dx, dy]) * 16.0).astype(np.int32)
+            cv2.fillPoly(sample, [points], 256 // (s * s), cv2.LINE_8, shift=4)
+            coverage = cv2.add(coverage, sample)
+    return coverage
+
+
+@pytest.mark.parametrize("scene", ["coastline", "target"])
+def test_the_coverage_is_every_samples_fill_summed(scene):
+    rng = np.random.default_rng(7)
+    renderer = GroundRenderer(DownwardCameraConfig(texture=False))
+    boxed = 0
+    for k in range(24):
+        if scene == "coastline":
+            contour = CoastlineConfig(seed=k % 4)
+        else:
+            contour = deformable_target_preset(
+                ["wobbling_amoeba", "rotating_star", "pulsing_blob"][k % 3]
+            )
+        p_WP = contour_at(contour, 0.3 * k)[0]
+        rpy = RollPitchYaw(rng.normal(0, 0.15), rng.normal(0, 0.15), rng.uniform(-3, 3))
+        X_WB = RigidTransform(
+            rpy, [rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(5, 25)]
+        )
+        X_WC = RigidTransform(
+            X_WB.rotation().multiply(RotationMatrix(R_BC)), X_WB.translation()
+        )
+        coverage = renderer._coverage(X_WC, p_WP)
+        assert np.array_equal(coverage, _coverage_of_every_sample(renderer, X_WC, p_WP))
+        uv = project_ground_polygon(
+            renderer.config.intrinsics, X_WC, p_WP, 0.05, margin=4.0
+        )
+        boxed += _boundary_box(uv, coverage.shape, 4.0) is not None
+    assert boxed >= 12  # most frames took the boxed path

@@ -194,6 +194,43 @@ def _inset_polygon(points, distance: float):
     return points + scale[:, None] * (normal + previous)
 
 
+# Pixels around a boundary edge whose samples may disagree: the half-pixel
+# inset, the sub-pixel offsets and a LINE_8 fill's touched pixels stay
+# within 2 px of the edge; 3 px is kept.
+_BOUNDARY_MARGIN = 3
+
+
+def _boundary_box(uv, shape, margin: float):
+    """The pixel box ``((x0, y0), (x1, y1))`` (end exclusive) within
+    :data:`_BOUNDARY_MARGIN` of every edge of the polygon ``uv`` (clipped
+    to the image enlarged by ``margin``) that is not on that enlarged
+    border, clipped to the image; None when the box is the whole image or
+    the polygon has no such edge inside."""
+    height, width = shape
+    low, high = -margin, (width + margin, height + margin)
+    following = np.roll(uv, -1, axis=0)
+    on_border = (
+        ((uv[:, 0] <= low) & (following[:, 0] <= low))
+        | ((uv[:, 0] >= high[0]) & (following[:, 0] >= high[0]))
+        | ((uv[:, 1] <= low) & (following[:, 1] <= low))
+        | ((uv[:, 1] >= high[1]) & (following[:, 1] >= high[1]))
+    )
+    inner = ~on_border
+    if not inner.any():
+        return None
+    ends = np.concatenate([uv[inner], following[inner]])
+    x0, y0 = np.floor(ends.min(axis=0)).astype(int) - _BOUNDARY_MARGIN
+    x1, y1 = np.ceil(ends.max(axis=0)).astype(int) + _BOUNDARY_MARGIN + 1
+    x0, y0 = max(x0, 0), max(y0, 0)
+    x1, y1 = min(x1, width), min(y1, height)
+    if x0 == 0 and y0 == 0 and x1 == width and y1 == height:
+        return None
+    if x1 <= x0 or y1 <= y0:
+        # Every edge off the image: the box is empty, the one fill exact.
+        x1, y1 = x0, y0
+    return (int(x0), int(y0)), (int(x1), int(y1))
+
+
 def _periodic_noise_tile(rng, size: int, blob_texels: float):
     """A ``(size, size)`` float32 tile of smooth noise in ``[-1, 1]`` that
     repeats seamlessly (low-pass filtered in the Fourier domain)."""
@@ -276,7 +313,9 @@ class GroundRenderer:
         filled at the image's resolution ``s^2`` times, each shifted by a
         sub-pixel offset, and the fills added (each sample weighs 16/256).
         A fill sets every pixel the boundary touches, so each is inset by
-        half a pixel first.
+        half a pixel first. The samples are filled and added only in the
+        box around the boundary's edges in the image; elsewhere they all
+        agree, and one fill gives their saturated sum.
         """
         intrinsics = self.config.intrinsics
         s = self.config.supersampling
@@ -290,14 +329,33 @@ class GroundRenderer:
         # OpenCV's integer pixel coordinates are the pixels' centres.
         inset = _inset_polygon(uv, 0.5) - 0.5
         weight = 256 // (s * s)
-        sample = np.empty(shape, np.uint8)
         offsets = (np.arange(s) + 0.5) / s - 0.5
-        for dx in offsets:
-            for dy in offsets:
-                sample[:] = 0
-                points = np.round((inset + [dx, dy]) * 16.0).astype(np.int32)
-                cv2.fillPoly(sample, [points], weight, lineType=cv2.LINE_8, shift=4)
-                cv2.add(coverage, sample, dst=coverage)
+        samples = [
+            np.round((inset + [dx, dy]) * 16.0).astype(np.int32)
+            for dx in offsets
+            for dy in offsets
+        ]
+        # Away from the boundary every sample agrees (all 255 or all 0, as
+        # the sum saturates): one fill there, the samples' sum only in the
+        # box around the boundary's edges inside the image.
+        box = _boundary_box(uv, shape, margin=4.0)
+        if box is None:
+            rows, columns = slice(0, shape[0]), slice(0, shape[1])
+            origin = np.zeros(2, np.int32)
+        else:
+            cv2.fillPoly(coverage, [samples[0]], 255, lineType=cv2.LINE_8, shift=4)
+            (x0, y0), (x1, y1) = box
+            rows, columns = slice(y0, y1), slice(x0, x1)
+            origin = np.array([16 * x0, 16 * y0], np.int32)
+        region = coverage[rows, columns]
+        region[:] = 0
+        sample = np.empty_like(region)
+        for points in samples:
+            sample[:] = 0
+            cv2.fillPoly(
+                sample, [points - origin], weight, lineType=cv2.LINE_8, shift=4
+            )
+            cv2.add(region, sample, dst=region)
         return coverage
 
     def _texture(self, X_WC: RigidTransform):
