@@ -30,6 +30,7 @@ from control.penalties import (
     change_penalty_hessian,
     stage_and_change_weights,
 )
+from control.references import holding_command
 from model._validation import as_points, check_depth
 from model.barriers import (
     StateBarrierParams,
@@ -41,11 +42,7 @@ from model.barriers import (
 )
 from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_increments import checked_state_increments, state_increment_jacobians
-from model.fast_prediction import (
-    checked_vertex_rollout,
-    vertex_rollout,
-    vertex_sensitivities,
-)
+from model.fast_prediction import checked_vertex_rollout, vertex_sensitivities
 
 __all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
 
@@ -317,47 +314,10 @@ class VisualServoOcp:
                 self.config.twist_reference == "target_motion"
                 and data.target_motion is not None
             ):
-                data.twist_reference = self._holding_command(data)
+                data.twist_reference = holding_command(
+                    data, self.free, self._R, self.nu_max, self.config.dt
+                )
         return data.twist_reference
-
-    def _holding_command(self, data: OcpData):
-        """The least-R-norm command ``U`` with ``G (U + ff) = -d``: ``G`` the
-        centroid's velocity per free twist component, ``d`` its velocity
-        from the target's motion alone, from one rollout step (affine in
-        the twist to first order; probed with 0.1 m/s or rad/s). Clipped to
-        half the limits; zero where the rollout or the solve fails."""
-        dt = self.config.dt
-        twists = np.zeros((self.dof + 1, 6))
-        probe = 0.1
-        twists[1:, self.free] = probe * np.eye(self.dof)
-        if data.feed_forward is not None:
-            twists += data.feed_forward
-        try:
-            means = [
-                vertex_rollout(
-                    data.vertices,
-                    twist[None, :],
-                    data.depth,
-                    dt,
-                    data.target_motion,
-                    data.motion_map,
-                )[1].mean(axis=0)
-                for twist in twists
-            ]
-        except ValueError:
-            return np.zeros(self.dof)
-        start = data.vertices.mean(axis=0)
-        drift = (means[0] - start) / dt
-        G = (np.array(means[1:]) - means[0]).T / (probe * dt)
-        R_inverse = 1.0 / self._R
-        GRG = (G * R_inverse) @ G.T
-        try:
-            command = R_inverse * (G.T @ np.linalg.solve(GRG, -drift))
-        except np.linalg.LinAlgError:
-            return np.zeros(self.dof)
-        if not np.all(np.isfinite(command)):
-            return np.zeros(self.dof)
-        return np.clip(command, -0.5 * self.nu_max, 0.5 * self.nu_max)
 
     def _increment_model(self, s_traj, nus, data: OcpData) -> tuple:
         """The arguments of ``model.fast_increments``' x~ increments along a
