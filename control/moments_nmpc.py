@@ -330,6 +330,10 @@ class MomentsOcp:
         """J_n of a plan (``inf`` where undefined)."""
         return self.evaluate(U, data)[0]
 
+    def costs(self, plans, data: MomentsOcpData) -> list:
+        """:meth:`cost` of each plan."""
+        return [self.cost(U, data) for U in plans]
+
     def predicted_states(self, U, data: MomentsOcpData):
         """The ``(n + 1, 4)`` features along a plan (the start repeated if
         undefined)."""

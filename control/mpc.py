@@ -171,13 +171,11 @@ class PredictiveController:
         """The cheaper of the shifted previous plan and the zero plan
         (``(plan, inf)`` when neither has a finite cost)."""
         zero = self._memory.zero()
-        best = (zero, self._ocp.cost(zero, data))
         shifted = self._memory.shifted()
-        if shifted is not None:
-            J = self._ocp.cost(shifted, data)
-            if J < best[1]:
-                best = (shifted, J)
-        return best
+        if shifted is None:
+            return zero, self._ocp.cost(zero, data)
+        J_zero, J_shifted = self._ocp.costs([zero, shifted], data)
+        return (shifted, J_shifted) if J_shifted < J_zero else (zero, J_zero)
 
     def _failure(self, status, start, data, L1, L2, iterations=0, message=""):
         """Shifted previous plan while allowed, else hover."""

@@ -42,7 +42,7 @@ from model.barriers import (
 )
 from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_increments import checked_state_increments, state_increment_jacobians
-from model.fast_prediction import checked_vertex_rollout, vertex_sensitivities
+from model.fast_prediction import checked_vertex_rollouts, vertex_sensitivities
 
 __all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
 
@@ -265,11 +265,17 @@ class VisualServoOcp:
         return evaluation
 
     def _rollout_and_terms(self, U, data: OcpData) -> _Evaluation:
-        nus = self._twists(U, data)
+        return self._rollouts_and_terms(U[None], data)[0]
+
+    def _rollouts_and_terms(self, Us, data: OcpData) -> list:
+        """The evaluations of ``(B, n, dof)`` plans, vectorised over them
+        (each plan's numbers as alone, to the bit); one by one where a
+        polygon degenerates."""
+        nus = np.stack([self._twists(U, data) for U in Us])
         config = self.config
         try:
             # make_data checked the data; the plan's twists are floats.
-            s_traj = checked_vertex_rollout(
+            s_traj = checked_vertex_rollouts(
                 data.vertices,
                 nus,
                 data.depth,
@@ -277,19 +283,32 @@ class VisualServoOcp:
                 data.target_motion,
                 data.motion_map,
             )
-            increments = checked_state_increments(
-                *self._increment_model(s_traj, nus, data)
-            )
+            model = self._increment_model(s_traj, nus, data)
+            if config.g_form == "exact":
+                increments = checked_state_increments(*model)
+            else:
+                increments = np.stack(
+                    [
+                        checked_state_increments(s, nu, *model[2:])
+                        for s, nu in zip(s_traj, nus, strict=True)
+                    ]
+                )
         except ValueError as error:
-            return _Evaluation(math.inf, None, None, nus, None, None, str(error))
-        x_traj = np.empty((U.shape[0] + 1, 4))
-        x_traj[0] = data.state
-        np.cumsum(increments, axis=0, out=x_traj[1:])
-        x_traj[1:] += data.state
-        J, dJ_dx, dJ_dU, slope = self._terms(U, x_traj, data)
-        if not math.isfinite(J):
-            J = math.inf
-        return _Evaluation(J, x_traj, s_traj, nus, dJ_dx, dJ_dU, "", slope)
+            if len(Us) > 1:
+                return [self._rollout_and_terms(U, data) for U in Us]
+            return [_Evaluation(math.inf, None, None, nus[0], None, None, str(error))]
+        B, n = Us.shape[:2]
+        x_traj = np.empty((B, n + 1, 4))
+        x_traj[:, 0] = data.state
+        np.cumsum(increments, axis=1, out=x_traj[:, 1:])
+        x_traj[:, 1:] += data.state
+        return [
+            _Evaluation(
+                J if math.isfinite(J) else math.inf,
+                *(x_traj[b], s_traj[b], nus[b], dJ_dx, dJ_dU, "", slope),
+            )
+            for b, (J, dJ_dx, dJ_dU, slope) in enumerate(self._terms(Us, x_traj, data))
+        ]
 
     def _angle_errors(self, x_traj, data: OcpData):
         """``(x~ with its tan(a) replaced so that x~ - x~_des is the error
@@ -299,9 +318,9 @@ class VisualServoOcp:
         if self.config.angle_error != "angle":
             return x_traj, None
         tan_desired = float(data.x_desired[3])
-        residual, slope = angle_residual(x_traj[:, 3], tan_desired)
+        residual, slope = angle_residual(x_traj[..., 3], tan_desired)
         x_error = x_traj.copy()
-        x_error[:, 3] = tan_desired + residual
+        x_error[..., 3] = tan_desired + residual
         return x_error, slope
 
     def _twist_reference(self, data: OcpData):
@@ -335,13 +354,22 @@ class VisualServoOcp:
             data.motion_map,
         )
 
-    def _terms(self, U, x_traj, data: OcpData):
-        """J_n, its partials w.r.t. every x~_k and nu_k, the angle slope."""
+    def _terms(self, Us, x_traj, data: OcpData) -> list:
+        """``[(J_n, its partials w.r.t. every x~_k and nu_k, the angle
+        slope)]`` of ``(B, n, dof)`` plans along their ``(B, n + 1, 4)``
+        states, the stage costs of all in one call."""
+        if len(Us) > 1 and not (np.abs(Us) < self.nu_max).all():
+            # The input barrier's form past a limit rounds differently.
+            return [
+                self._terms(U[None], x[None], data)[0]
+                for U, x in zip(Us, x_traj, strict=True)
+            ]
         # The state barrier does not depend on tan(a): x_error serves it.
         x_error, slope = self._angle_errors(x_traj, data)
+        n = self.horizon
         F, dF_dx, dF_dU = stage_costs_and_gradients(
-            x_error[:-1],
-            U,
+            x_error[:, :-1].reshape(-1, 4),
+            Us.reshape(-1, self.dof),
             data.x_desired,
             self._Q,
             self._R,
@@ -352,15 +380,20 @@ class VisualServoOcp:
             nu_reference=self._twist_reference(data),
         )
         w = self._stage_weight
-        e_n = x_error[-1] - data.x_desired
-        change, dchange_dU = self._change_terms(U, data)
-        J = float(w * F.sum() + (self._P * e_n * e_n).sum() + change)
-        dJ_dx = np.empty_like(x_traj)
-        dJ_dx[:-1] = w * dF_dx
-        dJ_dx[-1] = 2.0 * self._P * e_n
-        if slope is not None:
-            dJ_dx[:, 3] *= slope
-        return J, dJ_dx, w * dF_dU + dchange_dU, slope
+        e_n = x_error[:, -1] - data.x_desired
+        terms = []
+        for b in range(len(Us)):
+            stages = slice(b * n, (b + 1) * n)
+            change, dchange_dU = self._change_terms(Us[b], data)
+            J = float(w * F[stages].sum() + (self._P * e_n[b] * e_n[b]).sum() + change)
+            dJ_dx = np.empty((n + 1, 4))
+            dJ_dx[:-1] = w * dF_dx[stages]
+            dJ_dx[-1] = 2.0 * self._P * e_n[b]
+            slope_b = None if slope is None else slope[b]
+            if slope is not None:
+                dJ_dx[:, 3] *= slope_b
+            terms.append((J, dJ_dx, w * dF_dU[stages] + dchange_dU, slope_b))
+        return terms
 
     def evaluate(self, U, data: OcpData):
         """``(J_n, states (n + 1, 4))`` of a plan; ``(inf, None)`` where the
@@ -371,6 +404,18 @@ class VisualServoOcp:
     def cost(self, U, data: OcpData) -> float:
         """J_n of a plan (``inf`` where undefined)."""
         return self._evaluation(U, data).J
+
+    def costs(self, plans, data: OcpData) -> list:
+        """:meth:`cost` of each of two plans (the controller's warm
+        starts), rolled out together: the same numbers, each remembered."""
+        keys = [(U.tobytes(), data.relaxed) for U in plans]
+        remembered = {key for key, entry_data, _ in self._memo if entry_data is data}
+        if len(plans) != 2 or remembered.intersection(keys):
+            return [self.cost(U, data) for U in plans]
+        self.evaluations += 2
+        evaluations = self._rollouts_and_terms(np.stack(plans), data)
+        self._memo = [(key, data, e) for key, e in zip(keys, evaluations, strict=True)]
+        return [e.J for e in evaluations]
 
     def predicted_states(self, U, data: OcpData):
         """The ``(n + 1, 4)`` x~ along a plan (x~_0 repeated if undefined)."""

@@ -63,10 +63,12 @@ def _check_polygons(A, E1):
         return
     bad = (np.abs(A) <= MIN_AREA) | (np.abs(E1) <= TAN_DENOMINATOR_TOLERANCE)
     if np.any(bad):
-        k = int(np.argmax(bad))
+        # Steps along the last axis (a stack of trajectories before it).
+        k = int(np.argmax(bad.reshape(-1)))
+        area, E1_k = abs(A.reshape(-1)[k]), E1.reshape(-1)[k]
         raise ValueError(
-            f"step {k}: the polygon is degenerate (area {abs(A[k])!r}) or its "
-            f"angle is singular (x_1 + x_2 - 2 xbar = {E1[k]!r})"
+            f"step {k % bad.shape[-1]}: the polygon is degenerate (area "
+            f"{area!r}) or its angle is singular (x_1 + x_2 - 2 xbar = {E1_k!r})"
         )
 
 
@@ -84,26 +86,27 @@ def _paper_row_3(s, cross, Z):
 
 
 def _exact_increments(z, jacobians):
-    """The exact g's x~ increments along ``(n + 1, N)`` complex vertices,
-    ``(n, 4)``, and with ``jacobians`` their derivatives w.r.t. ``s_k``
-    and ``s_{k+1}`` as ``(n, 4, N)`` complex functionals (else None)."""
-    zs, delta = z[:-1], z[1:] - z[:-1]
-    n, N = zs.shape
+    """The exact g's x~ increments along ``(..., n + 1, N)`` complex
+    vertices, ``(..., n, 4)``, and with ``jacobians`` (one trajectory,
+    ``(n + 1, N)``) their derivatives w.r.t. ``s_k`` and ``s_{k+1}`` as
+    ``(n, 4, N)`` complex functionals (else None)."""
+    zs, delta = z[..., :-1, :], z[..., 1:, :] - z[..., :-1, :]
+    n, N = zs.shape[-2:]
     next_, previous, c, c_complex = _neighbours(N)
-    z_next = zs[:, next_]
-    A = 0.5 * (zs.conj() * z_next).imag.sum(axis=1)
+    z_next = zs[..., next_]
+    A = 0.5 * (zs.conj() * z_next).imag.sum(axis=-1)
     E = zs @ c_complex
     E1 = E.real
     _check_polygons(A, E1)
     T = E.imag / E1
     epsilon = delta @ c_complex
     # d A = Re(conj(a) . dz) with a = -i (z_{j+1} - z_{j-1}) / 2.
-    area_gradient = -0.5j * (z_next - zs[:, previous])
-    log_area_change = (area_gradient.conj() * delta).real.sum(axis=1) / A
-    increments = np.empty((n, 4))
-    increments[:, :2] = (delta.sum(axis=1) / N)[:, None].view(np.float64)
-    increments[:, 2] = log_area_change
-    increments[:, 3] = (epsilon.imag - T * epsilon.real) / E1
+    area_gradient = -0.5j * (z_next - zs[..., previous])
+    log_area_change = (area_gradient.conj() * delta).real.sum(axis=-1) / A
+    increments = np.empty((*zs.shape[:-1], 4))
+    increments[..., :2] = (delta.sum(axis=-1) / N)[..., None].view(np.float64)
+    increments[..., 2] = log_area_change
+    increments[..., 3] = (epsilon.imag - T * epsilon.real) / E1
     if not jacobians:
         return increments, None, None
     # Row 4: the increment (eps_2 - T eps_1) / E1 with eps = c . delta.

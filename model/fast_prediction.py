@@ -17,6 +17,7 @@ from model._validation import check_fast_depth, check_motion_map
 __all__ = [
     "vertex_rollout",
     "checked_vertex_rollout",
+    "checked_vertex_rollouts",
     "vertex_sensitivities",
     "MAX_CLOSED_FORM_RATE",
 ]
@@ -171,6 +172,52 @@ def _complex_rollout(z0, nus, Z, dt, drift, K):
             w = (K @ w.view(np.float64)).view(np.complex128)
         z[k + 1] = zk + w
     return z
+
+
+def _complex_rollouts(z0, nus, Z, dt, drift, K):
+    """:func:`_complex_rollout` of ``(B, n, 6)`` plans that share the
+    affine flow, vectorised over the plans with the same arithmetic,
+    ``(B, n + 1, N)``; None when the plans would take different forms (not
+    every one affine, or the closed form's rate bound met by some only)."""
+    B, n, N = nus.shape[0], nus.shape[1], z0.size
+    if nus[:, :, 3:5].any():
+        return None
+    flows = (nus @ _flow_matrix(Z, dt)).view(np.complex128)
+    rate, step = flows[..., 0], flows[..., 1]
+    offset = step[..., None] if drift is None else step[..., None] + dt * drift
+    z = np.empty((B, n + 1, N), dtype=complex)
+    z[:, 0] = z0
+    if K is None:
+        closed = abs(rate).max(axis=1) <= MAX_CLOSED_FORM_RATE
+        if not closed.all():
+            return None
+        products = (1.0 + rate).cumprod(axis=1)[..., None]
+        z[:, 1:] = products * (z0 + (offset / products).cumsum(axis=1))
+        return z
+    if offset.shape[-1] != N:
+        offset = np.broadcast_to(offset, (B, n, N))
+    M = _step_matrices(
+        rate.reshape(-1), nus.reshape(-1, 6), np.zeros((B * n, N)), dt, K
+    ).reshape(B, n, 2 * N, 2 * N)
+    c = np.ascontiguousarray(offset).view(np.float64) @ K.T
+    s = z.view(np.float64)
+    for b in range(B):
+        for k in range(n):
+            s[b, k + 1] = M[b, k] @ s[b, k] + c[b, k]
+    return z
+
+
+def checked_vertex_rollouts(s, nus, Z, dt, ds_dt=None, motion_map=None):
+    """:func:`checked_vertex_rollout` of ``B`` plans, ``nus`` ``(B, n, 6)``:
+    ``(B, n + 1, N, 2)``, each plan's to the bit, vectorised over the plans
+    where they share the affine flow (the controller's warm starts)."""
+    drift = None if ds_dt is None else _as_complex(ds_dt)
+    z = _complex_rollouts(_as_complex(s), nus, Z, dt, drift, motion_map)
+    if z is None:
+        return np.stack(
+            [checked_vertex_rollout(s, plan, Z, dt, ds_dt, motion_map) for plan in nus]
+        )
+    return _as_points(z)
 
 
 def vertex_rollout(s, nus, Z, dt, ds_dt=None, motion_map=None):

@@ -111,3 +111,80 @@ def test_the_affine_flows_step_matrices_are_the_general_forms(rng, mapped):
     np.testing.assert_array_equal(
         _step_matrices(rate, nus, z, dt, K), np.eye(2 * N) + D
     )
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+@pytest.mark.parametrize("forms", ["level", "mixed", "fast"])
+def test_stacked_rollouts_are_each_plans_rollout_to_the_bit(rng, mapped, forms):
+    from model.fast_prediction import checked_vertex_rollouts
+
+    N = 5
+    s = random_polygon(rng, N)
+    nus = np.stack([_twists(rng, 8, level=True) for _ in range(3)])
+    if forms == "mixed":
+        nus[1, :, 3:5] = rng.normal(0.0, 0.2, (8, 2))  # one plan not affine
+    elif forms == "fast":
+        nus[2, 0, 2] = 25.0  # one plan past the closed form's rate bound
+    ds_dt = rng.normal(0.0, 0.1, (N, 2))
+    K = np.eye(2 * N) + rng.normal(0.0, 0.05, (2 * N, 2 * N)) if mapped else None
+    stacked = checked_vertex_rollouts(s, nus, 2.0, 0.05, ds_dt, K)
+    for plan, rollout in zip(nus, stacked, strict=True):
+        np.testing.assert_array_equal(
+            rollout, checked_vertex_rollout(s, plan, 2.0, 0.05, ds_dt, K)
+        )
+    increments = checked_state_increments(stacked, nus, 2.0, 0.05, ds_dt)
+    for plan, rollout, increment in zip(nus, stacked, increments, strict=True):
+        np.testing.assert_array_equal(
+            increment, checked_state_increments(rollout, plan, 2.0, 0.05, ds_dt)
+        )
+
+
+def _ocp_and_data(rng, dof=4, **config):
+    from control.config import MpcConfig
+    from control.ocp import VisualServoOcp
+    from model.polygon import polygon_state
+
+    R = TEST_R4 if dof == 4 else (5.0, 10.0, 30.0, 20.0, 20.0, 5.0)
+    mpc = MpcConfig(horizon=6, dof=dof, Q=TEST_Q, P=TEST_Q, R=R, **config)
+    ocp = VisualServoOcp(mpc, StateBarrierParams())
+    s = random_polygon(rng, 5, scale=0.5)
+    x_desired = polygon_state(random_polygon(rng, 5, scale=0.5))
+    data = ocp.make_data(s, 2.0, x_desired, rng.normal(0.0, 0.05, (5, 2)))
+    data.state = polygon_state(s)
+    return ocp, data
+
+
+@pytest.mark.parametrize(
+    "config",
+    [{}, {"angle_error": "angle"}, {"g_form": "paper"}, {"dof": 6}],
+)
+def test_two_plans_costed_together_are_each_plans_cost(rng, config):
+    dof = config.pop("dof", 4)
+    ocp, data = _ocp_and_data(rng, dof, **config)
+    plans = [np.zeros((6, dof)), rng.uniform(-0.3, 0.3, (6, dof)) * ocp.nu_max]
+    together = ocp.costs(plans, data)
+    assert ocp.evaluations == 2
+    alone = []
+    for U in plans:
+        ocp._memo = []
+        alone.append(ocp.cost(U, data))
+    assert together == alone and np.all(np.isfinite(together))
+    # Each is remembered: the Gauss-Newton step of either costs nothing new.
+    ocp.costs(plans, data)
+    ocp._memo = []
+    ocp.costs(plans, data)
+    evaluations = ocp.evaluations
+    for U in plans:
+        ocp.cost(U, data)
+    assert ocp.evaluations == evaluations
+
+
+def test_a_plan_past_its_limits_is_costed_as_alone(rng):
+    ocp, data = _ocp_and_data(rng)
+    inside = np.zeros((6, 4))
+    past = np.zeros((6, 4))
+    past[2, 0] = 1.5 * ocp.nu_max[0]
+    together = ocp.costs([inside, past], data)
+    ocp._memo = []
+    assert together == [ocp.cost(inside, data), ocp.cost(past, data)]
+    assert together[1] == np.inf
