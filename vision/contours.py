@@ -26,6 +26,7 @@ derivative of :func:`contour_at` in time.
 """
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -297,13 +298,19 @@ class Waterline:
     abscissa: np.ndarray
 
 
+@functools.lru_cache(maxsize=64)
+def _wave_phases(seed: int, count: int):
+    """The waves' phases of a coast's seed, ``(count,)`` [rad], read-only."""
+    phases = np.random.default_rng([seed, 1]).uniform(0.0, 2.0 * np.pi, count)
+    phases.flags.writeable = False
+    return phases
+
+
 def _waterline_offsets(config: CoastlineConfig, xi: np.ndarray, t: float):
     """``(d, dd/dt)``: the waves and the tide, seaward, at abscissae ``xi``."""
     offset = np.zeros_like(xi)
     rate = np.zeros_like(xi)
-    wave_phases = np.random.default_rng([config.seed, 1]).uniform(
-        0.0, 2.0 * np.pi, len(config.waves)
-    )
+    wave_phases = _wave_phases(config.seed, len(config.waves))
     for wave, wave_phase in zip(config.waves, wave_phases, strict=True):
         k_shore = 2.0 * np.pi / wave.wavelength * math.sin(wave.direction)
         omega = 2.0 * np.pi / wave.period
