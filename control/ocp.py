@@ -31,7 +31,7 @@ from control.penalties import (
     stage_and_change_weights,
 )
 from control.references import holding_command
-from model._validation import as_points, check_depth
+from model._validation import as_points, check_fast_depth
 from model.barriers import (
     StateBarrierParams,
     barrier_sum_and_gradient,
@@ -170,7 +170,7 @@ class VisualServoOcp:
                 or a goal outside the barriers.
         """
         s = as_points(vertices, name="vertices", min_count=3)
-        check_depth(depth, name="depth")
+        check_fast_depth(depth, name="depth")
         x_desired = np.asarray(x_desired, dtype=float)
         if x_desired.shape != (4,) or not np.all(np.isfinite(x_desired)):
             raise ValueError(f"x_desired must be 4 finite numbers, got {x_desired!r}")

@@ -108,13 +108,13 @@ def as_points(s, name: str = "s", min_count: int = 1):
             f"{name} must have at least {min_count} points, got {s.shape[0]}"
         )
     if is_numeric(s):
-        if not np.all(np.isfinite(s)):
+        if not np.isfinite(s).all():
             bad = np.argwhere(~np.isfinite(s))[0]
             raise ValueError(
                 f"{name} has a non-finite coordinate at {tuple(int(i) for i in bad)}: "
                 f"{float(s[tuple(bad)])!r}"
             )
-        if s.size and np.max(np.abs(s)) > MAX_NORMALIZED_COORDINATE:
+        if s.size and np.abs(s).max() > MAX_NORMALIZED_COORDINATE:
             bad = np.unravel_index(np.argmax(np.abs(s)), s.shape)
             raise ValueError(
                 f"{name} has a coordinate beyond MAX_NORMALIZED_COORDINATE = "
@@ -147,11 +147,11 @@ def check_depth(Z, name: str = "Z"):
     return Z
 
 
-def check_fast_depth(Z):
+def check_fast_depth(Z, name: str = "Z"):
     """:func:`check_depth` for the float-only functions, cheap for a float
     in range (they run in the NMPC's inner loop)."""
     if not (isinstance(Z, float) and DEPTH_RANGE[0] <= Z <= DEPTH_RANGE[1]):
-        check_depth(Z)
+        check_depth(Z, name)
 
 
 def check_motion_map(motion_map, N):
