@@ -215,15 +215,17 @@ def _without_runs_outside(uv, lower, upper):
 def _inset_polygon(points, distance: float):
     """The closed polygon with every edge moved inwards by ``distance``
     (a miter offset; the turn at each vertex is capped at 120 degrees)."""
-    edge = np.roll(points, -1, axis=0) - points
+    following = np.concatenate((points[1:], points[:1]))
+    edge = following - points
     length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
-    turn = np.sign(
-        np.sum(points[:, 0] * np.roll(points[:, 1], -1))
-        - np.sum(np.roll(points[:, 0], -1) * points[:, 1])
-    )
-    normal = turn * np.stack([-edge[:, 1], edge[:, 0]], axis=1) / length[:, None]
-    previous = np.roll(normal, 1, axis=0)
-    scale = distance / np.maximum(1.0 + np.sum(normal * previous, axis=1), 0.5)
+    x, y = points.T
+    turn = np.sign((x * following[:, 1]).sum() - (following[:, 0] * y).sum())
+    normal = np.empty_like(edge)
+    normal[:, 0] = -edge[:, 1]
+    normal[:, 1] = edge[:, 0]
+    normal = turn * normal / length[:, None]
+    previous = np.concatenate((normal[-1:], normal[:-1]))
+    scale = distance / np.maximum(1.0 + (normal * previous).sum(axis=1), 0.5)
     return points + scale[:, None] * (normal + previous)
 
 
@@ -362,33 +364,32 @@ class GroundRenderer:
         # OpenCV's integer pixel coordinates are the pixels' centres.
         inset = _inset_polygon(uv, 0.5) - 0.5
         weight = 256 // (s * s)
+        # The samples' offsets [dx, dy], dx the outer loop; every sample's
+        # polygon in OpenCV's fixed point (4 fractional bits).
         offsets = (np.arange(s) + 0.5) / s - 0.5
-        samples = [
-            np.round((inset + [dx, dy]) * 16.0).astype(np.int32)
-            for dx in offsets
-            for dy in offsets
-        ]
+        grid = np.stack(np.meshgrid(offsets, offsets, indexing="ij"), axis=-1)
+        samples = np.round((inset + grid.reshape(-1, 1, 2)) * 16.0).astype(np.int32)
         # Away from the boundary every sample agrees (all 255 or all 0, as
         # the sum saturates): one fill there, the samples' sum only in the
         # box around the boundary's edges inside the image.
         box = _boundary_box(uv, shape, margin=4.0)
         if box is None:
             rows, columns = slice(0, shape[0]), slice(0, shape[1])
-            origin = np.zeros(2, np.int32)
         else:
             cv2.fillPoly(coverage, [samples[0]], 255, lineType=cv2.LINE_8, shift=4)
             (x0, y0), (x1, y1) = box
             rows, columns = slice(y0, y1), slice(x0, x1)
-            origin = np.array([16 * x0, 16 * y0], np.int32)
-        region = coverage[rows, columns]
-        region[:] = 0
-        sample = np.empty_like(region)
+            samples -= np.array([16 * x0, 16 * y0], np.int32)
+        # Summed in a contiguous buffer, then written into the box.
+        total = np.zeros(
+            (rows.stop - rows.start, columns.stop - columns.start), np.uint8
+        )
+        sample = np.empty_like(total)
         for points in samples:
             sample[:] = 0
-            cv2.fillPoly(
-                sample, [points - origin], weight, lineType=cv2.LINE_8, shift=4
-            )
-            cv2.add(region, sample, dst=region)
+            cv2.fillPoly(sample, [points], weight, lineType=cv2.LINE_8, shift=4)
+            cv2.add(total, sample, dst=total)
+        coverage[rows, columns] = total
         return coverage
 
     def _texture(self, X_WC: RigidTransform):
