@@ -7,6 +7,8 @@ inputs at the camera's frame rate, pairs each image with the pose and twist
 of the moment it was taken, and holds the tracker's frame as discrete state.
 """
 
+import copy
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform, RollPitchYaw
@@ -27,6 +29,15 @@ class _ExtractorMemory:
         self.tracker = tracker
         # (time, roll, pitch, altitude, twist) sampled at the previous update.
         self.pending = None
+
+    def __deepcopy__(self, memo):
+        """A copy that goes on apart from the original (Drake clones the
+        abstract state at every update): the tracker copies its own memory;
+        the pending sample is only ever replaced whole, so it is shared."""
+        clone = _ExtractorMemory.__new__(_ExtractorMemory)
+        clone.pending = self.pending
+        clone.tracker = copy.deepcopy(self.tracker, memo)
+        return clone
 
 
 def _pack(frame: FeatureFrame):

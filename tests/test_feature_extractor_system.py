@@ -182,3 +182,33 @@ def test_tiny_regions_and_noise_are_not_valid(rng):
             statuses[fraction].append(frame.status)
     assert all(s == FeatureStatus.VALID for s in statuses[0.2])
     assert not any(s.has_features for s in statuses[0.5])
+
+
+def test_a_copied_extractor_memory_goes_on_apart_from_the_original():
+    # Drake clones the abstract state with copy.deepcopy at every update:
+    # the tracker is copied, the pending sample (replaced whole) shared.
+    import copy
+
+    from systems.feature_extractor import _ExtractorMemory
+
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    renderer = GroundRenderer(TARGET_CAMERA)
+    images = [
+        renderer.render(_pose((0.0, 0.0, 0.1 * k), [0.02 * k, 0.0, 12.0]), p_WP)
+        for k in range(4)
+    ]
+    memory, truth = _ExtractorMemory(ContourFeatureTracker()), ContourFeatureTracker()
+    memory.pending = (0.0, 0.0, 0.0, 12.0, np.zeros(6))
+    for tracker in (memory.tracker, truth):
+        tracker.process(images[0], altitude=12.0, time=0.0)
+    clone = copy.deepcopy(memory)
+    assert clone.tracker is not memory.tracker and clone.pending is memory.pending
+    clone.tracker.process(images[3], altitude=12.0, time=1.0)
+    clone.pending = None
+    for k in (1, 2):
+        a = memory.tracker.process(images[k], altitude=12.0, time=k / 30.0)
+        b = truth.process(images[k], altitude=12.0, time=k / 30.0)
+        assert a.status == b.status and a.status.has_features
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.target_motion, b.target_motion)
+    assert memory.pending == (0.0, 0.0, 0.0, 12.0, memory.pending[4])

@@ -231,3 +231,31 @@ def test_a_copied_filter_goes_on_as_the_original_and_apart_from_it():
     for k in range(6, 12):  # ... leaves the original as it was
         assert feed(original, k) == expected[k]
         assert feed(clone, k) == expected[k]
+
+
+def test_a_copied_filter_restarted_after_the_copy_leaves_the_original_as_it_was():
+    # The filter's restart replaces its state and covariance whole, so a
+    # copy shares them: a clone that restarts (an interruption, a
+    # re-anchoring) must not change the original's.
+    import copy
+
+    from vision.target_motion import FilteredTargetMotion
+
+    def feed(estimator, k):
+        offset = (0.01 * k + 0.002 * np.sin(k), -0.004 * k)
+        if k % 5 == 4:
+            estimator.interrupt()
+        return estimator.update(
+            _polygon(offset), 14.0, k / 30.0, NU, reanchored=k % 7 == 6
+        ).tolist() + [estimator._x.tolist(), copy.deepcopy(estimator._P3)]
+
+    truth, original = FilteredTargetMotion(6), FilteredTargetMotion(6)
+    expected = [feed(truth, k) for k in range(16)]
+    for k in range(6):
+        feed(original, k)
+    clone = copy.deepcopy(original)
+    for k in (9, 4, 13, 6):  # restarts in a clone, by either cause ...
+        feed(copy.deepcopy(original), k)
+    for k in range(6, 16):  # ... leave the original as it was
+        assert feed(original, k) == expected[k]
+        assert feed(clone, k) == expected[k]

@@ -173,7 +173,8 @@ class _PolygonPairEstimator:
     def __deepcopy__(self, memo):
         """A copy that goes on apart from the original (Drake clones the
         extractor's state at every update; see :data:`_CHANGED_IN_PLACE`)."""
-        clone = copy.copy(self)
+        clone = object.__new__(type(self))  # copy.copy, without reduce
+        clone.__dict__.update(self.__dict__)
         for name in self._CHANGED_IN_PLACE:
             setattr(clone, name, copy.deepcopy(getattr(self, name), memo))
         return clone
@@ -331,7 +332,9 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         config: the noise model.
     """
 
-    _CHANGED_IN_PLACE = ("_x", "_P3")
+    # The state and covariance are replaced whole at every update and
+    # restart, never changed in place: a copy shares them.
+    _CHANGED_IN_PLACE = ()
 
     def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
         self.config = dataclasses.replace(config or TargetMotionConfig())
@@ -358,11 +361,17 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         return vertices.sum(axis=0) / vertices.shape[0]  # the mean, bit for bit
 
     def _start(self, polygon: _Polygon):
-        """Restarts ``p`` at the polygon's vertex mean."""
-        self._x[0] = self._mean(polygon)
-        P = self._P3
-        P[0][0], P[0][1], P[0][2] = self.config.position_noise**2, 0.0, 0.0
-        P[1][0] = P[2][0] = 0.0
+        """Restarts ``p`` at the polygon's vertex mean (a new state and
+        covariance, the old ones left as they were: a copy shares them)."""
+        x = self._x.copy()
+        x[0] = self._mean(polygon)
+        self._x = x
+        (_, _, _), (_, P11, P12), (_, P21, P22) = self._P3
+        self._P3 = [
+            [self.config.position_noise**2, 0.0, 0.0],
+            [0.0, P11, P12],
+            [0.0, P21, P22],
+        ]
 
     def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
         config = self.config

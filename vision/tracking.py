@@ -207,6 +207,13 @@ class FeatureFrame:
         return fast_vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
 
+def _shallow_copy(instance):
+    """``copy.copy`` of a plain instance, without its reduce protocol."""
+    clone = object.__new__(type(instance))
+    clone.__dict__.update(instance.__dict__)
+    return clone
+
+
 def _as_twist(camera_twist):
     """The twist as a finite ``(6,)`` array, None for None, or an error."""
     if camera_twist is None:
@@ -258,10 +265,10 @@ class ContourFeatureTracker:
         outliner's constants) and what is only ever replaced whole, never
         changed in place (the last frame and the anchor); the target-motion
         filter copies its own memory."""
-        clone = copy.copy(self)
+        clone = _shallow_copy(self)
         clone._motion = copy.deepcopy(self._motion, memo)
         # The outliner's only memory is its boxes, tuples it replaces.
-        clone._outliner = copy.copy(self._outliner)
+        clone._outliner = _shallow_copy(self._outliner)
         return clone
 
     def reset(self):
