@@ -25,7 +25,9 @@ camera's yaw against the coast) turns ``a``, and on the contour, so that
 hold the vertex mean away from it.
 """
 
+import bisect
 import dataclasses
+import math
 
 import numpy as np
 
@@ -37,6 +39,14 @@ __all__ = ["WindowPolygon", "window_polygon"]
 # [normalized].
 _ON_EDGE = 1e-9
 
+# VertexKind codes as ints.
+_ARC_ROW, _EDGE_X, _EDGE_Y = (
+    int(VertexKind.ARC_ROW),
+    int(VertexKind.EDGE_X),
+    int(VertexKind.EDGE_Y),
+)
+_CORNER, _ARC_COLUMN = int(VertexKind.CORNER), int(VertexKind.ARC_COLUMN)
+
 
 @dataclasses.dataclass
 class WindowPolygon:
@@ -47,32 +57,30 @@ class WindowPolygon:
     tangents: np.ndarray  # (N, 2) unit contour tangents (ARC_*, EDGE_*), else 0
 
 
-def _at(polyline, cumulative, arcs):
-    out = np.empty((len(arcs), 2))
-    out[:, 0] = np.interp(arcs, cumulative, polyline[:, 0])
-    out[:, 1] = np.interp(arcs, cumulative, polyline[:, 1])
-    return out
-
-
-def _norms(d):
-    """Row norms of ``(n, 2)`` ``d``, as ``np.linalg.norm(d, axis=1)``."""
-    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
-
-
-def _line_samples(polyline, cumulative, count, axis):
-    """Arc lengths where the polyline first reaches ``count`` values of its
-    coordinate ``axis`` equally spaced between its ends' (exclusive)."""
-    start, end = polyline[0, axis], polyline[-1, axis]
-    values = polyline[:, axis]
-    f = np.arange(1, count + 1) / (count + 1)
-    target = start + f * (end - start)
-    past = (values[None, :] - target[:, None]) * np.sign(end - start) >= 0
-    i = np.argmax(past, axis=1)
-    previous = np.maximum(i - 1, 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = (target - values[previous]) / (values[i] - values[previous])
-    arcs = cumulative[previous] + w * (cumulative[i] - cumulative[previous])
-    return np.where(i == 0, cumulative[-1] * f, arcs)
+def _interp(arc, cumulative, xs, ys):
+    """The point at ``arc`` of a polyline ``(xs, ys)`` with arc lengths
+    ``cumulative`` (non-decreasing): ``np.interp`` of each coordinate, by
+    its arithmetic on floats (the last knot at or below ``arc``, its value
+    at a knot, the first or last value outside the range)."""
+    j = bisect.bisect_right(cumulative, arc) - 1
+    if j < 0:
+        return xs[0], ys[0]
+    if j >= len(cumulative) - 1:
+        return xs[-1], ys[-1]
+    c0 = cumulative[j]
+    if c0 == arc:
+        return xs[j], ys[j]
+    c1 = cumulative[j + 1]
+    out = []
+    for v in (xs, ys):
+        slope = (v[j + 1] - v[j]) / (c1 - c0)
+        value = slope * (arc - c0) + v[j]
+        if value != value:  # NaN: np.interp tries from the other knot
+            value = slope * (arc - c1) + v[j + 1]
+            if value != value and v[j] == v[j + 1]:
+                value = v[j]
+        out.append(value)
+    return out[0], out[1]
 
 
 def _secant_ends(cumulative, arcs, half_width):
@@ -85,12 +93,39 @@ def _secant_ends(cumulative, arcs, half_width):
     )
 
 
-def _tangents(polyline, cumulative, arcs, half_width):
-    """Unit secant directions over ``[arc - h, arc + h]`` (clamped)."""
-    lower, upper = _secant_ends(cumulative, arcs, half_width)
-    ends = _at(polyline, cumulative, np.concatenate([upper, lower]))
-    d = ends[: arcs.size] - ends[arcs.size :]
-    return d / np.maximum(_norms(d), 1e-12)[:, None]
+def _tangent(arc, cumulative, xs, ys, half_width):
+    """The unit secant direction over ``[arc - h, arc + h]`` (clamped to
+    the polyline, as :func:`_secant_ends`)."""
+    length = cumulative[-1]
+    lower = min(max(arc - half_width, 0.0), length)
+    upper = min(max(arc + half_width, 0.0), length)
+    x1, y1 = _interp(upper, cumulative, xs, ys)
+    x0, y0 = _interp(lower, cumulative, xs, ys)
+    dx, dy = x1 - x0, y1 - y0
+    norm = max(math.sqrt(dx * dx + dy * dy), 1e-12)
+    return dx / norm, dy / norm
+
+
+def _line_samples(values, cumulative, count):
+    """Arc lengths where the polyline first reaches ``count`` values of its
+    coordinate ``values`` equally spaced between its ends' (exclusive)."""
+    start, end = values[0], values[-1]
+    rise = end - start
+    sign = 1.0 if rise > 0 else -1.0 if rise < 0 else 0.0
+    arcs = []
+    for k in range(1, count + 1):
+        f = k / (count + 1)
+        target = start + f * rise
+        # The first point at or past the target (none: the first).
+        i = next(
+            (m for m, value in enumerate(values) if (value - target) * sign >= 0), 0
+        )
+        if i == 0:
+            arcs.append(cumulative[-1] * f)
+            continue
+        w = (target - values[i - 1]) / (values[i] - values[i - 1])
+        arcs.append(cumulative[i - 1] + w * (cumulative[i] - cumulative[i - 1]))
+    return arcs
 
 
 def _contour_arcs(on_edge, along):
@@ -114,11 +149,28 @@ def _contour_arcs(on_edge, along):
 
 def _shared_budget(budget, lengths):
     """``budget`` samples shared among arcs in proportion to their
-    ``lengths`` (largest remainders): an int array, one count an arc."""
-    share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
-    counts = np.floor(share).astype(int)
-    for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
-        counts[n] += 1
+    ``lengths`` (largest remainders): a list, one count an arc.
+
+    The arithmetic of numpy's ``budget * lengths / sum(lengths)`` on
+    floats (a sequential sum below 8 arcs, numpy's pairwise one above)."""
+    if len(lengths) < 8:
+        total = 0.0
+        for length in lengths:
+            total += length
+    else:
+        total = float(np.sum(np.asarray(lengths, dtype=float)))
+    total = max(total, 1e-12)
+    share = [budget * length / total for length in lengths]
+    counts = [math.floor(value) for value in share]
+    extra = budget - sum(counts)
+    if extra > 0:
+        if len(share) == 1:
+            order = [0]
+        else:  # numpy's order of equal remainders
+            remainders = [v - c for v, c in zip(share, counts, strict=True)]
+            order = np.argsort(-np.array(remainders)).tolist()
+        for n in order[:extra]:
+            counts[n] += 1
     return counts
 
 
@@ -136,6 +188,9 @@ def window_polygon(
 ):
     """Builds the :class:`WindowPolygon` of a region clipped to a window.
 
+    The outline is walked on Python floats (K is small: a few tens of
+    points), with numpy's arithmetic operation for operation.
+
     Args:
         clipped: ``(K, 2)`` the region's outline clipped to the window
             (``model.clipping.clip_polygon_to_box``), positive signed area.
@@ -150,29 +205,38 @@ def window_polygon(
         crossing), the region covers it, or it has more corners and
         crossings than ``N`` vertices.
     """
-    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
-    points = np.asarray(clipped, dtype=float)
-    # Which window edge line each point lies on: x_min, x_max, y_min, y_max
-    # (the walk below runs on Python lists: K is small).
-    bounds = np.array([lower[0], upper[0], lower[1], upper[1]])
-    lines = (np.abs(points[:, [0, 0, 1, 1]] - bounds) < _ON_EDGE).tolist()
+    x_min, y_min = (float(v) for v in lower)
+    x_max, y_max = (float(v) for v in upper)
+    points = np.asarray(clipped, dtype=float).tolist()
+    # Which window edge line each point lies on: x_min, x_max, y_min, y_max.
+    lines = [
+        (
+            abs(x - x_min) < _ON_EDGE,
+            abs(x - x_max) < _ON_EDGE,
+            abs(y - y_min) < _ON_EDGE,
+            abs(y - y_max) < _ON_EDGE,
+        )
+        for x, y in points
+    ]
     K = len(lines)
     on_edge = [any(line) for line in lines]
     # A segment runs along the window if both its ends are on one edge line;
     # every other segment is the contour's.
     along = [
-        any(a and b for a, b in zip(lines[k], lines[(k + 1) % K], strict=True))
-        for k in range(K)
+        (a0 and b0) or (a1 and b1) or (a2 and b2) or (a3 and b3)
+        for (a0, a1, a2, a3), (b0, b1, b2, b3) in zip(
+            lines, lines[1:] + lines[:1], strict=True
+        )
     ]
     if not any(on_edge) or all(along):
         return None
     # Start the walk where a contour arc begins, so that no arc wraps.
-    begins = [e and not a for e, a in zip(on_edge, along, strict=True)]
-    if not any(begins):
+    start = next((k for k in range(K) if on_edge[k] and not along[k]), None)
+    if start is None:
         return None
-    start = begins.index(True)
-    points = points[(np.arange(K) + start) % K]
-    lines, on_edge, along = (a[start:] + a[:start] for a in (lines, on_edge, along))
+    points, lines, on_edge, along = (
+        a[start:] + a[:start] for a in (points, lines, on_edge, along)
+    )
     on_x = [line[0] or line[1] for line in lines]
     corner = [x and (line[2] or line[3]) for x, line in zip(on_x, lines, strict=True)]
     crossing = [
@@ -183,60 +247,69 @@ def window_polygon(
     budget = num_vertices - sum(corner) - sum(crossing)
     if budget < 0 or not arcs:
         return None
-    polylines = []
+    polylines = []  # (xs, ys, cumulative) of each arc
     for a, b in arcs:
-        line = points[np.arange(a, a + (b - a) % K + 1) % K]
-        segments = _norms(line[1:] - line[:-1])
-        polylines.append((line, np.concatenate([[0.0], np.cumsum(segments)])))
-    lengths = np.array([cumulative[-1] for _, cumulative in polylines])
-    counts = _shared_budget(budget, lengths).tolist()
+        line = [points[k % K] for k in range(a, a + (b - a) % K + 1)]
+        xs = [x for x, _ in line]
+        ys = [y for _, y in line]
+        cumulative = [0.0]
+        total = 0.0
+        for k in range(1, len(line)):
+            dx, dy = xs[k] - xs[k - 1], ys[k] - ys[k - 1]
+            total += math.sqrt(dx * dx + dy * dy)
+            cumulative.append(total)
+        polylines.append((xs, ys, cumulative))
+    lengths = [cumulative[-1] for _, _, cumulative in polylines]
+    counts = _shared_budget(budget, lengths)
     starts = {a: n for n, (a, _) in enumerate(arcs)}
     ends = {b: n for n, (_, b) in enumerate(arcs)}
-    main = int(np.argmax(lengths))
+    main = lengths.index(max(lengths))
     flagged = [k for k in range(K) if corner[k] or crossing[k]]
     # The vertex count: a corner or a crossing each, and an arc's samples.
     if len(flagged) + sum(counts[starts[i]] for i in flagged if i in starts) != (
         num_vertices
     ):
         return None
-    vertices = np.empty((num_vertices, 2))
-    kinds = np.empty(num_vertices, dtype=int)
-    tangents = np.zeros((num_vertices, 2))
+    vertices, kinds, tangents = [], [], []
     end_tangents = {}  # arc -> the tangent at its end
     reference = 0
-    v = 0  # the next vertex
     for i in flagged:
         if corner[i]:
-            vertices[v] = points[i]
-            kinds[v] = VertexKind.CORNER
-            v += 1
+            vertices.append(points[i])
+            kinds.append(_CORNER)
+            tangents.append((0.0, 0.0))
             continue
-        kind = VertexKind.EDGE_Y if on_x[i] else VertexKind.EDGE_X
+        kind = _EDGE_Y if on_x[i] else _EDGE_X
         if i in ends and i in starts:
             return None  # the contour touches the window at one point
         if i not in starts:
-            vertices[v], kinds[v] = points[i], kind
-            tangents[v] = end_tangents[ends[i]]
-            v += 1
+            vertices.append(points[i])
+            kinds.append(kind)
+            tangents.append(end_tangents[ends[i]])
             continue
         n = starts[i]
         count = counts[n]
-        line, cumulative = polylines[n]
-        axis, sample_kind = _sample_axis(line)
-        # The crossing, its arc's samples and the arc's end, in one batch.
-        arcs_at = np.concatenate(
-            [[0.0], _line_samples(line, cumulative, count, axis), cumulative[-1:]]
-        )
-        t = _tangents(line, cumulative, arcs_at, tangent_length)
-        end_tangents[n] = t[-1]
+        xs, ys, cumulative = polylines[n]
+        # Rows for an arc that runs more up the image than across it.
+        if abs(ys[-1] - ys[0]) >= abs(xs[-1] - xs[0]):
+            samples, sample_kind = _line_samples(ys, cumulative, count), _ARC_ROW
+        else:
+            samples, sample_kind = _line_samples(xs, cumulative, count), _ARC_COLUMN
         if n == main:
-            reference = v + 1
-        vertices[v] = points[i]
-        vertices[v + 1 : v + 1 + count] = _at(line, cumulative, arcs_at[1:-1])
-        kinds[v], kinds[v + 1 : v + 1 + count] = kind, sample_kind
-        tangents[v : v + 1 + count] = t[:-1]
-        v += 1 + count
-    if v != num_vertices:
+            reference = len(vertices) + 1
+        vertices.append(points[i])
+        kinds.append(kind)
+        tangents.append(_tangent(0.0, cumulative, xs, ys, tangent_length))
+        for arc in samples:
+            vertices.append(_interp(arc, cumulative, xs, ys))
+            kinds.append(sample_kind)
+            tangents.append(_tangent(arc, cumulative, xs, ys, tangent_length))
+        end_tangents[n] = _tangent(cumulative[-1], cumulative, xs, ys, tangent_length)
+    if len(vertices) != num_vertices:
         return None
-    order = (np.arange(num_vertices) + reference) % num_vertices
-    return WindowPolygon(vertices[order], kinds[order], tangents[order])
+    order = [(k + reference) % num_vertices for k in range(num_vertices)]
+    return WindowPolygon(
+        np.array([vertices[k] for k in order], dtype=float),
+        np.array([kinds[k] for k in order], dtype=int),
+        np.array([tangents[k] for k in order], dtype=float),
+    )

@@ -1,0 +1,101 @@
+"""The extractor's scalar fast paths equal their slow paths bit for bit.
+
+The per-frame steps on a few points (the window polygon's walk, the
+polygon's simplicity test, the motion map and the uniform motion) run on
+Python floats with numpy's arithmetic, operation for operation, so they
+give the slow paths' (tests/slow_paths.py, model/) numbers exactly, not
+only to the 1e-12 of tests/test_extractor_fast_paths.py.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import random_polygon
+from pydrake.math import RigidTransform, RollPitchYaw
+from slow_paths import reference_window_polygon
+
+from model.clipping import fast_clip_polygon_to_box
+from vision.contours import CoastlineConfig, contour_at
+from vision.sample_frames import noisy_renderer
+from vision.tracking import ContourFeatureTracker, ExtractorConfig
+from vision.window_polygon import _interp, _shared_budget, window_polygon
+
+WINDOW = ExtractorConfig(level_window_inset=[0.5, 0.3])
+
+
+def _assert_same_polygon(fast, slow):
+    assert (fast is None) == (slow is None)
+    if fast is None:
+        return
+    for name in ("vertices", "kinds", "tangents"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert a.dtype == b.dtype and a.shape == b.shape, name
+        np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_window_polygon_equals_its_loop_form_bit_for_bit_on_coast_frames():
+    config = CoastlineConfig(seed=1)
+    renderer = noisy_renderer()
+    tracker = ContourFeatureTracker(WINDOW)
+    lower, upper = tracker._window
+    for k in range(8):
+        t = k / 10.0
+        roll, pitch = 0.08 * math.sin(t), 0.06 * math.cos(0.7 * t)
+        X_WB = RigidTransform(RollPitchYaw(roll, pitch, 0.3 * t), [t, 0.3 * t, 15.0])
+        image = renderer.render(X_WB, contour_at(config, t)[0], t)
+        status, outline, cut = tracker._outliner.find(image, roll, pitch)
+        assert status.has_features and cut
+        for N in (4, 6, 8, 12):
+            _assert_same_polygon(
+                window_polygon(outline.points, lower, upper, N),
+                reference_window_polygon(outline.points, lower, upper, N),
+            )
+
+
+def test_window_polygon_equals_its_loop_form_bit_for_bit_on_random_regions(rng):
+    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    found = 0
+    for k in range(400):
+        center = rng.uniform([-0.9, -0.7], [1.0, 0.7])
+        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7, center=center)
+        if k % 3 == 0:  # a thin band across the window, cut on two sides
+            region = region * [2.5, 0.3]
+        clipped = fast_clip_polygon_to_box(region, lower, upper)
+        if clipped.shape[0] < 3:
+            continue
+        for N in (3, 4, 6, 8, 12, 20):
+            fast = window_polygon(clipped, lower, upper, N)
+            _assert_same_polygon(
+                fast, reference_window_polygon(clipped, lower, upper, N)
+            )
+            found += fast is not None
+    assert found > 300
+
+
+def test_scalar_interpolation_is_numpys(rng):
+    # Knots with repeats (zero-length segments), arcs at, between and
+    # beyond them.
+    cumulative = np.cumsum(np.concatenate([[0.0], rng.choice([0.0, 0.3, 1.1], 12)]))
+    xs, ys = rng.normal(size=13), rng.normal(size=13)
+    arcs = np.concatenate(
+        [cumulative, rng.uniform(-1.0, cumulative[-1] + 1.0, 200), [-0.0, -5.0]]
+    )
+    for arc in arcs.tolist():
+        point = _interp(arc, cumulative.tolist(), xs.tolist(), ys.tolist())
+        expected = (np.interp(arc, cumulative, xs), np.interp(arc, cumulative, ys))
+        assert point == expected, arc
+
+
+@pytest.mark.parametrize("arcs", [1, 2, 3, 7, 8, 11])
+def test_shared_budget_is_numpys_largest_remainders(rng, arcs):
+    for _ in range(200):
+        lengths = rng.choice([0.25, 0.5, 1.0, 0.3], arcs) * rng.choice([1.0, 3.0])
+        if rng.random() < 0.5:
+            lengths = rng.uniform(0.0, 2.0, arcs)
+        budget = int(rng.integers(0, 20))
+        share = budget * lengths / max(float(np.sum(lengths)), 1e-12)
+        counts = np.floor(share).astype(int)
+        for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
+            counts[n] += 1
+        assert _shared_budget(budget, lengths.tolist()) == counts.tolist()
