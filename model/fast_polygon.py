@@ -29,6 +29,7 @@ handed to the generic function, which raises its error.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 
@@ -289,9 +290,13 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
     N = kinds.size
     codes = kinds.tolist()
     t = tangents.tolist()
-    K = np.zeros((2 * N, 2 * N))
-    moving = np.repeat(kinds != _CORNER, 2)
-    K[moving, moving] = 1.0
+    # The nonzero entries by flat index r * 2N + c, the same operations
+    # entry by entry, written into the zero matrix at the end.
+    width = 2 * N
+    K = {}
+    for i, kind in enumerate(codes):
+        if kind != _CORNER:
+            K[2 * i * width + 2 * i] = K[(2 * i + 1) * width + 2 * i + 1] = 1.0
     # Each crossing's two rows, at its columns 2i and 2i + 1.
     rows = {}
     for i, kind in enumerate(codes):
@@ -302,27 +307,32 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
             block = [[1.0, 0.0], [0.0, 1.0]]
             for m in range(2):
                 block[m][axis] -= t[i][m] / cap
-                K[2 * i + m, 2 * i + axis] = block[m][axis]
+                K[(2 * i + m) * width + 2 * i + axis] = block[m][axis]
             rows[i] = block
-    if not rows:
-        return K
-    crossings = list(rows)
-    for k, kind in enumerate(codes):
+    crossings = list(rows)  # in increasing order
+    for k, kind in enumerate(codes if rows else ()):
         if kind != _ARC_ROW and kind != _ARC_COLUMN:
             continue
         axis = 1 if kind == _ARC_ROW else 0
-        before = max((c for c in crossings if c < k), default=crossings[-1])
-        after = min((c for c in crossings if c > k), default=crossings[0])
+        # The crossings before and after k, cyclically.
+        n = bisect.bisect_left(crossings, k)
+        before = crossings[n - 1] if n > 0 else crossings[-1]
+        after = crossings[n] if n < len(crossings) else crossings[0]
         span = (after - before) % N or N
         f = ((k - before) % N) / span
         # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
         cap = _capped(t[k][axis])
         slide = (t[k][0] / cap, t[k][1] / cap)
         for m in range(2):
-            K[2 * k + m, 2 * k + axis] -= slide[m]
+            index = (2 * k + m) * width + 2 * k + axis
+            K[index] = K.get(index, 0.0) - slide[m]
         for c, weight in ((before, 1.0 - f), (after, f)):
             row = rows[c][axis]
             for m in range(2):
                 for b in range(2):
-                    K[2 * k + m, 2 * c + b] += weight * (slide[m] * row[b])
-    return K
+                    index = (2 * k + m) * width + 2 * c + b
+                    K[index] = K.get(index, 0.0) + weight * (slide[m] * row[b])
+    out = np.zeros(width * width)
+    if K:
+        out[list(K)] = list(K.values())
+    return out.reshape(width, width)

@@ -15,9 +15,12 @@ from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
 from slow_paths import reference_window_polygon
 
+from model.clipped_region import vertex_motion_map
 from model.clipping import fast_clip_polygon_to_box
+from model.fast_polygon import fast_vertex_motion_map
 from vision.contours import CoastlineConfig, contour_at
 from vision.sample_frames import noisy_renderer
+from vision.target_motion import centroid_response, uniform_material_motion
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 from vision.window_polygon import _interp, _shared_budget, window_polygon
 
@@ -99,3 +102,35 @@ def test_shared_budget_is_numpys_largest_remainders(rng, arcs):
         for n in np.argsort(-(share - counts))[: budget - int(np.sum(counts))]:
             counts[n] += 1
         assert _shared_budget(budget, lengths.tolist()) == counts.tolist()
+
+
+def _kinds_and_tangents(rng):
+    N = int(rng.integers(3, 14))
+    kinds = rng.integers(0, 6, N) if rng.random() < 0.5 else rng.choice(5, N) + 1
+    angle = rng.uniform(0.0, 2.0 * np.pi, N)
+    tangents = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    if rng.random() < 0.3:
+        tangents[0] = [1.0, 1e-3]  # a shallow crossing, capped
+    return kinds, tangents
+
+
+def test_motion_map_fast_path_equals_the_generic_one_bit_for_bit(rng):
+    for _ in range(300):
+        kinds, tangents = _kinds_and_tangents(rng)
+        fast = fast_vertex_motion_map(kinds, tangents)
+        assert fast.dtype == np.float64 and fast.flags.c_contiguous
+        np.testing.assert_array_equal(fast, vertex_motion_map(kinds, tangents))
+
+
+def test_uniform_motion_equals_the_mean_and_least_squares_bit_for_bit(rng):
+    for _ in range(300):
+        kinds, tangents = _kinds_and_tangents(rng)
+        N = kinds.size
+        K = vertex_motion_map(kinds, tangents)
+        M = K.reshape(N, 2, N, 2).sum(axis=2).mean(axis=0)
+        np.testing.assert_array_equal(centroid_response(K, N), M)
+        velocity = rng.normal(0.0, 1.0, 2)
+        np.testing.assert_array_equal(
+            uniform_material_motion(velocity, K, N),
+            np.tile(np.linalg.lstsq(M, velocity, rcond=0.1)[0], N),
+        )

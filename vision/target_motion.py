@@ -115,7 +115,9 @@ def centroid_response(motion_map, num_vertices: int):
     if motion_map is None:
         return np.eye(2)
     K = np.asarray(motion_map, dtype=float)
-    return K.reshape(num_vertices, 2, num_vertices, 2).sum(axis=2).mean(axis=0)
+    # The mean over the vertices as numpy's mean computes it: sum, divide.
+    blocks = K.reshape(num_vertices, 2, num_vertices, 2).sum(axis=2)
+    return blocks.sum(axis=0) / num_vertices
 
 
 def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
@@ -132,8 +134,9 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
         out[:] = velocity
         return out.reshape(-1)  # np.tile(velocity, num_vertices)
     M = centroid_response(motion_map, num_vertices)
-    m = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
-    return np.tile(m, num_vertices)
+    out = np.empty((num_vertices, 2))
+    out[:] = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
+    return out.reshape(-1)  # np.tile(m, num_vertices)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,7 +387,8 @@ class FilteredTargetMotion(_PolygonPairEstimator):
             flow = flow.reshape(-1)
             if previous.motion_map is not None:
                 flow = np.asarray(previous.motion_map) @ flow
-            cx, cy = flow.reshape(N, 2).mean(axis=0).tolist()
+            # The mean, as numpy's mean computes it: sum, divide.
+            cx, cy = (flow.reshape(N, 2).sum(axis=0) / N).tolist()
         decay = math.exp(-dt / config.correlation_time)
         # F3 = [[1, dt, dt^2/2], [0, decay, dt decay], [0, 0, decay]] and
         # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
