@@ -124,18 +124,16 @@ def fast_area_and_centroid(s):
 
 @functools.lru_cache(maxsize=16)
 def _edge_pairs(N: int):
-    """The ``(a, b, c)`` index triples of the orientation tests of
-    ``_crossing_edges``, four for each pair ``(i, j)`` of non-adjacent
-    edges, in the order ``(q1, q2, p1), (q1, q2, p2), (p1, p2, q1), (p1,
-    p2, q2)`` (``p`` edge ``i``, ``q`` edge ``j``)."""
-    triples = []
+    """The ``(i, i + 1, j, j + 1)`` (modulo ``N``) vertex indices of each
+    pair of non-adjacent edges ``i < j``, the pairs ``_crossing_edges``
+    tests."""
+    pairs = []
     for i in range(N):
         for j in range(i + 2, N):
             if i == 0 and j == N - 1:
                 continue
-            i1, j1 = (i + 1) % N, (j + 1) % N
-            triples.append(((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)))
-    return tuple(triples)
+            pairs.append((i, (i + 1) % N, j, (j + 1) % N))
+    return tuple(pairs)
 
 
 def _is_clearly_simple(points) -> bool:
@@ -143,23 +141,29 @@ def _is_clearly_simple(points) -> bool:
     no adjacent edges parallel, no orientation test zero and no pair of
     edges that cross. False means: ask ``_crossing_edges``. Scalar
     arithmetic on the ``[x, y]`` list ``points``, the same operations as
-    ``_crossing_edges``'s."""
+    ``_crossing_edges``'s: each orientation test of ``c`` against the edge
+    ``(a, b)`` is ``(bx - ax) (cy - ay) - (by - ay) (cx - ax)``, the edge's
+    differences computed once."""
     N = len(points)
+    xs = [x for x, _ in points]
+    ys = [y for _, y in points]
+    ex = [xs[(k + 1) % N] - xs[k] for k in range(N)]
+    ey = [ys[(k + 1) % N] - ys[k] for k in range(N)]
     for k in range(N):
-        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
-        cx, cy = points[(k + 2) % N]
-        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
-        if not ux * vy - uy * vx != 0:
+        k1 = (k + 1) % N
+        if not ex[k] * ey[k1] - ey[k] * ex[k1] != 0:
             return False
-    for pair in _edge_pairs(N):
-        signs = [False, False, False, False]
-        for n, (a, b, c) in enumerate(pair):
-            (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
-            d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-            if not d != 0:
-                return False
-            signs[n] = d > 0
-        if signs[0] != signs[1] and signs[2] != signs[3]:
+    for i, i1, j, j1 in _edge_pairs(N):
+        px, py, vx, vy = xs[i], ys[i], ex[i], ey[i]
+        qx, qy, ux, uy = xs[j], ys[j], ex[j], ey[j]
+        # p1 and p2 against the edge q, then q1 and q2 against the edge p.
+        d0 = ux * (py - qy) - uy * (px - qx)
+        d1 = ux * (ys[i1] - qy) - uy * (xs[i1] - qx)
+        d2 = vx * (qy - py) - vy * (qx - px)
+        d3 = vx * (ys[j1] - py) - vy * (xs[j1] - px)
+        if not (d0 != 0 and d1 != 0 and d2 != 0 and d3 != 0):
+            return False
+        if (d0 > 0) != (d1 > 0) and (d2 > 0) != (d3 > 0):
             return False
     return True
 

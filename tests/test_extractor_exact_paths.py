@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
-from slow_paths import reference_window_polygon
+from slow_paths import reference_is_clearly_simple, reference_window_polygon
 
 from model.clipped_region import vertex_motion_map
 from model.clipping import fast_clip_polygon_to_box
-from model.fast_polygon import fast_vertex_motion_map
+from model.fast_polygon import _is_clearly_simple, fast_vertex_motion_map
+from model.polygon import _crossing_edges
 from vision.contours import CoastlineConfig, contour_at
 from vision.sample_frames import noisy_renderer
 from vision.target_motion import centroid_response, uniform_material_motion
@@ -134,3 +135,21 @@ def test_uniform_motion_equals_the_mean_and_least_squares_bit_for_bit(rng):
             uniform_material_motion(velocity, K, N),
             np.tile(np.linalg.lstsq(M, velocity, rcond=0.1)[0], N),
         )
+
+
+def test_simplicity_test_equals_its_first_form(rng):
+    """Random and clockwise polygons, on a coarse grid (collinear points),
+    with repeated vertices."""
+    for k in range(3000):
+        N = int(rng.integers(3, 16))
+        if k % 2:
+            s = rng.normal(size=(N, 2))
+        else:
+            s = random_polygon(rng, N, clockwise=bool(k % 3))
+        if k % 5 == 0:
+            s = np.round(4.0 * s) / 4.0
+        if k % 7 == 0:
+            s[int(rng.integers(N))] = s[0]
+        simple = _is_clearly_simple(s.tolist())
+        assert simple == reference_is_clearly_simple(s.tolist())
+        assert not simple or _crossing_edges(s) is None
