@@ -20,6 +20,8 @@ from model.clipping import fast_clip_polygon_to_box
 from model.fast_polygon import _is_clearly_simple, fast_vertex_motion_map
 from model.polygon import _crossing_edges
 from vision.contours import CoastlineConfig, contour_at
+from vision.frame_outline import _all_close
+from vision.outline import Outline
 from vision.sample_frames import noisy_renderer
 from vision.target_motion import centroid_response, uniform_material_motion
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
@@ -153,3 +155,32 @@ def test_simplicity_test_equals_its_first_form(rng):
         simple = _is_clearly_simple(s.tolist())
         assert simple == reference_is_clearly_simple(s.tolist())
         assert not simple or _crossing_edges(s) is None
+
+
+def test_outlines_lazy_arc_lengths_equal_the_eager_ones(rng):
+    for _ in range(50):
+        points = random_polygon(rng, int(rng.integers(3, 40)), scale=0.4)
+        outline = Outline(points)
+        closed = np.concatenate([outline.points, outline.points[:1]])
+        segment = closed[1:] - closed[:-1]
+        cumulative = np.concatenate(
+            [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
+        )
+        np.testing.assert_array_equal(outline.closed, closed)
+        np.testing.assert_array_equal(outline.segment, segment)
+        np.testing.assert_array_equal(outline.cumulative, cumulative)
+        assert outline.perimeter == float(cumulative[-1])
+        squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
+        np.testing.assert_array_equal(outline.squared, squared)
+
+
+def test_closeness_check_is_numpys_allclose_on_finite_arrays(rng):
+    for _ in range(2000):
+        b = rng.normal(size=(int(rng.integers(1, 30)), 2)) * rng.choice([1e-4, 1, 1e3])
+        if rng.random() < 0.2:
+            b[0] = 0.0
+        # Differences about the tolerance 1e-8 + 1e-5 |b|, some exactly at it.
+        a = b + rng.choice([-1.0, 1.0], b.shape) * (1e-8 + 1e-5 * np.abs(b)) * (
+            rng.choice([0.0, 0.5, 1.0, 1.0 + 1e-9, 2.0], b.shape)
+        )
+        assert _all_close(a, b) == np.allclose(a, b)

@@ -56,6 +56,12 @@ ROI_MAX_MARGIN = 16
 ROI_MAX_FRACTION = 0.85
 
 
+def _all_close(a, b) -> bool:
+    """``np.allclose(a, b)`` of finite float arrays of one shape (its test
+    ``|a - b| <= atol + rtol |b|``, without its checks and infinities)."""
+    return bool((np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)).all())
+
+
 class FrameOutliner:
     """Finds a frame's outline in V, remembering where the region was.
 
@@ -216,7 +222,7 @@ class FrameOutliner:
             clipped = fast_clip_polygon_to_box(s_C, lower, upper)
             if clipped.shape[0] < 3:
                 return FeatureStatus.LOST, None, False
-            cut = clipped.shape[0] != s_C.shape[0] or not np.allclose(clipped, s_C)
+            cut = clipped.shape[0] != s_C.shape[0] or not _all_close(clipped, s_C)
             touches = touches or cut
             s_C = clipped
         try:

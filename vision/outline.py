@@ -7,9 +7,11 @@ the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
 |n_y|)`` mask pixels (a miter offset), which removes that bias.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
-with its arc lengths, area and area centroid (model/polygon.py's, by their
-float fast paths in model/fast_polygon.py).
+with its arc lengths (computed on first use), area and area centroid
+(model/polygon.py's, by their float fast paths in model/fast_polygon.py).
 """
+
+import functools
 
 import cv2
 import numpy as np
@@ -47,28 +49,45 @@ class Outline:
         elif centroid is None:
             centroid = fast_area_centroid(points)  # raises: degenerate
         self.points = points
-        self.closed = np.concatenate([points, points[:1]])
-        self.segment = self.closed[1:] - self.closed[:-1]
-        self.cumulative = np.concatenate(
-            [[0.0], np.cumsum(np.hypot(self.segment[:, 0], self.segment[:, 1]))]
-        )
-        self.perimeter = float(self.cumulative[-1])
         self.area = area
         self.centroid = centroid
-        self._squared = None
+
+    # The arc-length arrays are computed on first use: a window-cut
+    # region's polygon (vision/window_polygon.py) needs only the points.
+
+    @functools.cached_property
+    def closed(self) -> np.ndarray:
+        """``(K + 1, 2)`` the points with the first repeated at the end."""
+        return np.concatenate([self.points, self.points[:1]])
+
+    @functools.cached_property
+    def segment(self) -> np.ndarray:
+        """``(K, 2)`` each segment's vector, from its start to its end."""
+        return self.closed[1:] - self.closed[:-1]
+
+    @functools.cached_property
+    def cumulative(self) -> np.ndarray:
+        """``(K + 1,)`` the arc length at each point of :attr:`closed`."""
+        segment = self.segment
+        return np.concatenate(
+            [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
+        )
+
+    @functools.cached_property
+    def perimeter(self) -> float:
+        """The outline's length."""
+        return float(self.cumulative[-1])
 
     @property
     def start(self) -> np.ndarray:
         """``(K, 2)`` the start of each segment (the points)."""
         return self.closed[:-1]
 
-    @property
+    @functools.cached_property
     def squared(self) -> np.ndarray:
         """``(K,)`` each segment's squared length, at least 1e-300."""
-        if self._squared is None:
-            segment = self.segment
-            self._squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
-        return self._squared
+        segment = self.segment
+        return np.maximum((segment * segment).sum(axis=1), 1e-300)
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""

@@ -25,7 +25,6 @@ camera's yaw against the coast) turns ``a``, and on the contour, so that
 hold the vertex mean away from it.
 """
 
-import bisect
 import dataclasses
 import math
 
@@ -62,7 +61,15 @@ def _interp(arc, cumulative, xs, ys):
     ``cumulative`` (non-decreasing): ``np.interp`` of each coordinate, by
     its arithmetic on floats (the last knot at or below ``arc``, its value
     at a knot, the first or last value outside the range)."""
-    j = bisect.bisect_right(cumulative, arc) - 1
+    # The last knot at or below arc (bisect_right - 1).
+    lo, hi = 0, len(cumulative)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if arc < cumulative[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    j = lo - 1
     if j < 0:
         return xs[0], ys[0]
     if j >= len(cumulative) - 1:
