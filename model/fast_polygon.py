@@ -252,7 +252,10 @@ def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     A few points are done in scalar arithmetic, more in numpy: the same
     operations either way."""
     check_fast_depth(Z)
-    vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
+    if isinstance(nu, np.ndarray) and nu.dtype == np.float64:
+        vx, vy, vz, wx, wy, wz = nu.tolist()
+    else:
+        vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
     inverse_Z = 1.0 / Z
     tx, ty, sz = -vx * inverse_Z, -vy * inverse_Z, vz * inverse_Z
     if s.shape[0] <= _SCALAR_POINTS:

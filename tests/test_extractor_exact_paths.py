@@ -9,6 +9,7 @@ only to the 1e-12 of tests/test_extractor_fast_paths.py.
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from conftest import random_polygon
@@ -17,12 +18,18 @@ from slow_paths import reference_is_clearly_simple, reference_window_polygon
 
 from model.clipped_region import vertex_motion_map
 from model.clipping import fast_clip_polygon_to_box
-from model.fast_polygon import _is_clearly_simple, fast_vertex_motion_map
+from model.fast_polygon import (
+    _is_clearly_simple,
+    fast_point_flow,
+    fast_vertex_motion_map,
+)
+from model.interaction import stacked_interaction_matrix
 from model.polygon import _crossing_edges
 from vision.contours import CoastlineConfig, contour_at
 from vision.frame_outline import _all_close
 from vision.outline import Outline
-from vision.sample_frames import noisy_renderer
+from vision.sample_frames import noisy_renderer, target_frames
+from vision.segmentation import SegmentationConfig, segment_region
 from vision.target_motion import centroid_response, uniform_material_motion
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 from vision.window_polygon import _interp, _shared_budget, window_polygon
@@ -184,3 +191,29 @@ def test_closeness_check_is_numpys_allclose_on_finite_arrays(rng):
             rng.choice([0.0, 0.5, 1.0, 1.0 + 1e-9, 2.0], b.shape)
         )
         assert _all_close(a, b) == np.allclose(a, b)
+
+
+def test_point_flow_of_a_twist_array_equals_that_of_its_numbers(rng):
+    for n in (2, 8, 30):
+        s = rng.normal(0.0, 0.3, (n, 2))
+        nu = rng.normal(0.0, 1.0, 6)
+        flow = fast_point_flow(s, 12.0, nu)
+        np.testing.assert_array_equal(flow, fast_point_flow(s, 12.0, nu.tolist()))
+        expected = (stacked_interaction_matrix(s, 12.0) @ nu).reshape(-1, 2)
+        np.testing.assert_allclose(flow, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_segmentation_with_its_shared_kernel_equals_a_fresh_kernels():
+    image = target_frames(1)[0][0]
+    for size in (1, 3, 5):
+        config = SegmentationConfig(opening_size=size)
+        d = config.downsample
+        size_d = (image.shape[1] // d, image.shape[0] // d)
+        small = cv2.resize(image, size_d, interpolation=cv2.INTER_AREA)
+        score = cv2.subtract(small[:, :, 2].copy(), small[:, :, 0].copy())
+        _, mask = cv2.threshold(score, config.threshold, 255, cv2.THRESH_BINARY)
+        if size > 1:
+            kernel = np.ones((size, size), np.uint8)
+            mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+        np.testing.assert_array_equal(segment_region(image, config), mask)
+        np.testing.assert_array_equal(segment_region(image, config), mask)

@@ -6,6 +6,7 @@ score is thresholded and the mask opened morphologically.
 """
 
 import dataclasses
+import functools
 import math
 
 import cv2
@@ -106,6 +107,14 @@ def as_rgb_image(image, intrinsics: CameraIntrinsics):
     return image
 
 
+@functools.lru_cache(maxsize=16)
+def _square_kernel(size: int) -> np.ndarray:
+    """The ``(size, size)`` opening kernel of ones (read-only, shared)."""
+    kernel = np.ones((size, size), np.uint8)
+    kernel.flags.writeable = False
+    return kernel
+
+
 def segment_region(image, segmentation: SegmentationConfig):
     """The region's binary mask at ``1/downsample`` resolution.
 
@@ -127,6 +136,6 @@ def segment_region(image, segmentation: SegmentationConfig):
     )
     _, mask = cv2.threshold(score, segmentation.threshold, 255, cv2.THRESH_BINARY)
     if segmentation.opening_size > 1:
-        kernel = np.ones((segmentation.opening_size,) * 2, np.uint8)
+        kernel = _square_kernel(segmentation.opening_size)
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
     return mask

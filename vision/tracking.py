@@ -207,6 +207,10 @@ class FeatureFrame:
         return fast_vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
 
+# The types a real-number argument may have (not bool).
+_REAL = (int, float, np.integer, np.floating)
+
+
 def _shallow_copy(instance):
     """``copy.copy`` of a plain instance, without its reduce protocol."""
     clone = object.__new__(type(instance))
@@ -323,9 +327,7 @@ class ContourFeatureTracker:
         camera_twist = _as_twist(camera_twist)
         arguments = {"roll": roll, "pitch": pitch, "altitude": altitude, "time": time}
         for name, value in arguments.items():
-            if not isinstance(value, int | float | np.integer | np.floating) or (
-                isinstance(value, bool)
-            ):
+            if not isinstance(value, _REAL) or isinstance(value, bool):
                 raise TypeError(f"{name} must be a real number, got {value!r}")
             if name != "altitude" and not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
@@ -388,7 +390,8 @@ class ContourFeatureTracker:
             return None, None, None, None, False
         # The anchor of a resampled outline no longer applies.
         self._anchor = None
-        reanchored = not np.array_equal(found.kinds, self.last.vertex_kinds)
+        # np.array_equal of two integer arrays, as lists.
+        reanchored = found.kinds.tolist() != self.last.vertex_kinds.tolist()
         return found.vertices, state, found.kinds, found.tangents, reanchored
 
     def _polygon(self, outline: Outline, time, depth, camera_twist):
@@ -404,7 +407,7 @@ class ContourFeatureTracker:
             dt = time - self.last.time
             if camera_twist is not None and dt > 0:
                 flow = image_flow(
-                    np.stack([point, previous_center]), depth, camera_twist
+                    np.array((point, previous_center)), depth, camera_twist
                 )
                 predicted += dt * (flow[0] - flow[1])
             anchor_arc = nearest_outline_point(outline, predicted)
