@@ -41,7 +41,6 @@ from model.frames import camera_to_level_points
 from model.polygon import (
     MIN_AREA,
     TAN_DENOMINATOR_TOLERANCE,
-    _area_tolerance,
     _crossing_edges,
     area_centroid,
     polygon_state,
@@ -109,15 +108,23 @@ def fast_area_and_centroid(s):
             coordinate that is not finite or too large.
     """
     s = np.asarray(s, dtype=float)
-    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2:
         signed_area(s)  # raises
+    # _plain(s) and _area_tolerance(s) from one largest |coordinate|
+    # (np.add.reduce is ndarray.sum without its wrapper).
+    largest = float(np.abs(s).max())
+    if not largest <= MAX_NORMALIZED_COORDINATE:
+        signed_area(s)  # raises: not finite, or too large
     d, x_next, y_next = _cross_terms(s)
-    A = 0.5 * d.sum()
-    if not abs(A) > _area_tolerance(s):
+    A = 0.5 * np.add.reduce(d)
+    if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return float(A), None
     scale = 6.0 * A
     centroid = np.array(
-        [((s[:, 0] + x_next) * d).sum() / scale, ((s[:, 1] + y_next) * d).sum() / scale]
+        [
+            np.add.reduce((s[:, 0] + x_next) * d) / scale,
+            np.add.reduce((s[:, 1] + y_next) * d) / scale,
+        ]
     )
     return float(A), centroid
 

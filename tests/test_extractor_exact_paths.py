@@ -7,7 +7,9 @@ give the slow paths' (tests/slow_paths.py, model/) numbers exactly, not
 only to the 1e-12 of tests/test_extractor_fast_paths.py.
 """
 
+import copy
 import math
+import pickle
 
 import cv2
 import numpy as np
@@ -179,6 +181,9 @@ def test_outlines_lazy_arc_lengths_equal_the_eager_ones(rng):
         assert outline.perimeter == float(cumulative[-1])
         squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
         np.testing.assert_array_equal(outline.squared, squared)
+    assert not hasattr(outline, "length")
+    for clone in (copy.deepcopy(Outline(points)), pickle.loads(pickle.dumps(outline))):
+        np.testing.assert_array_equal(clone.cumulative, outline.cumulative)
 
 
 def test_closeness_check_is_numpys_allclose_on_finite_arrays(rng):

@@ -11,8 +11,6 @@ with its arc lengths (computed on first use), area and area centroid
 (model/polygon.py's, by their float fast paths in model/fast_polygon.py).
 """
 
-import functools
-
 import cv2
 import numpy as np
 
@@ -25,6 +23,12 @@ __all__ = [
     "largest_contour",
     "region_outline",
 ]
+
+
+# Outline's attributes made on first use: the points closed (K + 1, 2),
+# each segment's vector (K, 2), the arc length at each closed point (K + 1,),
+# the perimeter, and each segment's squared length, at least 1e-300 (K,).
+_ARC_ATTRIBUTES = ("closed", "segment", "cumulative", "perimeter", "squared")
 
 
 class Outline:
@@ -52,42 +56,31 @@ class Outline:
         self.area = area
         self.centroid = centroid
 
-    # The arc-length arrays are computed on first use: a window-cut
-    # region's polygon (vision/window_polygon.py) needs only the points.
-
-    @functools.cached_property
-    def closed(self) -> np.ndarray:
-        """``(K + 1, 2)`` the points with the first repeated at the end."""
-        return np.concatenate([self.points, self.points[:1]])
-
-    @functools.cached_property
-    def segment(self) -> np.ndarray:
-        """``(K, 2)`` each segment's vector, from its start to its end."""
-        return self.closed[1:] - self.closed[:-1]
-
-    @functools.cached_property
-    def cumulative(self) -> np.ndarray:
-        """``(K + 1,)`` the arc length at each point of :attr:`closed`."""
-        segment = self.segment
-        return np.concatenate(
+    def __getattr__(self, name):
+        # The arc-length arrays, made on first use (a window-cut region's
+        # polygon, vision/window_polygon.py, needs only the points); then
+        # plain attributes.
+        points = self.__dict__.get("points")
+        if name not in _ARC_ATTRIBUTES or points is None:
+            raise AttributeError(
+                f"'{type(self).__name__}' object has no attribute '{name}'"
+            )
+        closed = np.concatenate([points, points[:1]])
+        segment = closed[1:] - closed[:-1]
+        self.closed, self.segment = closed, segment
+        self.cumulative = np.concatenate(
             [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
         )
-
-    @functools.cached_property
-    def perimeter(self) -> float:
-        """The outline's length."""
-        return float(self.cumulative[-1])
+        self.perimeter = float(self.cumulative[-1])
+        self.squared = np.maximum(
+            np.add.reduce(segment * segment, axis=1), 1e-300
+        )  # each segment's squared length, at least 1e-300
+        return self.__dict__[name]
 
     @property
     def start(self) -> np.ndarray:
         """``(K, 2)`` the start of each segment (the points)."""
         return self.closed[:-1]
-
-    @functools.cached_property
-    def squared(self) -> np.ndarray:
-        """``(K,)`` each segment's squared length, at least 1e-300."""
-        segment = self.segment
-        return np.maximum((segment * segment).sum(axis=1), 1e-300)
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""

@@ -77,9 +77,11 @@ def nearest_outline_point(outline, point) -> float:
     """
     outline = _as_outline(outline)
     start, segment, cumulative = outline.start, outline.segment, outline.cumulative
-    t = np.clip(((point - start) * segment).sum(axis=1) / outline.squared, 0.0, 1.0)
+    # np.add.reduce: ndarray.sum without its wrapper.
+    along = np.add.reduce((point - start) * segment, axis=1)
+    t = np.clip(along / outline.squared, 0.0, 1.0)
     nearest = start + t[:, None] * segment - point
-    i = int(np.argmin((nearest * nearest).sum(axis=1)))
+    i = int(np.argmin(np.add.reduce(nearest * nearest, axis=1)))
     return float(cumulative[i] + t[i] * (cumulative[i + 1] - cumulative[i]))
 
 
