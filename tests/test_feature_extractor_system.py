@@ -212,3 +212,36 @@ def test_a_copied_extractor_memory_goes_on_apart_from_the_original():
         np.testing.assert_array_equal(a.vertices, b.vertices)
         np.testing.assert_array_equal(a.target_motion, b.target_motion)
     assert memory.pending == (0.0, 0.0, 0.0, 12.0, memory.pending[4])
+
+
+def test_extractor_reads_its_image_in_place_and_leaves_it_as_it_was():
+    # The update reads the input's image in place: its features are those
+    # of the tracker on a copy, bit for bit, and the image is intact.
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    X_WB = _pose((0.1, -0.05, 0.2), [0.2, 0.1, 12.0])
+    image = ImageRgba8U(720, 480)
+    image.mutable_data[:] = GroundRenderer(TARGET_CAMERA).render(X_WB, p_WP)
+    pixels = image.data.copy()
+    extractor = ContourFeatureExtractor(image_delay=0)
+    context = extractor.CreateDefaultContext()
+    extractor.get_color_image_input_port().FixValue(context, image)
+    extractor.get_pose_input_port().FixValue(context, X_WB)
+    Simulator(extractor, context).AdvanceTo(0.05)  # updates at 0 and 1/30 s
+    tracker = ContourFeatureTracker()
+    rpy = RollPitchYaw(X_WB.rotation())
+    for t in (0.0, 1.0 / 30.0):
+        frame = tracker.process(
+            pixels.copy(),
+            roll=rpy.roll_angle(),
+            pitch=rpy.pitch_angle(),
+            altitude=12.0,
+            time=t,
+        )
+    np.testing.assert_array_equal(
+        extractor.get_vertices_output_port().Eval(context), frame.vertices.reshape(-1)
+    )
+    np.testing.assert_array_equal(
+        extractor.get_target_motion_output_port().Eval(context), frame.target_motion
+    )
+    fixed = extractor.get_color_image_input_port().Eval(context)
+    np.testing.assert_array_equal(fixed.data, pixels)
