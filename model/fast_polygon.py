@@ -246,7 +246,9 @@ def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
     rays[:, :2] = s_C
     rays[:, 2] = 1.0
     rays = rays @ R.T
-    if min_depth is not None and not rays[:, 2].min(initial=np.inf) > min_depth:
+    # np.minimum.reduce: ndarray.min without its wrapper (inf for none).
+    nearest = np.minimum.reduce(rays[:, 2]) if rays.shape[0] else np.inf
+    if min_depth is not None and not nearest > min_depth:
         return camera_to_level_points(s_C, roll, pitch, min_depth)  # raises
     return rays[:, :2] / rays[:, 2:3]
 

@@ -16,8 +16,13 @@ import numpy as np
 import pytest
 from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
-from slow_paths import reference_is_clearly_simple, reference_window_polygon
+from slow_paths import (
+    reference_is_clearly_simple,
+    reference_window_in_view,
+    reference_window_polygon,
+)
 
+from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
 from model.clipping import fast_clip_polygon_to_box
 from model.fast_polygon import (
@@ -222,3 +227,28 @@ def test_segmentation_with_its_shared_kernel_equals_a_fresh_kernels():
             mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
         np.testing.assert_array_equal(segment_region(image, config), mask)
         np.testing.assert_array_equal(segment_region(image, config), mask)
+
+
+def test_window_check_equals_its_first_form_over_many_attitudes(rng):
+    tracker = ContourFeatureTracker(WINDOW)
+    outcomes = set()
+    attitudes = rng.uniform(-0.8, 0.8, (4000, 2)).tolist() + [[1.5, 0.0], [0, -1.6]]
+    for roll, pitch in attitudes:
+        fast = tracker._outliner.window_in_view(roll, pitch)
+        slow = reference_window_in_view(
+            CameraIntrinsics(), tracker._window, roll, pitch
+        )
+        assert fast == slow, (roll, pitch)
+        outcomes.add(fast)
+    assert outcomes == {True, False}
+
+
+def test_reference_angle_check_equals_its_numpy_form(rng):
+    tracker = ContourFeatureTracker()
+    for _ in range(2000):
+        vertices = random_polygon(rng, 8, scale=rng.uniform(0.01, 0.5))
+        mean = np.sum(vertices, axis=0) / vertices.shape[0]
+        E1 = vertices[0, 0] + vertices[1, 0] - 2.0 * mean[0]
+        E2 = vertices[0, 1] + vertices[1, 1] - 2.0 * mean[1]
+        expected = abs(math.atan2(E2, E1)) > tracker.config.max_reference_angle
+        assert tracker._angle_too_large(vertices) == expected

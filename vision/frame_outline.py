@@ -27,7 +27,7 @@ import numpy as np
 
 from model.camera import CameraIntrinsics
 from model.clipping import fast_clip_polygon_to_box
-from model.fast_polygon import fast_camera_to_level_points
+from model.fast_polygon import fast_camera_to_level_points, level_rotation
 from model.status import FeatureStatus
 from vision.outline import Outline, contour_outline, largest_contour
 from vision.quality import contour_quality
@@ -98,6 +98,7 @@ class FrameOutliner:
         self._image_corners = np.array(
             [[x_min, y_min], [x_max, y_min], [x_max, y_max], [x_min, y_max]]
         )
+        self._image_corners_list = self._image_corners.tolist()
         self._window_corners = None
         if window is not None:
             lower, upper = window
@@ -105,6 +106,7 @@ class FrameOutliner:
                 [lower, [upper[0], lower[1]], upper, [lower[0], upper[1]]],
                 dtype=float,
             )
+            self._window_corners_list = self._window_corners.tolist()
         self.reset()
 
     def reset(self):
@@ -235,19 +237,25 @@ class FrameOutliner:
     def window_in_view(self, roll: float, pitch: float) -> bool:
         """True when the image, seen from the level camera at this attitude,
         covers the whole level window."""
-        try:
-            footprint = fast_camera_to_level_points(
-                self._image_corners, roll, pitch, min_depth=MIN_LEVEL_RAY_DEPTH
+        # The image corners' rays in V (fast_camera_to_level_points on four
+        # points, in scalar arithmetic); one not in front: not in view.
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = level_rotation(
+            roll, pitch
+        ).tolist()
+        corners = []
+        for x, y in self._image_corners_list:
+            depth = r20 * x + r21 * y + r22
+            if not depth > MIN_LEVEL_RAY_DEPTH:
+                return False
+            corners.append(
+                ((r00 * x + r01 * y + r02) / depth, (r10 * x + r11 * y + r12) / depth)
             )
-        except ValueError:
-            return False
         # Inside a convex quadrilateral: on the same side of every edge.
-        corners = footprint.tolist()
         edges = [
             (corners[(k + 1) % 4][0] - x, corners[(k + 1) % 4][1] - y)
             for k, (x, y) in enumerate(corners)
         ]
-        for px, py in self._window_corners.tolist():
+        for px, py in self._window_corners_list:
             cross = [
                 ex * (py - y) - ey * (px - x)
                 for (ex, ey), (x, y) in zip(edges, corners, strict=True)

@@ -424,8 +424,9 @@ class ContourFeatureTracker:
         return vertices, state, reanchored
 
     def _angle_too_large(self, vertices) -> bool:
-        # model.polygon.angle_terms of float vertices.
-        mean = np.sum(vertices, axis=0) / vertices.shape[0]
-        E1 = vertices[0, 0] + vertices[1, 0] - 2.0 * mean[0]
-        E2 = vertices[0, 1] + vertices[1, 1] - 2.0 * mean[1]
+        # model.polygon.angle_terms of float vertices, on Python floats.
+        mean_x, mean_y = (np.add.reduce(vertices, axis=0) / vertices.shape[0]).tolist()
+        (x0, y0), (x1, y1) = vertices[:2].tolist()
+        E1 = x0 + x1 - 2.0 * mean_x
+        E2 = y0 + y1 - 2.0 * mean_y
         return abs(math.atan2(E2, E1)) > self.config.max_reference_angle
