@@ -34,7 +34,7 @@ from model.interaction import stacked_interaction_matrix
 from model.polygon import _crossing_edges
 from vision.contours import CoastlineConfig, contour_at
 from vision.frame_outline import _all_close
-from vision.outline import Outline
+from vision.outline import Outline, largest_contour
 from vision.sample_frames import noisy_renderer, target_frames
 from vision.segmentation import SegmentationConfig, segment_region
 from vision.target_motion import centroid_response, uniform_material_motion
@@ -252,3 +252,22 @@ def test_reference_angle_check_equals_its_numpy_form(rng):
         E2 = vertices[0, 1] + vertices[1, 1] - 2.0 * mean[1]
         expected = abs(math.atan2(E2, E1)) > tracker.config.max_reference_angle
         assert tracker._angle_too_large(vertices) == expected
+
+
+def test_largest_contour_is_the_largest_by_area_of_one_or_many(rng):
+    config = SegmentationConfig()
+    masks = [segment_region(image, config) for image, _ in target_frames(2)]
+    for _ in range(30):
+        blobs = (rng.random((60, 90)) < 0.5).astype(np.uint8) * 255
+        masks.append(cv2.morphologyEx(blobs, cv2.MORPH_OPEN, np.ones((3, 3))))
+    masks.append(np.zeros((40, 60), np.uint8))
+    counts = set()
+    for mask in masks:
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        counts.add(min(len(contours), 2))
+        found = largest_contour(mask)
+        if not contours:
+            assert found is None
+            continue
+        np.testing.assert_array_equal(found, max(contours, key=cv2.contourArea))
+    assert counts == {0, 1, 2}

@@ -104,6 +104,8 @@ def largest_contour(mask):
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
+    if len(contours) == 1:  # the usual case: no area to compare
+        return contours[0]
     return max(contours, key=cv2.contourArea)
 
 

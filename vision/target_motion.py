@@ -116,8 +116,8 @@ def centroid_response(motion_map, num_vertices: int):
         return np.eye(2)
     K = np.asarray(motion_map, dtype=float)
     # The mean over the vertices as numpy's mean computes it: sum, divide.
-    blocks = K.reshape(num_vertices, 2, num_vertices, 2).sum(axis=2)
-    return blocks.sum(axis=0) / num_vertices
+    blocks = np.add.reduce(K.reshape(num_vertices, 2, num_vertices, 2), axis=2)
+    return np.add.reduce(blocks, axis=0) / num_vertices
 
 
 def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
@@ -361,7 +361,8 @@ class FilteredTargetMotion(_PolygonPairEstimator):
     @staticmethod
     def _mean(polygon: _Polygon):
         vertices = polygon.vertices
-        return vertices.sum(axis=0) / vertices.shape[0]  # the mean, bit for bit
+        # The mean, bit for bit (np.add.reduce: ndarray.sum, no wrapper).
+        return np.add.reduce(vertices, axis=0) / vertices.shape[0]
 
     def _start(self, polygon: _Polygon):
         """Restarts ``p`` at the polygon's vertex mean (a new state and
@@ -388,7 +389,7 @@ class FilteredTargetMotion(_PolygonPairEstimator):
             if previous.motion_map is not None:
                 flow = np.asarray(previous.motion_map) @ flow
             # The mean, as numpy's mean computes it: sum, divide.
-            cx, cy = (flow.reshape(N, 2).sum(axis=0) / N).tolist()
+            cx, cy = (np.add.reduce(flow.reshape(N, 2), axis=0) / N).tolist()
         decay = math.exp(-dt / config.correlation_time)
         # F3 = [[1, dt, dt^2/2], [0, decay, dt decay], [0, 0, decay]] and
         # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
