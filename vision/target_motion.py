@@ -395,12 +395,12 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
         f01, f02, f12 = dt, 0.5 * dt * dt, dt * decay
         q = config.acceleration_noise
-        (p, d, r), c = self._x.tolist(), (cx, cy)
-        x = [
-            [p[i] + f01 * d[i] + f02 * r[i] + dt * c[i] for i in range(2)],
-            [decay * d[i] + f12 * r[i] for i in range(2)],
-            [decay * r[i] for i in range(2)],
-        ]
+        (px, py), (dx, dy), (rx, ry) = self._x.tolist()
+        # The prediction x = F3 [p, d, r] + [dt c, 0, 0], per axis.
+        x0x = px + f01 * dx + f02 * rx + dt * cx
+        x0y = py + f01 * dy + f02 * ry + dt * cy
+        x1x, x1y = decay * dx + f12 * rx, decay * dy + f12 * ry
+        x2x, x2y = decay * rx, decay * ry
         # P = F3 P3 F3^T + Q3.
         (a00, a01, a02), (_, a11, a12), (_, _, a22) = self._P3
         b00 = a00 + f01 * a01 + f02 * a02
@@ -416,12 +416,13 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         # Measurement of the vertex mean: gain P[:, 0] / S.
         S = P00 + config.position_noise**2
         g0, g1, g2 = P00 / S, P01 / S, P02 / S
-        mean = self._mean(polygon)
-        innovation = (float(mean[0]) - x[0][0], float(mean[1]) - x[0][1])
+        mean_x, mean_y = self._mean(polygon).tolist()
+        ix, iy = mean_x - x0x, mean_y - x0y  # the innovation
         self._x = np.array(
             [
-                [x[k][i] + g * innovation[i] for i in range(2)]
-                for k, g in enumerate((g0, g1, g2))
+                [x0x + g0 * ix, x0y + g0 * iy],
+                [x1x + g1 * ix, x1y + g1 * iy],
+                [x2x + g2 * ix, x2y + g2 * iy],
             ]
         )
         self._P3 = [

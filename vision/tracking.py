@@ -223,7 +223,8 @@ def _as_twist(camera_twist):
     if camera_twist is None:
         return None
     twist = np.asarray(camera_twist, dtype=float)
-    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+    # np.all without its wrapper.
+    if twist.shape != (6,) or not np.logical_and.reduce(np.isfinite(twist)):
         raise ValueError(f"camera_twist must be 6 finite numbers, got {camera_twist!r}")
     return twist
 
