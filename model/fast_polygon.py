@@ -51,6 +51,8 @@ __all__ = [
     "fast_signed_area",
     "fast_area_centroid",
     "fast_area_and_centroid",
+    "fast_area_terms",
+    "fast_centroid_of_terms",
     "fast_polygon_state",
     "level_rotation",
     "fast_camera_to_level_points",
@@ -107,6 +109,19 @@ def fast_area_and_centroid(s):
         ValueError: as ``signed_area``, for fewer than 3 points or a
             coordinate that is not finite or too large.
     """
+    A, terms = fast_area_terms(s)
+    return A, None if terms is None else fast_centroid_of_terms(terms)
+
+
+def fast_area_terms(s):
+    """``(signed_area(s), terms)`` of an ``(N, 2)`` float array: ``terms``
+    the cross terms :func:`fast_centroid_of_terms` takes, None for a
+    degenerate polygon (where ``area_centroid`` raises).
+
+    Raises:
+        ValueError: as ``signed_area``, for fewer than 3 points or a
+            coordinate that is not finite or too large.
+    """
     s = np.asarray(s, dtype=float)
     if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2:
         signed_area(s)  # raises
@@ -119,14 +134,20 @@ def fast_area_and_centroid(s):
     A = 0.5 * np.add.reduce(d)
     if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return float(A), None
+    return float(A), (s, d, x_next, y_next, A)
+
+
+def fast_centroid_of_terms(terms) -> np.ndarray:
+    """``area_centroid(s)`` from the cross terms of
+    :func:`fast_area_terms` (not None)."""
+    s, d, x_next, y_next, A = terms
     scale = 6.0 * A
-    centroid = np.array(
+    return np.array(
         [
             np.add.reduce((s[:, 0] + x_next) * d) / scale,
             np.add.reduce((s[:, 1] + y_next) * d) / scale,
         ]
     )
-    return float(A), centroid
 
 
 @functools.lru_cache(maxsize=16)

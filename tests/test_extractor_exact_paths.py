@@ -27,6 +27,7 @@ from model.clipped_region import vertex_motion_map
 from model.clipping import fast_clip_polygon_to_box
 from model.fast_polygon import (
     _is_clearly_simple,
+    fast_area_and_centroid,
     fast_point_flow,
     fast_vertex_motion_map,
 )
@@ -271,3 +272,20 @@ def test_largest_contour_is_the_largest_by_area_of_one_or_many(rng):
             continue
         np.testing.assert_array_equal(found, max(contours, key=cv2.contourArea))
     assert counts == {0, 1, 2}
+
+
+def test_outlines_lazy_centroid_equals_the_eager_one(rng):
+    """Either orientation (a clockwise outline is reversed first)."""
+    for k in range(200):
+        points = random_polygon(rng, int(rng.integers(3, 40)), clockwise=k % 2 == 1)
+        outline = Outline(points)
+        # The area is the given outline's (negated if reversed), the centroid
+        # the oriented outline's.
+        assert outline.area == abs(fast_area_and_centroid(points)[0]) > 0
+        _, centroid = fast_area_and_centroid(outline.points)
+        np.testing.assert_array_equal(outline.centroid, centroid)
+        np.testing.assert_array_equal(
+            copy.deepcopy(Outline(points)).centroid, outline.centroid
+        )
+    with pytest.raises(ValueError, match="degenerate"):
+        Outline([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])

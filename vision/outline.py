@@ -7,14 +7,18 @@ the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
 |n_y|)`` mask pixels (a miter offset), which removes that bias.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
-with its arc lengths (computed on first use), area and area centroid
+with its area, and its arc lengths and area centroid computed on first use
 (model/polygon.py's, by their float fast paths in model/fast_polygon.py).
 """
 
 import cv2
 import numpy as np
 
-from model.fast_polygon import fast_area_and_centroid, fast_area_centroid
+from model.fast_polygon import (
+    fast_area_centroid,
+    fast_area_terms,
+    fast_centroid_of_terms,
+)
 
 __all__ = [
     "Outline",
@@ -45,21 +49,25 @@ class Outline:
 
     def __init__(self, points):
         points = np.asarray(points, dtype=float)
-        area, centroid = fast_area_and_centroid(points)
+        area, terms = fast_area_terms(points)
         if area < 0:
             points = np.concatenate([points[:1], points[:0:-1]])
             area = -area
-            centroid = fast_area_centroid(points)
-        elif centroid is None:
-            centroid = fast_area_centroid(points)  # raises: degenerate
+            self.centroid = fast_area_centroid(points)
+        elif terms is None:
+            fast_area_centroid(points)  # raises: degenerate
+        else:
+            self._terms = terms  # the centroid's, made on first use
         self.points = points
         self.area = area
-        self.centroid = centroid
 
     def __getattr__(self, name):
-        # The arc-length arrays, made on first use (a window-cut region's
-        # polygon, vision/window_polygon.py, needs only the points); then
-        # plain attributes.
+        # The centroid and the arc-length arrays, made on first use (a
+        # window-cut region's polygon, vision/window_polygon.py, needs only
+        # the points); then plain attributes.
+        if name == "centroid" and "_terms" in self.__dict__:
+            self.centroid = fast_centroid_of_terms(self.__dict__.pop("_terms"))
+            return self.centroid
         points = self.__dict__.get("points")
         if name not in _ARC_ATTRIBUTES or points is None:
             raise AttributeError(
