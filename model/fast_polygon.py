@@ -282,7 +282,7 @@ def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     A few points are done in scalar arithmetic, more in numpy: the same
     operations either way."""
     check_fast_depth(Z)
-    if isinstance(nu, np.ndarray) and nu.dtype == np.float64:
+    if isinstance(nu, np.ndarray) and nu.dtype == np.float64 and nu.shape == (6,):
         vx, vy, vz, wx, wy, wz = nu.tolist()
     else:
         vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
