@@ -1,8 +1,6 @@
 """The slow paths the extractor's fast paths are tested equal to
 (tests/test_extractor_fast_paths.py), as they were: the region outline
 (vision/outline.py), the tracker's window check (vision/frame_outline.py),
-the polygon state's simplicity test before its edge differences were
-shared (model/fast_polygon.py),
 the window polygon before its vectorisation (vision/window_polygon.py) and
 the target-motion filter in its 6-state form (vision/target_motion.py).
 The sub-steps the fast paths kept as they were (the arc walk, the budget's
@@ -29,7 +27,6 @@ from vision.window_polygon import (
 )
 
 __all__ = [
-    "reference_is_clearly_simple",
     "reference_region_outline",
     "reference_window_in_view",
     "reference_window_polygon",
@@ -278,31 +275,4 @@ def reference_window_in_view(intrinsics, window, roll: float, pitch: float) -> b
         cross = edges[:, 0] * offsets[:, 1] - edges[:, 1] * offsets[:, 0]
         if not (np.all(cross > 0) or np.all(cross < 0)):
             return False
-    return True
-
-
-def reference_is_clearly_simple(points) -> bool:
-    """``model.fast_polygon._is_clearly_simple`` as it was: each of the four
-    orientation tests of a pair of edges on its own points."""
-    N = len(points)
-    for k in range(N):
-        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
-        cx, cy = points[(k + 2) % N]
-        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
-        if not ux * vy - uy * vx != 0:
-            return False
-    for i in range(N):
-        for j in range(i + 2, N):
-            if i == 0 and j == N - 1:
-                continue
-            i1, j1 = (i + 1) % N, (j + 1) % N
-            signs = []
-            for a, b, c in ((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)):
-                (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
-                d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-                if not d != 0:
-                    return False
-                signs.append(d > 0)
-            if signs[0] != signs[1] and signs[2] != signs[3]:
-                return False
     return True

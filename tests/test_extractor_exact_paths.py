@@ -16,11 +16,7 @@ import numpy as np
 import pytest
 from conftest import random_polygon
 from pydrake.math import RigidTransform, RollPitchYaw
-from slow_paths import (
-    reference_is_clearly_simple,
-    reference_window_in_view,
-    reference_window_polygon,
-)
+from slow_paths import reference_window_in_view, reference_window_polygon
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
@@ -152,6 +148,33 @@ def test_uniform_motion_equals_the_mean_and_least_squares_bit_for_bit(rng):
             uniform_material_motion(velocity, K, N),
             np.tile(np.linalg.lstsq(M, velocity, rcond=0.1)[0], N),
         )
+
+
+def reference_is_clearly_simple(points) -> bool:
+    """``model.fast_polygon._is_clearly_simple`` as it was: each of the four
+    orientation tests of a pair of edges on its own points."""
+    N = len(points)
+    for k in range(N):
+        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
+        cx, cy = points[(k + 2) % N]
+        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
+        if not ux * vy - uy * vx != 0:
+            return False
+    for i in range(N):
+        for j in range(i + 2, N):
+            if i == 0 and j == N - 1:
+                continue
+            i1, j1 = (i + 1) % N, (j + 1) % N
+            signs = []
+            for a, b, c in ((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)):
+                (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
+                d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+                if not d != 0:
+                    return False
+                signs.append(d > 0)
+            if signs[0] != signs[1] and signs[2] != signs[3]:
+                return False
+    return True
 
 
 def test_simplicity_test_equals_its_first_form(rng):
