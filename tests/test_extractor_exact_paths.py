@@ -102,6 +102,13 @@ def test_scalar_interpolation_is_numpys(rng):
         point = _interp(arc, cumulative.tolist(), xs.tolist(), ys.tolist())
         expected = (np.interp(arc, cumulative, xs), np.interp(arc, cumulative, ys))
         assert point == expected, arc
+    # Infinite values, where numpy's interpolation from the knot below gives
+    # NaN and it tries the knot above.
+    xs[3:5], ys[4:6] = [np.inf, np.inf], [-np.inf, 2.0]
+    for arc in arcs.tolist():
+        point = _interp(arc, cumulative.tolist(), xs.tolist(), ys.tolist())
+        expected = (np.interp(arc, cumulative, xs), np.interp(arc, cumulative, ys))
+        np.testing.assert_array_equal(point, expected, err_msg=str(arc))
 
 
 @pytest.mark.parametrize("arcs", [1, 2, 3, 7, 8, 11])

@@ -78,16 +78,24 @@ def _interp(arc, cumulative, xs, ys):
     if c0 == arc:
         return xs[j], ys[j]
     c1 = cumulative[j + 1]
-    out = []
-    for v in (xs, ys):
-        slope = (v[j + 1] - v[j]) / (c1 - c0)
-        value = slope * (arc - c0) + v[j]
-        if value != value:  # NaN: np.interp tries from the other knot
-            value = slope * (arc - c1) + v[j + 1]
-            if value != value and v[j] == v[j + 1]:
-                value = v[j]
-        out.append(value)
-    return out[0], out[1]
+    span, offset = c1 - c0, arc - c0
+    x0, x1, y0, y1 = xs[j], xs[j + 1], ys[j], ys[j + 1]
+    x = (x1 - x0) / span * offset + x0
+    y = (y1 - y0) / span * offset + y0
+    if x != x:
+        x = _from_above(arc, c1, (x1 - x0) / span, x0, x1)
+    if y != y:
+        y = _from_above(arc, c1, (y1 - y0) / span, y0, y1)
+    return x, y
+
+
+def _from_above(arc, c1, slope, v0, v1):
+    """``np.interp``'s value when the one from the knot below is NaN: from
+    the knot above, else the knots' value if they are equal."""
+    value = slope * (arc - c1) + v1
+    if value != value and v0 == v1:
+        return v0
+    return value
 
 
 def _secant_ends(cumulative, arcs, half_width):
