@@ -5,10 +5,10 @@ Tolerances:
 - float fast paths of model functions (model/fast_polygon.py, the box
   clip): equal to the generic function to 1e-12 (relative, 1e-15 absolute),
   with the same exception and message where the generic one raises;
-- the region outline, the vectorised window polygon, the per-axis
+- the region outline, the window polygon (on Python floats), the per-axis
   target-motion filter: equal to their first forms (tests/slow_paths.py)
-  to 1e-12; the quality of the tracker's own mask and contour: equal to
-  the image's;
+  to 1e-12 (the scalar steps bit for bit: tests/test_extractor_exact_paths.py);
+  the quality of the tracker's own mask and contour: equal to the image's;
 - the region of interest: on rendered frames of both scenes, including
   frames where the region jumps, the same statuses and vertex kinds, and
   a polygon state within 0.5 px (centroid), 1 % (area) and 0.2 degree
