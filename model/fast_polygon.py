@@ -29,6 +29,7 @@ handed to the generic function, which raises its error.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 
@@ -40,7 +41,6 @@ from model.frames import camera_to_level_points
 from model.polygon import (
     MIN_AREA,
     TAN_DENOMINATOR_TOLERANCE,
-    _area_tolerance,
     _crossing_edges,
     area_centroid,
     polygon_state,
@@ -51,6 +51,8 @@ __all__ = [
     "fast_signed_area",
     "fast_area_centroid",
     "fast_area_and_centroid",
+    "fast_area_terms",
+    "fast_centroid_of_terms",
     "fast_polygon_state",
     "level_rotation",
     "fast_camera_to_level_points",
@@ -107,34 +109,59 @@ def fast_area_and_centroid(s):
         ValueError: as ``signed_area``, for fewer than 3 points or a
             coordinate that is not finite or too large.
     """
+    A, terms = fast_area_terms(s)
+    return A, None if terms is None else fast_centroid_of_terms(terms)
+
+
+def fast_area_terms(s):
+    """``(signed_area(s), terms)`` of an ``(N, 2)`` float array: ``terms``
+    the cross terms :func:`fast_centroid_of_terms` takes, None for a
+    degenerate polygon (where ``area_centroid`` raises).
+
+    Raises:
+        ValueError: as ``signed_area``, for fewer than 3 points or a
+            coordinate that is not finite or too large.
+    """
     s = np.asarray(s, dtype=float)
-    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2 or not _plain(s):
+    if s.ndim != 2 or s.shape[0] < 3 or s.shape[1] != 2:
         signed_area(s)  # raises
+    # _plain(s) and _area_tolerance(s) from one largest |coordinate|
+    # (np.add.reduce is ndarray.sum without its wrapper).
+    largest = float(np.abs(s).max())
+    if not largest <= MAX_NORMALIZED_COORDINATE:
+        signed_area(s)  # raises: not finite, or too large
     d, x_next, y_next = _cross_terms(s)
-    A = 0.5 * d.sum()
-    if not abs(A) > _area_tolerance(s):
+    A = 0.5 * np.add.reduce(d)
+    if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return float(A), None
+    return float(A), (s, d, x_next, y_next, A)
+
+
+def fast_centroid_of_terms(terms) -> np.ndarray:
+    """``area_centroid(s)`` from the cross terms of
+    :func:`fast_area_terms` (not None)."""
+    s, d, x_next, y_next, A = terms
     scale = 6.0 * A
-    centroid = np.array(
-        [((s[:, 0] + x_next) * d).sum() / scale, ((s[:, 1] + y_next) * d).sum() / scale]
+    return np.array(
+        [
+            np.add.reduce((s[:, 0] + x_next) * d) / scale,
+            np.add.reduce((s[:, 1] + y_next) * d) / scale,
+        ]
     )
-    return float(A), centroid
 
 
 @functools.lru_cache(maxsize=16)
 def _edge_pairs(N: int):
-    """The ``(a, b, c)`` index triples of the orientation tests of
-    ``_crossing_edges``, four for each pair ``(i, j)`` of non-adjacent
-    edges, in the order ``(q1, q2, p1), (q1, q2, p2), (p1, p2, q1), (p1,
-    p2, q2)`` (``p`` edge ``i``, ``q`` edge ``j``)."""
-    triples = []
+    """The ``(i, i + 1, j, j + 1)`` (modulo ``N``) vertex indices of each
+    pair of non-adjacent edges ``i < j``, the pairs ``_crossing_edges``
+    tests."""
+    pairs = []
     for i in range(N):
         for j in range(i + 2, N):
             if i == 0 and j == N - 1:
                 continue
-            i1, j1 = (i + 1) % N, (j + 1) % N
-            triples.append(((j, j1, i), (j, j1, i1), (i, i1, j), (i, i1, j1)))
-    return tuple(triples)
+            pairs.append((i, (i + 1) % N, j, (j + 1) % N))
+    return tuple(pairs)
 
 
 def _is_clearly_simple(points) -> bool:
@@ -142,23 +169,29 @@ def _is_clearly_simple(points) -> bool:
     no adjacent edges parallel, no orientation test zero and no pair of
     edges that cross. False means: ask ``_crossing_edges``. Scalar
     arithmetic on the ``[x, y]`` list ``points``, the same operations as
-    ``_crossing_edges``'s."""
+    ``_crossing_edges``'s: each orientation test of ``c`` against the edge
+    ``(a, b)`` is ``(bx - ax) (cy - ay) - (by - ay) (cx - ax)``, the edge's
+    differences computed once."""
     N = len(points)
+    xs = [x for x, _ in points]
+    ys = [y for _, y in points]
+    ex = [xs[(k + 1) % N] - xs[k] for k in range(N)]
+    ey = [ys[(k + 1) % N] - ys[k] for k in range(N)]
     for k in range(N):
-        (ax, ay), (bx, by) = points[k], points[(k + 1) % N]
-        cx, cy = points[(k + 2) % N]
-        ux, uy, vx, vy = bx - ax, by - ay, cx - bx, cy - by
-        if not ux * vy - uy * vx != 0:
+        k1 = (k + 1) % N
+        if not ex[k] * ey[k1] - ey[k] * ex[k1] != 0:
             return False
-    for pair in _edge_pairs(N):
-        signs = [False, False, False, False]
-        for n, (a, b, c) in enumerate(pair):
-            (ax, ay), (bx, by), (cx, cy) = points[a], points[b], points[c]
-            d = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-            if not d != 0:
-                return False
-            signs[n] = d > 0
-        if signs[0] != signs[1] and signs[2] != signs[3]:
+    for i, i1, j, j1 in _edge_pairs(N):
+        px, py, vx, vy = xs[i], ys[i], ex[i], ey[i]
+        qx, qy, ux, uy = xs[j], ys[j], ex[j], ey[j]
+        # p1 and p2 against the edge q, then q1 and q2 against the edge p.
+        d0 = ux * (py - qy) - uy * (px - qx)
+        d1 = ux * (ys[i1] - qy) - uy * (xs[i1] - qx)
+        d2 = vx * (qy - py) - vy * (qx - px)
+        d3 = vx * (ys[j1] - py) - vy * (xs[j1] - px)
+        if not (d0 != 0 and d1 != 0 and d2 != 0 and d3 != 0):
+            return False
+        if (d0 > 0) != (d1 > 0) and (d2 > 0) != (d3 > 0):
             return False
     return True
 
@@ -234,7 +267,9 @@ def fast_camera_to_level_points(s_C, roll: float, pitch: float, min_depth=None):
     rays[:, :2] = s_C
     rays[:, 2] = 1.0
     rays = rays @ R.T
-    if min_depth is not None and not rays[:, 2].min(initial=np.inf) > min_depth:
+    # np.minimum.reduce: ndarray.min without its wrapper (inf for none).
+    nearest = np.minimum.reduce(rays[:, 2]) if rays.shape[0] else np.inf
+    if min_depth is not None and not nearest > min_depth:
         return camera_to_level_points(s_C, roll, pitch, min_depth)  # raises
     return rays[:, :2] / rays[:, 2:3]
 
@@ -247,7 +282,10 @@ def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     A few points are done in scalar arithmetic, more in numpy: the same
     operations either way."""
     check_fast_depth(Z)
-    vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
+    if isinstance(nu, np.ndarray) and nu.dtype == np.float64 and nu.shape == (6,):
+        vx, vy, vz, wx, wy, wz = nu.tolist()
+    else:
+        vx, vy, vz, wx, wy, wz = (float(v) for v in nu)
     inverse_Z = 1.0 / Z
     tx, ty, sz = -vx * inverse_Z, -vy * inverse_Z, vz * inverse_Z
     if s.shape[0] <= _SCALAR_POINTS:
@@ -289,9 +327,13 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
     N = kinds.size
     codes = kinds.tolist()
     t = tangents.tolist()
-    K = np.zeros((2 * N, 2 * N))
-    moving = np.repeat(kinds != _CORNER, 2)
-    K[moving, moving] = 1.0
+    # The nonzero entries by flat index r * 2N + c, the same operations
+    # entry by entry, written into the zero matrix at the end.
+    width = 2 * N
+    K = {}
+    for i, kind in enumerate(codes):
+        if kind != _CORNER:
+            K[2 * i * width + 2 * i] = K[(2 * i + 1) * width + 2 * i + 1] = 1.0
     # Each crossing's two rows, at its columns 2i and 2i + 1.
     rows = {}
     for i, kind in enumerate(codes):
@@ -302,27 +344,32 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
             block = [[1.0, 0.0], [0.0, 1.0]]
             for m in range(2):
                 block[m][axis] -= t[i][m] / cap
-                K[2 * i + m, 2 * i + axis] = block[m][axis]
+                K[(2 * i + m) * width + 2 * i + axis] = block[m][axis]
             rows[i] = block
-    if not rows:
-        return K
-    crossings = list(rows)
-    for k, kind in enumerate(codes):
+    crossings = list(rows)  # in increasing order
+    for k, kind in enumerate(codes if rows else ()):
         if kind != _ARC_ROW and kind != _ARC_COLUMN:
             continue
         axis = 1 if kind == _ARC_ROW else 0
-        before = max((c for c in crossings if c < k), default=crossings[-1])
-        after = min((c for c in crossings if c > k), default=crossings[0])
+        # The crossings before and after k, cyclically.
+        n = bisect.bisect_left(crossings, k)
+        before = crossings[n - 1] if n > 0 else crossings[-1]
+        after = crossings[n] if n < len(crossings) else crossings[0]
         span = (after - before) % N or N
         f = ((k - before) % N) / span
         # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
         cap = _capped(t[k][axis])
         slide = (t[k][0] / cap, t[k][1] / cap)
         for m in range(2):
-            K[2 * k + m, 2 * k + axis] -= slide[m]
+            index = (2 * k + m) * width + 2 * k + axis
+            K[index] = K.get(index, 0.0) - slide[m]
         for c, weight in ((before, 1.0 - f), (after, f)):
             row = rows[c][axis]
             for m in range(2):
                 for b in range(2):
-                    K[2 * k + m, 2 * c + b] += weight * (slide[m] * row[b])
-    return K
+                    index = (2 * k + m) * width + 2 * c + b
+                    K[index] = K.get(index, 0.0) + weight * (slide[m] * row[b])
+    out = np.zeros(width * width)
+    if K:
+        out[list(K)] = list(K.values())
+    return out.reshape(width, width)

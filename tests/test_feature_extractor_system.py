@@ -182,3 +182,66 @@ def test_tiny_regions_and_noise_are_not_valid(rng):
             statuses[fraction].append(frame.status)
     assert all(s == FeatureStatus.VALID for s in statuses[0.2])
     assert not any(s.has_features for s in statuses[0.5])
+
+
+def test_a_copied_extractor_memory_goes_on_apart_from_the_original():
+    # Drake clones the abstract state with copy.deepcopy at every update:
+    # the tracker is copied, the pending sample (replaced whole) shared.
+    import copy
+
+    from systems.feature_extractor import _ExtractorMemory
+
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    renderer = GroundRenderer(TARGET_CAMERA)
+    images = [
+        renderer.render(_pose((0.0, 0.0, 0.1 * k), [0.02 * k, 0.0, 12.0]), p_WP)
+        for k in range(4)
+    ]
+    memory, truth = _ExtractorMemory(ContourFeatureTracker()), ContourFeatureTracker()
+    memory.pending = (0.0, 0.0, 0.0, 12.0, np.zeros(6))
+    for tracker in (memory.tracker, truth):
+        tracker.process(images[0], altitude=12.0, time=0.0)
+    clone = copy.deepcopy(memory)
+    assert clone.tracker is not memory.tracker and clone.pending is memory.pending
+    clone.tracker.process(images[3], altitude=12.0, time=1.0)
+    clone.pending = None
+    for k in (1, 2):
+        a = memory.tracker.process(images[k], altitude=12.0, time=k / 30.0)
+        b = truth.process(images[k], altitude=12.0, time=k / 30.0)
+        assert a.status == b.status and a.status.has_features
+        np.testing.assert_array_equal(a.vertices, b.vertices)
+        np.testing.assert_array_equal(a.target_motion, b.target_motion)
+    assert memory.pending == (0.0, 0.0, 0.0, 12.0, memory.pending[4])
+
+
+def test_extractor_reads_its_image_in_place_and_leaves_it_as_it_was():
+    # The update reads the input's image in place: its features are those
+    # of the tracker on a copy, bit for bit, and the image is intact.
+    p_WP, _ = contour_at(deformable_target_preset("pulsing_blob"), 0.0)
+    X_WB = _pose((0.1, -0.05, 0.2), [0.2, 0.1, 12.0])
+    image = ImageRgba8U(720, 480)
+    image.mutable_data[:] = GroundRenderer(TARGET_CAMERA).render(X_WB, p_WP)
+    pixels = image.data.copy()
+    extractor = ContourFeatureExtractor(image_delay=0)
+    context = extractor.CreateDefaultContext()
+    extractor.get_color_image_input_port().FixValue(context, image)
+    extractor.get_pose_input_port().FixValue(context, X_WB)
+    Simulator(extractor, context).AdvanceTo(0.05)  # updates at 0 and 1/30 s
+    tracker = ContourFeatureTracker()
+    rpy = RollPitchYaw(X_WB.rotation())
+    for t in (0.0, 1.0 / 30.0):
+        frame = tracker.process(
+            pixels.copy(),
+            roll=rpy.roll_angle(),
+            pitch=rpy.pitch_angle(),
+            altitude=12.0,
+            time=t,
+        )
+    np.testing.assert_array_equal(
+        extractor.get_vertices_output_port().Eval(context), frame.vertices.reshape(-1)
+    )
+    np.testing.assert_array_equal(
+        extractor.get_target_motion_output_port().Eval(context), frame.target_motion
+    )
+    fixed = extractor.get_color_image_input_port().Eval(context)
+    np.testing.assert_array_equal(fixed.data, pixels)

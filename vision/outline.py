@@ -7,14 +7,18 @@ the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
 |n_y|)`` mask pixels (a miter offset), which removes that bias.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
-with its arc lengths, area and area centroid (model/polygon.py's, by their
-float fast paths in model/fast_polygon.py).
+with its area, and its arc lengths and area centroid computed on first use
+(model/polygon.py's, by their float fast paths in model/fast_polygon.py).
 """
 
 import cv2
 import numpy as np
 
-from model.fast_polygon import fast_area_and_centroid, fast_area_centroid
+from model.fast_polygon import (
+    fast_area_centroid,
+    fast_area_terms,
+    fast_centroid_of_terms,
+)
 
 __all__ = [
     "Outline",
@@ -23,6 +27,12 @@ __all__ = [
     "largest_contour",
     "region_outline",
 ]
+
+
+# Outline's attributes made on first use: the points closed (K + 1, 2),
+# each segment's vector (K, 2), the arc length at each closed point (K + 1,),
+# the perimeter, and each segment's squared length, at least 1e-300 (K,).
+_ARC_ATTRIBUTES = ("closed", "segment", "cumulative", "perimeter", "squared")
 
 
 class Outline:
@@ -39,36 +49,46 @@ class Outline:
 
     def __init__(self, points):
         points = np.asarray(points, dtype=float)
-        area, centroid = fast_area_and_centroid(points)
+        area, terms = fast_area_terms(points)
         if area < 0:
             points = np.concatenate([points[:1], points[:0:-1]])
             area = -area
-            centroid = fast_area_centroid(points)
-        elif centroid is None:
-            centroid = fast_area_centroid(points)  # raises: degenerate
+            self.centroid = fast_area_centroid(points)
+        elif terms is None:
+            fast_area_centroid(points)  # raises: degenerate
+        else:
+            self._terms = terms  # the centroid's, made on first use
         self.points = points
-        self.closed = np.concatenate([points, points[:1]])
-        self.segment = self.closed[1:] - self.closed[:-1]
+        self.area = area
+
+    def __getattr__(self, name):
+        # The centroid and the arc-length arrays, made on first use (a
+        # window-cut region's polygon, vision/window_polygon.py, needs only
+        # the points); then plain attributes.
+        if name == "centroid" and "_terms" in self.__dict__:
+            self.centroid = fast_centroid_of_terms(self.__dict__.pop("_terms"))
+            return self.centroid
+        points = self.__dict__.get("points")
+        if name not in _ARC_ATTRIBUTES or points is None:
+            raise AttributeError(
+                f"'{type(self).__name__}' object has no attribute '{name}'"
+            )
+        closed = np.concatenate([points, points[:1]])
+        segment = closed[1:] - closed[:-1]
+        self.closed, self.segment = closed, segment
         self.cumulative = np.concatenate(
-            [[0.0], np.cumsum(np.hypot(self.segment[:, 0], self.segment[:, 1]))]
+            [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
         )
         self.perimeter = float(self.cumulative[-1])
-        self.area = area
-        self.centroid = centroid
-        self._squared = None
+        self.squared = np.maximum(
+            np.add.reduce(segment * segment, axis=1), 1e-300
+        )  # each segment's squared length, at least 1e-300
+        return self.__dict__[name]
 
     @property
     def start(self) -> np.ndarray:
         """``(K, 2)`` the start of each segment (the points)."""
         return self.closed[:-1]
-
-    @property
-    def squared(self) -> np.ndarray:
-        """``(K,)`` each segment's squared length, at least 1e-300."""
-        if self._squared is None:
-            segment = self.segment
-            self._squared = np.maximum((segment * segment).sum(axis=1), 1e-300)
-        return self._squared
 
     def at(self, arcs):
         """The ``(..., 2)`` points at arc lengths ``arcs`` (modulo P)."""
@@ -92,6 +112,8 @@ def largest_contour(mask):
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
+    if len(contours) == 1:  # the usual case: no area to compare
+        return contours[0]
     return max(contours, key=cv2.contourArea)
 
 

@@ -115,7 +115,9 @@ def centroid_response(motion_map, num_vertices: int):
     if motion_map is None:
         return np.eye(2)
     K = np.asarray(motion_map, dtype=float)
-    return K.reshape(num_vertices, 2, num_vertices, 2).sum(axis=2).mean(axis=0)
+    # The mean over the vertices as numpy's mean computes it: sum, divide.
+    blocks = np.add.reduce(K.reshape(num_vertices, 2, num_vertices, 2), axis=2)
+    return np.add.reduce(blocks, axis=0) / num_vertices
 
 
 def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
@@ -132,8 +134,9 @@ def uniform_material_motion(centroid_velocity, motion_map, num_vertices: int):
         out[:] = velocity
         return out.reshape(-1)  # np.tile(velocity, num_vertices)
     M = centroid_response(motion_map, num_vertices)
-    m = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
-    return np.tile(m, num_vertices)
+    out = np.empty((num_vertices, 2))
+    out[:] = np.linalg.lstsq(M, velocity, rcond=0.1)[0]
+    return out.reshape(-1)  # np.tile(m, num_vertices)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -173,7 +176,8 @@ class _PolygonPairEstimator:
     def __deepcopy__(self, memo):
         """A copy that goes on apart from the original (Drake clones the
         extractor's state at every update; see :data:`_CHANGED_IN_PLACE`)."""
-        clone = copy.copy(self)
+        clone = object.__new__(type(self))  # copy.copy, without reduce
+        clone.__dict__.update(self.__dict__)
         for name in self._CHANGED_IN_PLACE:
             setattr(clone, name, copy.deepcopy(getattr(self, name), memo))
         return clone
@@ -331,7 +335,9 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         config: the noise model.
     """
 
-    _CHANGED_IN_PLACE = ("_x", "_P3")
+    # The state and covariance are replaced whole at every update and
+    # restart, never changed in place: a copy shares them.
+    _CHANGED_IN_PLACE = ()
 
     def __init__(self, num_vertices: int, config: TargetMotionConfig | None = None):
         self.config = dataclasses.replace(config or TargetMotionConfig())
@@ -355,14 +361,21 @@ class FilteredTargetMotion(_PolygonPairEstimator):
     @staticmethod
     def _mean(polygon: _Polygon):
         vertices = polygon.vertices
-        return vertices.sum(axis=0) / vertices.shape[0]  # the mean, bit for bit
+        # The mean, bit for bit (np.add.reduce: ndarray.sum, no wrapper).
+        return np.add.reduce(vertices, axis=0) / vertices.shape[0]
 
     def _start(self, polygon: _Polygon):
-        """Restarts ``p`` at the polygon's vertex mean."""
-        self._x[0] = self._mean(polygon)
-        P = self._P3
-        P[0][0], P[0][1], P[0][2] = self.config.position_noise**2, 0.0, 0.0
-        P[1][0] = P[2][0] = 0.0
+        """Restarts ``p`` at the polygon's vertex mean (a new state and
+        covariance, the old ones left as they were: a copy shares them)."""
+        x = self._x.copy()
+        x[0] = self._mean(polygon)
+        self._x = x
+        (_, _, _), (_, P11, P12), (_, P21, P22) = self._P3
+        self._P3 = [
+            [self.config.position_noise**2, 0.0, 0.0],
+            [0.0, P11, P12],
+            [0.0, P21, P22],
+        ]
 
     def _pair(self, previous: _Polygon, polygon: _Polygon, camera_twist):
         config = self.config
@@ -375,18 +388,19 @@ class FilteredTargetMotion(_PolygonPairEstimator):
             flow = flow.reshape(-1)
             if previous.motion_map is not None:
                 flow = np.asarray(previous.motion_map) @ flow
-            cx, cy = flow.reshape(N, 2).mean(axis=0).tolist()
+            # The mean, as numpy's mean computes it: sum, divide.
+            cx, cy = (np.add.reduce(flow.reshape(N, 2), axis=0) / N).tolist()
         decay = math.exp(-dt / config.correlation_time)
         # F3 = [[1, dt, dt^2/2], [0, decay, dt decay], [0, 0, decay]] and
         # Q3 = diag(model_noise dt, [[q dt^3/3, q dt^2/2], [q dt^2/2, q dt]]).
         f01, f02, f12 = dt, 0.5 * dt * dt, dt * decay
         q = config.acceleration_noise
-        (p, d, r), c = self._x.tolist(), (cx, cy)
-        x = [
-            [p[i] + f01 * d[i] + f02 * r[i] + dt * c[i] for i in range(2)],
-            [decay * d[i] + f12 * r[i] for i in range(2)],
-            [decay * r[i] for i in range(2)],
-        ]
+        (px, py), (dx, dy), (rx, ry) = self._x.tolist()
+        # The prediction x = F3 [p, d, r] + [dt c, 0, 0], per axis.
+        x0x = px + f01 * dx + f02 * rx + dt * cx
+        x0y = py + f01 * dy + f02 * ry + dt * cy
+        x1x, x1y = decay * dx + f12 * rx, decay * dy + f12 * ry
+        x2x, x2y = decay * rx, decay * ry
         # P = F3 P3 F3^T + Q3.
         (a00, a01, a02), (_, a11, a12), (_, _, a22) = self._P3
         b00 = a00 + f01 * a01 + f02 * a02
@@ -402,12 +416,13 @@ class FilteredTargetMotion(_PolygonPairEstimator):
         # Measurement of the vertex mean: gain P[:, 0] / S.
         S = P00 + config.position_noise**2
         g0, g1, g2 = P00 / S, P01 / S, P02 / S
-        mean = self._mean(polygon)
-        innovation = (float(mean[0]) - x[0][0], float(mean[1]) - x[0][1])
+        mean_x, mean_y = self._mean(polygon).tolist()
+        ix, iy = mean_x - x0x, mean_y - x0y  # the innovation
         self._x = np.array(
             [
-                [x[k][i] + g * innovation[i] for i in range(2)]
-                for k, g in enumerate((g0, g1, g2))
+                [x0x + g0 * ix, x0y + g0 * iy],
+                [x1x + g1 * ix, x1y + g1 * iy],
+                [x2x + g2 * ix, x2y + g2 * iy],
             ]
         )
         self._P3 = [

@@ -207,12 +207,24 @@ class FeatureFrame:
         return fast_vertex_motion_map(self.vertex_kinds, self.vertex_tangents)
 
 
+# The types a real-number argument may have (not bool).
+_REAL = (int, float, np.integer, np.floating)
+
+
+def _shallow_copy(instance):
+    """``copy.copy`` of a plain instance, without its reduce protocol."""
+    clone = object.__new__(type(instance))
+    clone.__dict__.update(instance.__dict__)
+    return clone
+
+
 def _as_twist(camera_twist):
     """The twist as a finite ``(6,)`` array, None for None, or an error."""
     if camera_twist is None:
         return None
     twist = np.asarray(camera_twist, dtype=float)
-    if twist.shape != (6,) or not np.all(np.isfinite(twist)):
+    # np.all without its wrapper.
+    if twist.shape != (6,) or not np.logical_and.reduce(np.isfinite(twist)):
         raise ValueError(f"camera_twist must be 6 finite numbers, got {camera_twist!r}")
     return twist
 
@@ -258,10 +270,10 @@ class ContourFeatureTracker:
         outliner's constants) and what is only ever replaced whole, never
         changed in place (the last frame and the anchor); the target-motion
         filter copies its own memory."""
-        clone = copy.copy(self)
+        clone = _shallow_copy(self)
         clone._motion = copy.deepcopy(self._motion, memo)
         # The outliner's only memory is its boxes, tuples it replaces.
-        clone._outliner = copy.copy(self._outliner)
+        clone._outliner = _shallow_copy(self._outliner)
         return clone
 
     def reset(self):
@@ -316,9 +328,7 @@ class ContourFeatureTracker:
         camera_twist = _as_twist(camera_twist)
         arguments = {"roll": roll, "pitch": pitch, "altitude": altitude, "time": time}
         for name, value in arguments.items():
-            if not isinstance(value, int | float | np.integer | np.floating) or (
-                isinstance(value, bool)
-            ):
+            if not isinstance(value, _REAL) or isinstance(value, bool):
                 raise TypeError(f"{name} must be a real number, got {value!r}")
             if name != "altitude" and not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
@@ -381,7 +391,8 @@ class ContourFeatureTracker:
             return None, None, None, None, False
         # The anchor of a resampled outline no longer applies.
         self._anchor = None
-        reanchored = not np.array_equal(found.kinds, self.last.vertex_kinds)
+        # np.array_equal of two integer arrays, as lists.
+        reanchored = found.kinds.tolist() != self.last.vertex_kinds.tolist()
         return found.vertices, state, found.kinds, found.tangents, reanchored
 
     def _polygon(self, outline: Outline, time, depth, camera_twist):
@@ -397,7 +408,7 @@ class ContourFeatureTracker:
             dt = time - self.last.time
             if camera_twist is not None and dt > 0:
                 flow = image_flow(
-                    np.stack([point, previous_center]), depth, camera_twist
+                    np.array((point, previous_center)), depth, camera_twist
                 )
                 predicted += dt * (flow[0] - flow[1])
             anchor_arc = nearest_outline_point(outline, predicted)
@@ -414,8 +425,9 @@ class ContourFeatureTracker:
         return vertices, state, reanchored
 
     def _angle_too_large(self, vertices) -> bool:
-        # model.polygon.angle_terms of float vertices.
-        mean = np.sum(vertices, axis=0) / vertices.shape[0]
-        E1 = vertices[0, 0] + vertices[1, 0] - 2.0 * mean[0]
-        E2 = vertices[0, 1] + vertices[1, 1] - 2.0 * mean[1]
+        # model.polygon.angle_terms of float vertices, on Python floats.
+        mean_x, mean_y = (np.add.reduce(vertices, axis=0) / vertices.shape[0]).tolist()
+        (x0, y0), (x1, y1) = vertices[:2].tolist()
+        E1 = x0 + x1 - 2.0 * mean_x
+        E2 = y0 + y1 - 2.0 * mean_y
         return abs(math.atan2(E2, E1)) > self.config.max_reference_angle
