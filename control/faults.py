@@ -20,7 +20,7 @@ reproduces a run bit for bit. Events before the first are drawn too, so
 
 :class:`SolverFaultInjector` is what :class:`control.mpc.PredictiveController`
 consults before each solve (:meth:`~control.mpc.PredictiveController.inject_faults`):
-it makes solves fail (a failed :class:`~control.ocp.SolverOutcome`, as a
+it makes solves fail (a failed :class:`~control.ocp_data.SolverOutcome`, as a
 solver that gives up) or raise (:class:`InjectedSolverException`), at a
 rate with bursts and in outage windows (:class:`SolverFaultsConfig`). The
 controller handles both as it handles a real failure: the shifted previous
@@ -33,7 +33,7 @@ import numbers
 
 import numpy as np
 
-from control.ocp import SolverOutcome
+from control.ocp_data import SolverOutcome
 from model._validation import is_real, require
 
 __all__ = [

@@ -20,7 +20,8 @@ import numpy as np
 
 from control.config import Fallback, MpcConfig, MpcStats
 from control.nlp import NlpSolver
-from control.ocp import OcpData, VisualServoOcp
+from control.ocp import VisualServoOcp
+from control.ocp_data import OcpData
 from control.policy import PlanMemory
 from control.rti import RtiSolver
 from model.camera import CameraIntrinsics

@@ -32,7 +32,8 @@ from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from control.config import MpcConfig
-from control.ocp import OcpData, SolverOutcome, VisualServoOcp
+from control.ocp import VisualServoOcp
+from control.ocp_data import OcpData, SolverOutcome
 
 __all__ = ["NlpSolver"]
 

@@ -18,13 +18,13 @@ all vectorised numpy from the closed-form Jacobians of the Euler step
 :mod:`control.rti` and :mod:`control.nlp` take it.
 """
 
-import dataclasses
 import math
 from typing import NamedTuple
 
 import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
+from control.ocp_data import OcpData
 from control.penalties import (
     change_penalty,
     change_penalty_hessian,
@@ -44,35 +44,7 @@ from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_increments import checked_state_increments, state_increment_jacobians
 from model.fast_prediction import checked_vertex_rollouts, vertex_sensitivities
 
-__all__ = ["OcpData", "SolverOutcome", "VisualServoOcp"]
-
-
-@dataclasses.dataclass
-class OcpData:
-    """The data of one OCP: current vertices and state, depth, goal, drift."""
-
-    vertices: np.ndarray  # (N, 2) normalized
-    state: np.ndarray | None  # (4,) measured x~; None until computed
-    depth: float  # Z [m]
-    x_desired: np.ndarray  # (4,)
-    target_motion: np.ndarray | None  # (N, 2) ds_dt [1/s], or None
-    # b_1 + b_2 and its gradient at x_desired, for the recentring.
-    desired_barrier: tuple[float, np.ndarray]
-    # (2N, 2N) vertex motion map (model.clipped_region), or None.
-    motion_map: np.ndarray | None = None
-    # (dof,) the twist applied last, for the R_delta term; None for zero.
-    previous_twist: np.ndarray | None = None
-    # True for the relaxed OCP of a recovery: no state barriers.
-    relaxed: bool = False
-    # (dof,) the twist the vehicle makes now, for the actuation lag; None
-    # for the twist applied last.
-    measured_twist: np.ndarray | None = None
-    # (6,) a twist added to every command downstream (the coastline's
-    # forward flight), which the prediction includes; None for none.
-    feed_forward: np.ndarray | None = None
-    # (dof,) the twist R weighs departures from (MpcConfig.twist_reference);
-    # None until the first evaluation sets it.
-    twist_reference: np.ndarray | None = None
+__all__ = ["VisualServoOcp"]
 
 
 class _Evaluation(NamedTuple):
@@ -86,16 +58,6 @@ class _Evaluation(NamedTuple):
     dJ_dU: np.ndarray | None  # (n, dof)
     error: str  # why the polygon degenerates, or ""
     angle_slope: np.ndarray | None = None  # (n + 1,) of _angle_errors, or None
-
-
-@dataclasses.dataclass
-class SolverOutcome:
-    """What a solver of the OCP returns for one warm start."""
-
-    plan: np.ndarray  # (n, dof) free twist components [m/s, rad/s]
-    success: bool  # the solver's own verdict (checked again by the caller)
-    iterations: int  # Gauss-Newton iterations (RTI); 0 where not reported
-    message: str  # the solver's own words, for logs
 
 
 class VisualServoOcp:

@@ -25,7 +25,7 @@ def holding_command(data, free, R, nu_max, dt):
     the OCP's model.
 
     Args:
-        data: the step's ``control.ocp.OcpData`` (vertices, depth, target
+        data: the step's ``control.ocp_data.OcpData`` (vertices, depth, target
             motion, motion map, feed-forward).
         free: the free twist components' indices (``dof`` of them).
         R: ``(dof,)`` the diagonal of R; nu_max: ``(dof,)`` their limits.

@@ -26,7 +26,8 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from control.ocp import OcpData, SolverOutcome, VisualServoOcp
+from control.ocp import VisualServoOcp
+from control.ocp_data import OcpData, SolverOutcome
 
 __all__ = ["RtiSolver"]
 

@@ -10,7 +10,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from control.config import STATS_FIELDS, Fallback, MpcConfig
 from control.mpc import VisualServoMpc
-from control.ocp import SolverOutcome
+from control.ocp_data import SolverOutcome
 from model.barriers import (
     StateBarrierParams,
     bump_and_derivative,
