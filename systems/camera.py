@@ -5,7 +5,7 @@ the camera model and the rendering method.
 """
 
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
@@ -30,9 +30,12 @@ class DownwardCamera(LeafSystem):
     plant's and the free camera's ``X_WB`` outputs); the camera is at the
     body origin with ``R_BC``. ``contour_W`` (3M) are the contour points
     ``[x1, y1, z1, ...]`` in W [m], as ``EvolvingContourSource`` gives them.
-    ``color_image`` is an ``ImageRgba8U`` of the intrinsics' size: the state
-    rendered by a periodic update at ``frame_rate`` (and at initialization),
-    so it holds the frame taken at the last sample time.
+    ``color_image`` is an ``ImageRgba8U`` of the intrinsics' size: the frame
+    taken at the last sample time. A periodic update at ``frame_rate`` (and
+    at initialization) samples the time, the pose and the contour into a
+    small discrete state; the frame is rendered from that sample when the
+    port is first evaluated after it, and cached until the next (a 1.4 MB
+    image as the state would be copied at every update).
 
     Args:
         num_contour_points: ``M``, the contour's fixed number of points.
@@ -63,14 +66,18 @@ class DownwardCamera(LeafSystem):
         self._contour_W = self.DeclareVectorInputPort(
             "contour_W", 3 * self.num_contour_points
         )
-        blank = ImageRgba8U(intrinsics.width, intrinsics.height)
-        self._image_index = self.DeclareAbstractState(AbstractValue.Make(blank))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(
-            1.0 / self.config.frame_rate, 0.0, self._Render
+        # The sample: [t, R_WB (9, row by row), p_WB (3), contour_W (3M)].
+        self._sample_index = self.DeclareDiscreteState(13 + 3 * self.num_contour_points)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            1.0 / self.config.frame_rate, 0.0, self._Sample
         )
-        self.DeclareInitializationUnrestrictedUpdateEvent(self._Render)
-        self._color_image = self.DeclareStateOutputPort(
-            "color_image", self._image_index
+        self.DeclareInitializationDiscreteUpdateEvent(self._Sample)
+        blank = ImageRgba8U(intrinsics.width, intrinsics.height)
+        self._color_image = self.DeclareAbstractOutputPort(
+            "color_image",
+            lambda: AbstractValue.Make(blank),
+            self._Render,
+            prerequisites_of_calc={self.discrete_state_ticket(self._sample_index)},
         )
 
     def get_pose_input_port(self):
@@ -85,9 +92,21 @@ class DownwardCamera(LeafSystem):
         """The ``color_image`` output port (abstract ``ImageRgba8U``)."""
         return self._color_image
 
-    def _Render(self, context, state):
-        p_WP = self._contour_W.Eval(context).reshape(-1, 3)
-        rgba = self.renderer.render(self._X_WB.Eval(context), p_WP, context.get_time())
-        # Written into the state's image in place (no image allocated).
-        image = state.get_mutable_abstract_state(self._image_index).get_mutable_value()
-        image.mutable_data[:] = rgba
+    def _Sample(self, context, discrete_state):
+        X_WB = self._X_WB.Eval(context)
+        sample = discrete_state.get_mutable_value(self._sample_index)
+        sample[0] = context.get_time()
+        sample[1:10] = X_WB.rotation().matrix().reshape(-1)
+        sample[10:13] = X_WB.translation()
+        sample[13:] = self._contour_W.Eval(context)
+
+    def _Render(self, context, output):
+        sample = context.get_discrete_state(self._sample_index).get_value()
+        X_WB = RigidTransform(RotationMatrix(sample[1:10].reshape(3, 3)), sample[10:13])
+        # Rendered into the output's image (no image allocated).
+        self.renderer.render(
+            X_WB,
+            sample[13:].reshape(-1, 3),
+            sample[0],
+            out=output.get_mutable_value().mutable_data,
+        )

@@ -157,5 +157,30 @@ def test_camera_system_renders_at_its_frame_rate():
     np.testing.assert_array_equal(first.data, expected)
     simulator.AdvanceTo(0.02)  # between samples: the frame of t = 0
     np.testing.assert_array_equal(port.Eval(context).data, expected)
+    sample = 1.0 / 30.0
+    simulator.AdvanceTo(sample)
+    X_WB = body.get_pose_output_port().Eval(body.GetMyContextFromRoot(root))
+    assert X_WB.translation()[2] == pytest.approx(15.0)
+    assert np.linalg.norm(X_WB.translation()[:2]) == pytest.approx(2.0 * sample)
     simulator.AdvanceTo(0.04)  # after the sample at 1/30 s
     assert np.any(port.Eval(context).data != expected)
+    # The frame of the sample at 1/30 s: the pose and contour of then,
+    # rendered when the port is evaluated later.
+    expected = GroundRenderer(camera.config).render(
+        X_WB, contour_at(scenario, sample)[0], sample
+    )
+    np.testing.assert_array_equal(port.Eval(context).data, expected)
+
+
+@pytest.mark.parametrize("texture", [False, True])
+def test_rendering_into_an_array_gives_the_same_image(texture):
+    renderer = GroundRenderer(
+        DownwardCameraConfig(texture=texture, noise_std=3.0, blur_sigma=0.7)
+    )
+    X_WB = RigidTransform(RollPitchYaw(0.02, -0.03, 0.4), [1.0, 0.5, 15.0])
+    contour = contour_at(CoastlineConfig(seed=2), 0.5)[0]
+    out = np.full((480, 720, 4), 7, np.uint8)
+    assert renderer.render(X_WB, contour, 0.5, out=out) is out
+    np.testing.assert_array_equal(out, renderer.render(X_WB, contour, 0.5))
+    with pytest.raises(ValueError, match="out must be"):
+        renderer.render(X_WB, contour, 0.5, out=np.zeros((480, 720, 3), np.uint8))

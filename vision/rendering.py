@@ -415,19 +415,37 @@ class GroundRenderer:
             borderMode=cv2.BORDER_WRAP,
         )
 
-    def render(self, X_WB: RigidTransform, p_WP, t: float = 0.0):
+    def render(self, X_WB: RigidTransform, p_WP, t: float = 0.0, out=None):
         """The ``(h, w, 4)`` uint8 RGBA image at time ``t``.
 
         Args:
             X_WB: the body pose; the camera is at its origin, ``R_BC``.
             p_WP: ``(M, 3)`` contour vertices on the ground in W [m].
             t: time [s], which picks the frame's noise.
+            out: an ``(h, w, 4)`` C-contiguous uint8 array to render into
+                (returned), or None for a new one.
+
+        Raises:
+            ValueError: if ``out`` is not such an array.
         """
+        intrinsics = self.config.intrinsics
+        shape = (intrinsics.height, intrinsics.width, 4)
+        if out is not None and not (
+            isinstance(out, np.ndarray)
+            and out.shape == shape
+            and out.dtype == np.uint8
+            and out.flags.c_contiguous
+            and out.flags.writeable
+        ):
+            raise ValueError(
+                f"out must be a writeable C-contiguous uint8 array of shape "
+                f"{shape}, got {getattr(out, 'shape', type(out).__name__)}"
+            )
         X_WC = RigidTransform(
             X_WB.rotation().multiply(_ROTATION_BC), X_WB.translation()
         )
         if not self.config.texture:
-            return self._render_flat(X_WC, p_WP, t)
+            return self._render_flat(X_WC, p_WP, t, out)
         coverage = self.region_coverage(X_WC, p_WP)
         texture = self._texture(X_WC)
         # Per channel k: background_k (1 + c T_b)(1 - a) + region_k (1 + c T_r) a.
@@ -450,19 +468,21 @@ class GroundRenderer:
             )
         # Round and saturate to [0, 255]; alpha is opaque.
         rgb = cv2.convertScaleAbs(cv2.max(rgb, 0.0))
-        return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA)
+        return cv2.cvtColor(rgb, cv2.COLOR_RGB2RGBA, dst=out)
 
-    def _render_flat(self, X_WC: RigidTransform, p_WP, t: float):
+    def _render_flat(self, X_WC: RigidTransform, p_WP, t: float, out=None):
         """The fast path: flat colours by the coverage, 8-bit: a lookup
         table from coverage to RGBA, then blur and noise in saturating
-        8-bit arithmetic."""
+        8-bit arithmetic (into ``out`` when given)."""
         coverage = self._coverage(X_WC, p_WP)
         height, width = coverage.shape
-        rgba = cv2.LUT(coverage, self._flat_colours).view(np.uint8)
+        blur = self.config.blur_sigma > 0
+        pixels = None if out is None or blur else out.view(np.int32)[..., 0]
+        rgba = cv2.LUT(coverage, self._flat_colours, dst=pixels).view(np.uint8)
         rgba = rgba.reshape(height, width, 4)
-        if self.config.blur_sigma > 0:
+        if blur:
             # The alpha channel is 255 everywhere, and stays so blurred.
-            rgba = cv2.GaussianBlur(rgba, (0, 0), self.config.blur_sigma)
+            rgba = cv2.GaussianBlur(rgba, (0, 0), self.config.blur_sigma, dst=out)
         if self._noise_field is not None:
             dy, dx = np.random.default_rng(
                 [self.config.seed, 1, self.frame_index(t)]
@@ -472,4 +492,4 @@ class GroundRenderer:
             )
             cv2.add(rgba, positive, dst=rgba)
             cv2.subtract(rgba, negative, dst=rgba)
-        return rgba
+        return rgba if out is None else out
