@@ -41,7 +41,9 @@ import numpy as np
 PARTS = {
     "camera": [("camera.py", "_Render")],
     "image faults": [("image_faults.py", "_Update")],
-    "extractor": [("feature_extractor.py", "_Update")],
+    # The tracker's work: the extractor system's update also holds the
+    # camera's render, which its reading of the image triggers.
+    "extractor": [("tracking.py", "process")],
     "controller": [("held_twist.py", "_Update")],
     "plant and autopilot": [
         ("quadrotor_plant.py", "DoCalcTimeDerivatives"),
