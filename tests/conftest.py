@@ -48,6 +48,26 @@ def random_polygon(rng, N, clockwise=False, scale=0.3, center=(0.05, -0.03)):
     return s[::-1].copy() if clockwise else s
 
 
+# The window the window-polygon tests cut regions with [normalized].
+WINDOW_LOWER, WINDOW_UPPER = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+
+
+def clipped_random_regions(rng, count):
+    """Random regions clipped to the window ``WINDOW_LOWER``..``WINDOW_UPPER``
+    (corners inside, several arcs, arcs of rows and of columns; every third
+    a thin band cut on two sides), those with at least 3 vertices left."""
+    from model.clipping import fast_clip_polygon_to_box
+
+    for k in range(count):
+        center = rng.uniform([-0.9, -0.7], [1.0, 0.7])
+        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7, center=center)
+        if k % 3 == 0:
+            region = region * [2.5, 0.3]
+        clipped = fast_clip_polygon_to_box(region, WINDOW_LOWER, WINDOW_UPPER)
+        if clipped.shape[0] >= 3:
+            yield clipped
+
+
 def rectangle(center, half_x, half_y, angle):
     """A rectangle's 4 vertices, counter-clockwise, turned by ``angle``;
     vertices 0 and 1 on its right edge (tan(a) = tan(angle))."""

@@ -14,13 +14,17 @@ import pickle
 import cv2
 import numpy as np
 import pytest
-from conftest import random_polygon
+from conftest import (
+    WINDOW_LOWER,
+    WINDOW_UPPER,
+    clipped_random_regions,
+    random_polygon,
+)
 from pydrake.math import RigidTransform, RollPitchYaw
 from slow_paths import reference_window_in_view, reference_window_polygon
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
-from model.clipping import fast_clip_polygon_to_box
 from model.fast_polygon import (
     _is_clearly_simple,
     fast_area_and_centroid,
@@ -71,16 +75,9 @@ def test_window_polygon_equals_its_loop_form_bit_for_bit_on_coast_frames():
 
 
 def test_window_polygon_equals_its_loop_form_bit_for_bit_on_random_regions(rng):
-    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    lower, upper = WINDOW_LOWER, WINDOW_UPPER
     found = 0
-    for k in range(400):
-        center = rng.uniform([-0.9, -0.7], [1.0, 0.7])
-        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7, center=center)
-        if k % 3 == 0:  # a thin band across the window, cut on two sides
-            region = region * [2.5, 0.3]
-        clipped = fast_clip_polygon_to_box(region, lower, upper)
-        if clipped.shape[0] < 3:
-            continue
+    for clipped in clipped_random_regions(rng, 400):
         for N in (3, 4, 6, 8, 12, 20):
             fast = window_polygon(clipped, lower, upper, N)
             _assert_same_polygon(

@@ -22,7 +22,12 @@ import math
 import cv2
 import numpy as np
 import pytest
-from conftest import random_polygon
+from conftest import (
+    WINDOW_LOWER,
+    WINDOW_UPPER,
+    clipped_random_regions,
+    random_polygon,
+)
 from pydrake.math import RigidTransform, RollPitchYaw
 from slow_paths import (
     ReferenceFilteredTargetMotion,
@@ -228,16 +233,9 @@ def test_window_polygon_equals_its_loop_form_on_rendered_coast_frames():
 def test_window_polygon_equals_its_loop_form_on_clipped_random_regions(rng):
     """Regions across corners and edges of the window: corners inside,
     several arcs, arcs of rows and of columns, too many corners."""
-    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    lower, upper = WINDOW_LOWER, WINDOW_UPPER
     found = set()
-    for k in range(150):
-        center = rng.uniform([-0.9, -0.7], [1.0, 0.7])
-        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7, center=center)
-        if k % 3 == 0:  # a thin band across the window, cut on two sides
-            region = region * [2.5, 0.3]
-        clipped = fast_clip_polygon_to_box(region, lower, upper)
-        if clipped.shape[0] < 3:
-            continue
+    for clipped in clipped_random_regions(rng, 150):
         for N in (4, 6, 8, 12):
             fast = window_polygon(clipped, lower, upper, N)
             slow = reference_window_polygon(clipped, lower, upper, N)
