@@ -17,7 +17,6 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
-from model.clipping import fast_clip_polygon_to_box
 from model.frames import R_BC
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
 from vision.rendering import (
@@ -131,16 +130,13 @@ def test_flat_image_is_the_coverage_blend_of_the_two_colours(noise_std):
 
 
 def _coverage_of_every_sample(renderer, X_WC, p_WP):
-    """The coverage as the supersampled fills of the whole image, summed,
-    of the whole polygon clipped (the definition
-    :meth:`GroundRenderer._coverage` computes near the boundary only, of
-    the polygon without its runs beyond the view)."""
+    """The coverage as the supersampled fills of the whole image, summed
+    (the definition :meth:`GroundRenderer._coverage` computes near the
+    boundary only)."""
     config = renderer.config
     intrinsics, s = config.intrinsics, config.supersampling
-    # The whole polygon projected and clipped, no vertex dropped first.
-    uv = project_ground_polygon(intrinsics, X_WC, p_WP, config.near_distance)
-    uv = fast_clip_polygon_to_box(
-        uv, (-4.0, -4.0), (intrinsics.width + 4.0, intrinsics.height + 4.0)
+    uv = project_ground_polygon(
+        intrinsics, X_WC, p_WP, config.near_distance, margin=4.0
     )
     shape = (intrinsics.height, intrinsics.width)
     coverage = np.zeros(shape, np.uint8)
@@ -182,39 +178,3 @@ def test_the_coverage_is_every_samples_fill_summed(scene):
         )
         boxed += _boundary_box(uv, coverage.shape, 4.0) is not None
     assert boxed >= 20  # most frames took the boxed path
-
-
-def _area(points):
-    x, y = points[:, 0], points[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def test_dropping_runs_beyond_the_box_keeps_the_clipped_region():
-    # A long wavy coast-like polygon running in and out of the box, and
-    # its chord back outside: what is inside the box, and its area, stay.
-    from vision.rendering import _without_runs_outside
-
-    rng = np.random.default_rng(11)
-    lower, upper = (-4.0, -4.0), (724.0, 484.0)
-    for _ in range(50):
-        s = np.linspace(-1500.0, 2200.0, 600)
-        wave = rng.uniform(100, 400) * np.sin(s / rng.uniform(80, 300))
-        line = np.column_stack([s, 240.0 + wave + rng.normal(0, 5, s.size)])
-        angle = rng.uniform(-np.pi, np.pi)
-        c, si = np.cos(angle), np.sin(angle)
-        line = (line - [360, 240]) @ np.array([[c, -si], [si, c]]) + [360, 240]
-        sea = np.array([line[-1] + [0, 3000], line[0] + [0, 3000]])
-        polygon = np.concatenate([line, sea])
-        kept = _without_runs_outside(polygon, lower, upper)
-        assert kept.shape[0] < polygon.shape[0]
-        whole = fast_clip_polygon_to_box(polygon, lower, upper)
-        culled = fast_clip_polygon_to_box(kept, lower, upper)
-        assert abs(_area(culled) - _area(whole)) <= 1e-9 * abs(_area(whole)) + 1e-6
-        # The vertices inside the box, in order, are the same.
-        inside = lambda p: p[  # noqa: E731
-            (p[:, 0] > lower[0])
-            & (p[:, 0] < upper[0])
-            & (p[:, 1] > lower[1])
-            & (p[:, 1] < upper[1])
-        ]
-        np.testing.assert_array_equal(inside(culled), inside(whole))

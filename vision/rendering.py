@@ -171,44 +171,11 @@ def project_ground_polygon(
         return np.zeros((0, 2))
     uv = intrinsics.normalized_to_pixel(p_CP[:, :2] / p_CP[:, 2:3])
     if margin is not None:
-        lower = (-margin, -margin)
-        upper = (intrinsics.width + margin, intrinsics.height + margin)
-        uv = np.ascontiguousarray(uv, dtype=float)
-        if uv.shape[0] > _CULLED_VERTICES:
-            uv = _without_runs_outside(uv, lower, upper)
-        uv = fast_clip_polygon_to_box(uv, lower, upper)
-    return uv
-
-
-# Polygons of more vertices (a coast's hundreds) lose the runs beyond the
-# view before the clip; fewer are clipped as they are, which costs less.
-_CULLED_VERTICES = 256
-
-
-def _without_runs_outside(uv, lower, upper):
-    """The polygon with every vertex dropped whose neighbours and itself
-    are beyond one side of the box ``lower <= p <= upper``: each run beyond
-    a side becomes its first and last vertex, the chord between them beyond
-    that side too, so the polygon's part in the box is the same (a coast of
-    hundreds of vertices keeps the few dozen near the view before the
-    clip). The clip may then differ only on the box's border. One side at
-    a time: runs beyond different sides may not be cut at once."""
-    beyond = np.concatenate((uv < lower, uv > upper), axis=1)
-    if not beyond.any():
-        return uv
-    for side in range(4):
-        if uv.shape[0] < 4:
-            break
-        run = beyond[:, side]
-        if not run.any():
-            continue
-        interior = run.copy()
-        interior[1:-1] &= run[:-2] & run[2:]
-        interior[0] &= run[-1] & run[1]
-        interior[-1] &= run[-2] & run[0]
-        if interior.any():
-            keep = ~interior
-            uv, beyond = uv[keep], beyond[keep]
+        uv = fast_clip_polygon_to_box(
+            np.ascontiguousarray(uv, dtype=float),
+            (-margin, -margin),
+            (intrinsics.width + margin, intrinsics.height + margin),
+        )
     return uv
 
 
