@@ -5,18 +5,23 @@ ground contour to its near plane and to the image; the extractor clips the
 level-frame outline to a fixed window of the level camera.
 
 Float data only (the result's vertex count depends on the values).
-:func:`fast_clip_polygon_to_box` is :func:`clip_polygon_to_box` for an
-``(M, 2)`` float array without the per-call checks and ``np.roll``, the
-same arithmetic (tests/test_extractor_fast_paths.py).
+:func:`fast_clip_polygon_to_box` and :func:`fast_clip_polygon_to_half_space`
+are :func:`clip_polygon_to_box` and :func:`clip_polygon_to_half_space`
+compiled (model/_jit.py), edge by edge with the same arithmetic, for float
+arrays and without the per-call checks: the same vertices to the bit
+(tests/test_compiled_kernels.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from model._jit import njit
+
 __all__ = [
     "clip_polygon_to_half_space",
     "clip_polygon_to_box",
+    "fast_clip_polygon_to_half_space",
     "fast_clip_polygon_to_box",
 ]
 
@@ -95,44 +100,62 @@ def clip_polygon_to_box(points, lower, upper):
     return points
 
 
-# Polygons up to this many vertices are clipped in scalar arithmetic.
-_SCALAR_VERTICES = 64
-
-
-def _fast_clip(points, d):
-    """:func:`clip_polygon_to_half_space` of checked float data."""
-    inside = d >= 0
-    if inside.all():
-        return points
-    following = np.concatenate((np.arange(1, d.size), [0]))
-    return _clipped_edges(points, d, inside, points[following], d[following])
-
-
-def _scalar_clip(points, axis, bound, sign):
-    """:func:`_fast_clip` of a list of ``[x, y]`` points, the distance
-    ``sign (p[axis] - bound)``: the same arithmetic, vertex by vertex."""
-    if sign > 0:
-        d = [p[axis] - bound for p in points]
-    else:
-        d = [bound - p[axis] for p in points]
-    if all(v >= 0 for v in d):
-        return points
-    out = []
-    M = len(points)
+@njit
+def _clip_kernel(points, d):
+    """:func:`_clipped_edges` compiled, edge by edge: the same arithmetic
+    on each vertex (``(M, D)`` float points, ``(M,)`` distances, at least
+    one outside)."""
+    M, D = points.shape
+    out = np.empty((2 * M, D))
+    k = 0
     for i in range(M):
         j = i + 1 if i + 1 < M else 0
         inside = d[i] >= 0
         if inside:
-            out.append(points[i])
+            out[k] = points[i]
+            k += 1
         if inside != (d[j] >= 0):
             fraction = d[i] / (d[i] - d[j])
-            (x, y), (x_next, y_next) = points[i], points[j]
-            out.append([x + fraction * (x_next - x), y + fraction * (y_next - y)])
-    return out
+            for a in range(D):
+                out[k, a] = points[i, a] + fraction * (points[j, a] - points[i, a])
+            k += 1
+    return out[:k].copy()
+
+
+@njit
+def _box_kernel(points, x_low, y_low, x_high, y_high):
+    """:func:`clip_polygon_to_box` compiled: the four half-planes in its
+    order, each distance its subtraction (``(M, 2)`` float points)."""
+    bounds = ((0, x_low, 1.0), (0, x_high, -1.0), (1, y_low, 1.0), (1, y_high, -1.0))
+    for axis, bound, sign in bounds:
+        M = points.shape[0]
+        if M == 0:
+            return points
+        d = np.empty(M)
+        outside = False
+        for i in range(M):
+            d[i] = points[i, axis] - bound if sign > 0 else bound - points[i, axis]
+            outside = outside or not d[i] >= 0
+        if outside:
+            points = _clip_kernel(points, d)
+    return points
+
+
+def fast_clip_polygon_to_half_space(points, signed_distance):
+    """:func:`clip_polygon_to_half_space` of an ``(M, D)`` float array and
+    its ``(M,)`` float distances, compiled: the same vertices to the bit,
+    without the checks."""
+    if points.shape[0] == 0 or (signed_distance >= 0).all():
+        return points
+    return _clip_kernel(
+        np.ascontiguousarray(points, dtype=float),
+        np.ascontiguousarray(signed_distance, dtype=float),
+    )
 
 
 def fast_clip_polygon_to_box(points, lower, upper):
-    """:func:`clip_polygon_to_box` of an ``(M, 2)`` float array.
+    """:func:`clip_polygon_to_box` of an ``(M, 2)`` float array, compiled:
+    the same vertices to the bit, without the checks.
 
     Args:
         points: ``(M, 2)`` float vertices.
@@ -141,18 +164,10 @@ def fast_clip_polygon_to_box(points, lower, upper):
     Returns:
         ``(K, 2)`` vertices of the clipped polygon (``K`` may be 0).
     """
-    if points.shape[0] <= _SCALAR_VERTICES:
-        clipped = points.tolist()
-        for axis in range(2):
-            for sign, bound in ((1.0, float(lower[axis])), (-1.0, float(upper[axis]))):
-                if not clipped:
-                    return np.zeros((0, 2))
-                clipped = _scalar_clip(clipped, axis, bound, sign)
-        return np.array(clipped, dtype=float).reshape(-1, 2)
-    for axis in range(2):
-        for sign, bound in ((1.0, lower[axis]), (-1.0, upper[axis])):
-            if points.shape[0] == 0:
-                return points
-            d = points[:, axis] - bound if sign > 0 else bound - points[:, axis]
-            points = _fast_clip(points, d)
-    return points
+    return _box_kernel(
+        np.ascontiguousarray(points, dtype=float),
+        float(lower[0]),
+        float(lower[1]),
+        float(upper[0]),
+        float(upper[1]),
+    )

@@ -38,7 +38,6 @@ from slow_paths import (
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
-from model.clipping import clip_polygon_to_box, fast_clip_polygon_to_box
 from model.fast_polygon import (
     fast_area_and_centroid,
     fast_area_centroid,
@@ -170,19 +169,6 @@ def test_point_flow_fast_path_equals_the_stacked_interaction_matrix(rng):
             np.testing.assert_allclose(fast_point_flow(s, Z, nu), expected, **TIGHT)
     with pytest.raises(ValueError, match="depth"):
         fast_point_flow(s, -1.0, nu)
-
-
-def test_box_clip_fast_path_equals_the_generic_one(rng):
-    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
-    # Scalar arithmetic up to 64 vertices, numpy beyond.
-    sizes = (3, 8, 40, 100)
-    polygons = [random_polygon(rng, N, scale=s) for N in sizes for s in (0.2, 1)]
-    polygons += [np.zeros((0, 2)), np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])]
-    for points in polygons:
-        fast = fast_clip_polygon_to_box(points, lower, upper)
-        np.testing.assert_allclose(
-            fast, clip_polygon_to_box(points, lower, upper), **TIGHT
-        )
 
 
 def _coast_frames(count, inset=(0.5, 0.3)):

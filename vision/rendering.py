@@ -46,8 +46,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 from model._validation import require
 from model.camera import CameraIntrinsics
 from model.clipping import (
-    clip_polygon_to_half_space,
     fast_clip_polygon_to_box,
+    fast_clip_polygon_to_half_space,
 )
 from model.frames import R_BC
 
@@ -166,7 +166,7 @@ def project_ground_polygon(
         part (``K = 0`` when none is in front of the camera).
     """
     p_CP = X_WC.inverse().multiply(np.asarray(p_WP, dtype=float).T).T
-    p_CP = clip_polygon_to_half_space(p_CP, p_CP[:, 2] - near_distance)
+    p_CP = fast_clip_polygon_to_half_space(p_CP, p_CP[:, 2] - near_distance)
     if p_CP.shape[0] == 0:
         return np.zeros((0, 2))
     uv = intrinsics.normalized_to_pixel(p_CP[:, :2] / p_CP[:, 2:3])
