@@ -5,6 +5,7 @@ so the results are compared bit for bit (``np.array_equal``), on random
 data and on the closed loop's own inputs.
 """
 
+import cv2
 import numpy as np
 import pytest
 from conftest import random_polygon
@@ -17,8 +18,15 @@ from model.clipping import (
     fast_clip_polygon_to_box,
     fast_clip_polygon_to_half_space,
 )
-from vision.contours import contour_at
+from vision.contours import CoastlineConfig, contour_at
 from vision.rendering import _ROTATION_BC, project_ground_polygon
+from vision.sample_frames import noisy_renderer, target_frames
+from vision.segmentation import (
+    SegmentationConfig,
+    _compiled_pixels,
+    _opencv_scored_mask,
+    segment_region,
+)
 
 
 def _assert_same_bits(fast, slow):
@@ -103,3 +111,80 @@ def test_the_cameras_projection_of_the_coast_is_the_checked_clips(rng):
         _assert_same_bits(fast, slow)
         visible += fast.shape[0] >= 3
     assert visible >= 30
+
+
+def _opencv_segmentation(image, segmentation, box=None):
+    """segment_region by OpenCV alone: the crop, INTER_AREA, the saturated
+    score, the threshold and the opening."""
+    d = segmentation.downsample
+    if box is not None:
+        x0, y0, x1, y1 = box
+        image = image[d * y0 : d * y1, d * x0 : d * x1]
+    mask = _opencv_scored_mask(image, segmentation)
+    if segmentation.opening_size > 1:
+        kernel = np.ones((segmentation.opening_size,) * 2, np.uint8)
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, kernel)
+    return mask
+
+
+def _blotchy_image(rng, height=480, width=720):
+    """An RGBA image whose blue-minus-red score crosses every threshold:
+    smooth random blobs plus per-pixel noise."""
+    coarse = rng.integers(0, 256, (height // 16 + 1, width // 16 + 1, 4), np.uint8)
+    image = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_LINEAR)
+    noise = rng.integers(-20, 21, image.shape)
+    return np.clip(image.astype(int) + noise, 0, 255).astype(np.uint8)
+
+
+def test_the_compiled_segmentation_is_opencvs_to_the_bit(rng):
+    channel_pairs = [(2, 0), (0, 2), (0, 1), (1, 0), (1, 2), (2, 1)]
+    masks = 0
+    for k in range(24):
+        image = _blotchy_image(rng)
+        plus, minus = channel_pairs[k % len(channel_pairs)]
+        segmentation = SegmentationConfig(
+            channel_plus=plus,
+            channel_minus=minus,
+            threshold=int(rng.integers(0, 120)),
+            opening_size=int(rng.choice([1, 3, 5])),
+        )
+        assert _compiled_pixels(image, segmentation) is not None
+        whole = segment_region(image, segmentation)
+        assert np.array_equal(whole, _opencv_segmentation(image, segmentation))
+        x0, y0 = int(rng.integers(0, 300)), int(rng.integers(0, 200))
+        box = (x0, y0, int(rng.integers(x0 + 1, 361)), int(rng.integers(y0 + 1, 241)))
+        part = segment_region(image, segmentation, box)
+        assert np.array_equal(part, _opencv_segmentation(image, segmentation, box))
+        masks += 0 < np.count_nonzero(whole) < whole.size
+    assert masks >= 20  # the masks are mixed, not all one value
+
+
+def test_the_segmentation_falls_back_to_opencv_where_the_pass_does_not_apply(rng):
+    image = _blotchy_image(rng, 121, 160)  # odd height
+    rgb = np.ascontiguousarray(_blotchy_image(rng)[..., :3])
+    strided = _blotchy_image(rng, 480, 1440)[:, ::2]
+    for frame, downsample in ((image, 2), (rgb, 2), (strided, 2), (image, 3)):
+        segmentation = SegmentationConfig(downsample=downsample)
+        assert _compiled_pixels(frame, segmentation) is None
+        mask = segment_region(frame, segmentation)
+        assert np.array_equal(mask, _opencv_segmentation(frame, segmentation))
+
+
+def test_the_compiled_segmentation_of_rendered_frames_is_opencvs():
+    segmentation = SegmentationConfig()
+    frames = [frame for frame, _ in target_frames(6)]
+    frames += [image for image, _, _ in _coast_images(6)]
+    for frame in frames:
+        mask = segment_region(frame, segmentation)
+        assert np.array_equal(mask, _opencv_segmentation(frame, segmentation))
+        assert 0 < np.count_nonzero(mask) < mask.size
+
+
+def _coast_images(count):
+    """Rendered coastline frames from a drifting, rolling drone."""
+    config = CoastlineConfig(seed=1)
+    renderer = noisy_renderer()
+    for k in range(count):
+        t = k / 5.0
+        X_WB = RigidTransform(RollPitchYaw(0.05 * t, 0.02, 0.3 * t), [t, 0.0, 15.0])
+        yield renderer.render(X_WB, contour_at(config, t)[0], t), 0.0, 0.0

@@ -177,9 +177,7 @@ class FrameOutliner:
         if roi is None:
             return None
         x0, y0, x1, y1 = roi
-        d = self.segmentation.downsample
-        crop = image[y0 * d : y1 * d, x0 * d : x1 * d]
-        mask = segment_region(crop, self.segmentation)
+        mask = segment_region(image, self.segmentation, roi)
         count = cv2.countNonZero(mask)
         if self._lost(count, mask.size):
             return None
