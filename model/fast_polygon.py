@@ -29,12 +29,11 @@ handed to the generic function, which raises its error.
 
 from __future__ import annotations
 
-import bisect
-import functools
 import math
 
 import numpy as np
 
+from model._jit import njit
 from model._validation import MAX_NORMALIZED_COORDINATE, check_fast_depth
 from model.clipped_region import MIN_CROSSING_SINE, vertex_motion_map
 from model.frames import camera_to_level_points
@@ -150,50 +149,49 @@ def fast_centroid_of_terms(terms) -> np.ndarray:
     )
 
 
-@functools.lru_cache(maxsize=16)
-def _edge_pairs(N: int):
-    """The ``(i, i + 1, j, j + 1)`` (modulo ``N``) vertex indices of each
-    pair of non-adjacent edges ``i < j``, the pairs ``_crossing_edges``
-    tests."""
-    pairs = []
+@njit
+def _clearly_simple_kernel(s) -> bool:
+    """:func:`_is_clearly_simple` of an ``(N, 2)`` float array, compiled."""
+    N = s.shape[0]
+    ex = np.empty(N)
+    ey = np.empty(N)
+    for k in range(N):
+        k1 = k + 1 if k + 1 < N else 0
+        ex[k] = s[k1, 0] - s[k, 0]
+        ey[k] = s[k1, 1] - s[k, 1]
+    for k in range(N):
+        k1 = k + 1 if k + 1 < N else 0
+        if not ex[k] * ey[k1] - ey[k] * ex[k1] != 0:
+            return False
     for i in range(N):
+        i1 = i + 1 if i + 1 < N else 0
+        px, py, vx, vy = s[i, 0], s[i, 1], ex[i], ey[i]
         for j in range(i + 2, N):
             if i == 0 and j == N - 1:
                 continue
-            pairs.append((i, (i + 1) % N, j, (j + 1) % N))
-    return tuple(pairs)
+            j1 = j + 1 if j + 1 < N else 0
+            qx, qy, ux, uy = s[j, 0], s[j, 1], ex[j], ey[j]
+            # p1 and p2 against the edge q, then q1 and q2 against the edge p.
+            d0 = ux * (py - qy) - uy * (px - qx)
+            d1 = ux * (s[i1, 1] - qy) - uy * (s[i1, 0] - qx)
+            d2 = vx * (qy - py) - vy * (qx - px)
+            d3 = vx * (s[j1, 1] - py) - vy * (s[j1, 0] - px)
+            if not (d0 != 0 and d1 != 0 and d2 != 0 and d3 != 0):
+                return False
+            if (d0 > 0) != (d1 > 0) and (d2 > 0) != (d3 > 0):
+                return False
+    return True
 
 
 def _is_clearly_simple(points) -> bool:
     """True when ``_crossing_edges(s)`` is None without a collinear case:
     no adjacent edges parallel, no orientation test zero and no pair of
-    edges that cross. False means: ask ``_crossing_edges``. Scalar
-    arithmetic on the ``[x, y]`` list ``points``, the same operations as
-    ``_crossing_edges``'s: each orientation test of ``c`` against the edge
-    ``(a, b)`` is ``(bx - ax) (cy - ay) - (by - ay) (cx - ax)``, the edge's
-    differences computed once."""
-    N = len(points)
-    xs = [x for x, _ in points]
-    ys = [y for _, y in points]
-    ex = [xs[(k + 1) % N] - xs[k] for k in range(N)]
-    ey = [ys[(k + 1) % N] - ys[k] for k in range(N)]
-    for k in range(N):
-        k1 = (k + 1) % N
-        if not ex[k] * ey[k1] - ey[k] * ex[k1] != 0:
-            return False
-    for i, i1, j, j1 in _edge_pairs(N):
-        px, py, vx, vy = xs[i], ys[i], ex[i], ey[i]
-        qx, qy, ux, uy = xs[j], ys[j], ex[j], ey[j]
-        # p1 and p2 against the edge q, then q1 and q2 against the edge p.
-        d0 = ux * (py - qy) - uy * (px - qx)
-        d1 = ux * (ys[i1] - qy) - uy * (xs[i1] - qx)
-        d2 = vx * (qy - py) - vy * (qx - px)
-        d3 = vx * (ys[j1] - py) - vy * (xs[j1] - px)
-        if not (d0 != 0 and d1 != 0 and d2 != 0 and d3 != 0):
-            return False
-        if (d0 > 0) != (d1 > 0) and (d2 > 0) != (d3 > 0):
-            return False
-    return True
+    edges that cross. False means: ask ``_crossing_edges``. The same
+    operations as ``_crossing_edges``'s, compiled (the ``(N, 2)`` float
+    array or ``[x, y]`` list ``points``): each orientation test of ``c``
+    against the edge ``(a, b)`` is ``(bx - ax) (cy - ay) - (by - ay) (cx -
+    ax)``, the edge's differences computed once."""
+    return bool(_clearly_simple_kernel(np.asarray(points, dtype=float)))
 
 
 def fast_polygon_state(s):
@@ -223,7 +221,7 @@ def fast_polygon_state(s):
     # model.polygon._area_tolerance.
     if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return polygon_state(s)  # raises
-    if not _is_clearly_simple(points) and _crossing_edges(s) is not None:
+    if not _clearly_simple_kernel(s) and _crossing_edges(s) is not None:
         return polygon_state(s)  # raises
     E1 = points[0][0] + points[1][0] - 2.0 * mean_x
     E2 = points[0][1] + points[1][1] - 2.0 * mean_y
@@ -307,16 +305,10 @@ def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     return out
 
 
-def _capped(component: float) -> float:
-    if abs(component) >= MIN_CROSSING_SINE:
-        return component
-    return math.copysign(MIN_CROSSING_SINE, component)
-
-
 def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
     """``model.clipped_region.vertex_motion_map`` for ``(N,)`` integer
     kinds and ``(N, 2)`` finite float tangents (not checked; any other
-    input goes to the generic function)."""
+    input goes to the generic function), compiled."""
     if not (
         isinstance(kinds, np.ndarray)
         and kinds.dtype.kind == "i"
@@ -324,52 +316,66 @@ def fast_vertex_motion_map(kinds, tangents) -> np.ndarray:
         and tangents.shape == (kinds.size, 2)
     ):
         return vertex_motion_map(kinds, tangents)
-    N = kinds.size
-    codes = kinds.tolist()
-    t = tangents.tolist()
-    # The nonzero entries by flat index r * 2N + c, the same operations
-    # entry by entry, written into the zero matrix at the end.
-    width = 2 * N
-    K = {}
-    for i, kind in enumerate(codes):
-        if kind != _CORNER:
-            K[2 * i * width + 2 * i] = K[(2 * i + 1) * width + 2 * i + 1] = 1.0
+    return _motion_map_kernel(
+        np.ascontiguousarray(kinds, dtype=np.int64),
+        np.ascontiguousarray(tangents, dtype=np.float64),
+        MIN_CROSSING_SINE,
+    )
+
+
+@njit
+def _motion_map_kernel(codes, t, min_sine):
+    """:func:`fast_vertex_motion_map`'s matrix: each entry by the generic
+    function's operations in its order, starting from zero."""
+    N = codes.size
+    K = np.zeros((2 * N, 2 * N))
+    for i in range(N):
+        if codes[i] != _CORNER:
+            K[2 * i, 2 * i] = K[2 * i + 1, 2 * i + 1] = 1.0
     # Each crossing's two rows, at its columns 2i and 2i + 1.
-    rows = {}
-    for i, kind in enumerate(codes):
+    rows = np.zeros((N, 2, 2))
+    crossings = np.empty(N, np.int64)
+    count = 0
+    for i in range(N):
+        kind = codes[i]
         if kind == _EDGE_X or kind == _EDGE_Y:
             # v = w + mu t with the component across the edge held at zero.
             axis = 1 if kind == _EDGE_X else 0
-            cap = _capped(t[i][axis])
-            block = [[1.0, 0.0], [0.0, 1.0]]
+            cap = t[i, axis]
+            if not abs(cap) >= min_sine:
+                cap = math.copysign(min_sine, cap)
+            rows[i, 0, 0] = rows[i, 1, 1] = 1.0
             for m in range(2):
-                block[m][axis] -= t[i][m] / cap
-                K[(2 * i + m) * width + 2 * i + axis] = block[m][axis]
-            rows[i] = block
-    crossings = list(rows)  # in increasing order
-    for k, kind in enumerate(codes if rows else ()):
+                rows[i, m, axis] -= t[i, m] / cap
+                K[2 * i + m, 2 * i + axis] = rows[i, m, axis]
+            crossings[count] = i
+            count += 1
+    if count == 0:
+        return K
+    for k in range(N):
+        kind = codes[k]
         if kind != _ARC_ROW and kind != _ARC_COLUMN:
             continue
         axis = 1 if kind == _ARC_ROW else 0
         # The crossings before and after k, cyclically.
-        n = bisect.bisect_left(crossings, k)
-        before = crossings[n - 1] if n > 0 else crossings[-1]
-        after = crossings[n] if n < len(crossings) else crossings[0]
-        span = (after - before) % N or N
+        n = 0
+        while n < count and crossings[n] < k:
+            n += 1
+        before = crossings[n - 1] if n > 0 else crossings[count - 1]
+        after = crossings[n] if n < count else crossings[0]
+        span = (after - before) % N
+        if span == 0:
+            span = N
         f = ((k - before) % N) / span
         # v_k = w_k + mu t_k with v_k[axis] = (1 - f) v_a[axis] + f v_b[axis].
-        cap = _capped(t[k][axis])
-        slide = (t[k][0] / cap, t[k][1] / cap)
-        for m in range(2):
-            index = (2 * k + m) * width + 2 * k + axis
-            K[index] = K.get(index, 0.0) - slide[m]
+        cap = t[k, axis]
+        if not abs(cap) >= min_sine:
+            cap = math.copysign(min_sine, cap)
+        slide0, slide1 = t[k, 0] / cap, t[k, 1] / cap
+        K[2 * k, 2 * k + axis] -= slide0
+        K[2 * k + 1, 2 * k + axis] -= slide1
         for c, weight in ((before, 1.0 - f), (after, f)):
-            row = rows[c][axis]
-            for m in range(2):
-                for b in range(2):
-                    index = (2 * k + m) * width + 2 * c + b
-                    K[index] = K.get(index, 0.0) + weight * (slide[m] * row[b])
-    out = np.zeros(width * width)
-    if K:
-        out[list(K)] = list(K.values())
-    return out.reshape(width, width)
+            for b in range(2):
+                K[2 * k, 2 * c + b] += weight * (slide0 * rows[c, axis, b])
+                K[2 * k + 1, 2 * c + b] += weight * (slide1 * rows[c, axis, b])
+    return K

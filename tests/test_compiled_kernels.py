@@ -19,6 +19,7 @@ from model.clipping import (
     fast_clip_polygon_to_half_space,
 )
 from vision.contours import CoastlineConfig, contour_at
+from vision.outline import approximated_points, contour_outline, largest_contour
 from vision.rendering import _ROTATION_BC, project_ground_polygon
 from vision.sample_frames import noisy_renderer, target_frames
 from vision.segmentation import (
@@ -188,3 +189,64 @@ def _coast_images(count):
         t = k / 5.0
         X_WB = RigidTransform(RollPitchYaw(0.05 * t, 0.02, 0.3 * t), [t, 0.0, 15.0])
         yield renderer.render(X_WB, contour_at(config, t)[0], t), 0.0, 0.0
+
+
+def _numpy_miter_outline(points, downsample):
+    """contour_outline's miter offset in its numpy form."""
+    points = points.copy()
+    edge = np.concatenate([points[1:], points[:1]]) - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    normal = edge[:, ::-1] / length[:, None]
+    normal[:, 1] = -normal[:, 1]
+    nx, ny = normal[:, 0], normal[:, 1]
+    delta = 0.5 * np.maximum(np.abs(nx), np.abs(ny))
+    normal_in = np.concatenate([normal[-1:], normal[:-1]])
+    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
+    denominator = np.maximum(1.0 + (nx * normal_in[:, 0] + ny * normal_in[:, 1]), 0.5)
+    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
+    return points * downsample
+
+
+def test_the_outlines_miter_offset_is_the_numpy_forms_to_the_bit(rng):
+    contours = []
+    for frame in [f for f, _ in target_frames(4)] + [i for i, _, _ in _coast_images(4)]:
+        contours.append(largest_contour(segment_region(frame, SegmentationConfig())))
+    for _ in range(40):  # random staircases and spikes, repeated points too
+        steps = rng.integers(-3, 4, (int(rng.integers(3, 200)), 2))
+        contours.append(np.cumsum(steps, axis=0).astype(np.int32)[:, None, :])
+    outlined = 0
+    for contour in contours:
+        for approximation in (0.0, 1.0):
+            points = approximated_points(contour, approximation)
+            result = contour_outline(contour, (240, 360), 2, approximation)
+            if points is None:
+                assert result is None
+                continue
+            outline, _ = result
+            assert np.array_equal(outline, _numpy_miter_outline(points, 2))
+            outlined += 1
+    assert outlined >= 60
+
+
+def test_the_motion_map_kernel_is_the_generic_maps_on_window_polygons(rng):
+    """The compiled motion map on the window polygons of rendered frames
+    (tests/test_extractor_exact_paths.py checks random kinds and tangents)."""
+    from model.clipped_region import vertex_motion_map
+    from model.fast_polygon import fast_vertex_motion_map
+    from vision.window_polygon import window_polygon
+
+    lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
+    maps = 0
+    for _ in range(200):
+        region = random_polygon(rng, int(rng.integers(5, 30)), scale=0.7)
+        region = region + rng.uniform([-0.9, -0.7], [1.0, 0.7])
+        clipped = fast_clip_polygon_to_box(region, lower, upper)
+        polygon = (
+            None if clipped.shape[0] < 3 else window_polygon(clipped, lower, upper, 8)
+        )
+        if polygon is None:
+            continue
+        fast = fast_vertex_motion_map(polygon.kinds, polygon.tangents)
+        assert np.array_equal(fast, vertex_motion_map(polygon.kinds, polygon.tangents))
+        maps += 1
+    assert maps >= 20

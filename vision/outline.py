@@ -14,6 +14,7 @@ with its area, and its arc lengths and area centroid computed on first use
 import cv2
 import numpy as np
 
+from model._jit import njit
 from model.fast_polygon import (
     fast_area_centroid,
     fast_area_terms,
@@ -139,6 +140,37 @@ def approximated_points(contour, approximation: float = 1.0):
     return points
 
 
+@njit
+def _miter_offset(points, scale):
+    """The miter offset of each vertex of the ``(K, 2)`` ``points`` (every
+    edge moves out by its ``delta(n)``), times ``scale``, compiled: per
+    vertex the operations of the numpy form
+    (tests/test_compiled_kernels.py)."""
+    K = points.shape[0]
+    nx = np.empty(K)
+    ny = np.empty(K)
+    delta = np.empty(K)
+    for k in range(K):
+        k1 = k + 1 if k + 1 < K else 0
+        ex = points[k1, 0] - points[k, 0]
+        ey = points[k1, 1] - points[k, 1]
+        length = np.hypot(ex, ey)
+        length = length if length >= 1e-12 else 1e-12
+        nx[k] = ey / length  # [e_y, -e_x] / |e|
+        ny[k] = -(ex / length)
+        delta[k] = 0.5 * max(abs(nx[k]), abs(ny[k]))
+    out = np.empty((K, 2))
+    for k in range(K):
+        p = k - 1 if k > 0 else K - 1  # the edge into the vertex
+        delta_vertex = 0.5 * (delta[k] + delta[p])
+        denominator = 1.0 + (nx[k] * nx[p] + ny[k] * ny[p])
+        denominator = denominator if denominator >= 0.5 else 0.5
+        shift = delta_vertex / denominator
+        out[k, 0] = (points[k, 0] + shift * (nx[k] + nx[p])) * scale
+        out[k, 1] = (points[k, 1] + shift * (ny[k] + ny[p])) * scale
+    return out
+
+
 def contour_outline(contour, shape, downsample: int = 1, approximation: float = 1.0):
     """A contour's outline, corrected to the region's true edge.
 
@@ -156,18 +188,7 @@ def contour_outline(contour, shape, downsample: int = 1, approximation: float = 
     points = approximated_points(contour, approximation)
     if points is None:
         return None
-    # Miter offset of each vertex: every edge moves out by its delta(n).
-    edge = np.concatenate([points[1:], points[:1]]) - points
-    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
-    normal = edge[:, ::-1] / length[:, None]  # [e_y, -e_x] / |e|
-    normal[:, 1] = -normal[:, 1]
-    nx, ny = normal[:, 0], normal[:, 1]
-    delta = 0.5 * np.maximum(np.abs(nx), np.abs(ny))
-    normal_in = np.concatenate([normal[-1:], normal[:-1]])
-    delta_vertex = 0.5 * (delta + np.concatenate([delta[-1:], delta[:-1]]))
-    denominator = np.maximum(1.0 + (nx * normal_in[:, 0] + ny * normal_in[:, 1]), 0.5)
-    points += (delta_vertex / denominator)[:, None] * (normal + normal_in)
-    return points * downsample, touches
+    return _miter_offset(points, float(downsample)), touches
 
 
 def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
