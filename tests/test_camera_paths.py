@@ -19,14 +19,12 @@ from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from model.frames import R_BC
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
+from vision.projection import _boundary_box, _inset_polygon, project_ground_polygon
 from vision.rendering import (
     GRASS_RGB,
     TARGET_RGB,
     DownwardCameraConfig,
     GroundRenderer,
-    _boundary_box,
-    _inset_polygon,
-    project_ground_polygon,
 )
 from vision.tracking import ContourFeatureTracker, ExtractorConfig
 

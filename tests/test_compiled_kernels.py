@@ -20,7 +20,8 @@ from model.clipping import (
 )
 from vision.contours import CoastlineConfig, contour_at
 from vision.outline import approximated_points, contour_outline, largest_contour
-from vision.rendering import _ROTATION_BC, project_ground_polygon
+from vision.projection import _boundary_box, _inset_polygon, project_ground_polygon
+from vision.rendering import _ROTATION_BC
 from vision.sample_frames import noisy_renderer, target_frames
 from vision.segmentation import (
     SegmentationConfig,
@@ -250,3 +251,68 @@ def test_the_motion_map_kernel_is_the_generic_maps_on_window_polygons(rng):
         assert np.array_equal(fast, vertex_motion_map(polygon.kinds, polygon.tangents))
         maps += 1
     assert maps >= 20
+
+
+def _numpy_inset(points, distance):
+    """The camera's inset polygon in its numpy form."""
+    following = np.concatenate((points[1:], points[:1]))
+    edge = following - points
+    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
+    x, y = points.T
+    turn = np.sign((x * following[:, 1]).sum() - (following[:, 0] * y).sum())
+    normal = np.empty_like(edge)
+    normal[:, 0] = -edge[:, 1]
+    normal[:, 1] = edge[:, 0]
+    normal = turn * normal / length[:, None]
+    previous = np.concatenate((normal[-1:], normal[:-1]))
+    scale = distance / np.maximum(1.0 + (normal * previous).sum(axis=1), 0.5)
+    return points + scale[:, None] * (normal + previous)
+
+
+def _numpy_boundary_box(uv, shape, margin):
+    """The camera's boundary box in its numpy form."""
+    height, width = shape
+    low, high = -margin, (width + margin, height + margin)
+    following = np.roll(uv, -1, axis=0)
+    on_border = (
+        ((uv[:, 0] <= low) & (following[:, 0] <= low))
+        | ((uv[:, 0] >= high[0]) & (following[:, 0] >= high[0]))
+        | ((uv[:, 1] <= low) & (following[:, 1] <= low))
+        | ((uv[:, 1] >= high[1]) & (following[:, 1] >= high[1]))
+    )
+    inner = ~on_border
+    if not inner.any():
+        return None
+    ends = np.concatenate([uv[inner], following[inner]])
+    x0, y0 = np.floor(ends.min(axis=0)).astype(int) - 3
+    x1, y1 = np.ceil(ends.max(axis=0)).astype(int) + 3 + 1
+    x0, y0 = max(x0, 0), max(y0, 0)
+    x1, y1 = min(x1, width), min(y1, height)
+    if x0 == 0 and y0 == 0 and x1 == width and y1 == height:
+        return None
+    if x1 <= x0 or y1 <= y0:
+        x1, y1 = x0, y0
+    return (int(x0), int(y0)), (int(x1), int(y1))
+
+
+def test_the_cameras_inset_and_boundary_box_are_the_numpy_forms(rng):
+    shape, margin = (480, 720), 4.0
+    lower, upper = (-margin, -margin), (720 + margin, 480 + margin)
+    boxes = set()
+    for k in range(300):
+        M = int(rng.integers(3, 80))
+        scale = rng.uniform(20.0, 900.0)
+        uv = _wavy_polygon(rng, M) * scale + rng.uniform([0, 0], [720, 480])
+        if k % 3 == 0:
+            uv = uv[::-1].copy()  # clockwise
+        uv = fast_clip_polygon_to_box(uv, lower, upper)
+        if uv.shape[0] < 3:
+            continue
+        for distance in (0.5, 1.25):
+            assert np.array_equal(
+                _inset_polygon(uv, distance), _numpy_inset(uv, distance)
+            )
+        box = _boundary_box(uv, shape, margin)
+        assert box == _numpy_boundary_box(uv, shape, margin)
+        boxes.add("none" if box is None else "empty" if box[0] == box[1] else "box")
+    assert boxes == {"none", "box"} or boxes == {"none", "box", "empty"}

@@ -14,7 +14,7 @@ Rendering (:class:`GroundRenderer`, the pure core of
 1. express the contour in C, clip it to the near plane ``Z >= near``
    (Sutherland-Hodgman, model/clipping.py, so points behind a tilted camera
    never fold back), project it with the true intrinsics and clip it to the
-   image (plus a margin) in pixels (:func:`project_ground_polygon`);
+   image (plus a margin) in pixels (vision/projection.py);
 2. fill it with ``cv2.fillPoly`` at ``supersampling^2`` sub-pixel offsets
    and add the fills: an anti-aliased coverage whose edge is within about
    ``0.5 / supersampling`` px of the true one;
@@ -45,11 +45,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from model._validation import require
 from model.camera import CameraIntrinsics
-from model.clipping import (
-    fast_clip_polygon_to_box,
-    fast_clip_polygon_to_half_space,
-)
 from model.frames import R_BC
+from vision.projection import (
+    _boundary_box,
+    _inset_polygon,
+    _sample_offsets,
+    project_ground_polygon,
+)
 
 __all__ = [
     "SEA_RGB",
@@ -142,95 +144,6 @@ class DownwardCameraConfig:
             self.supersampling,
             "an integer in [1, 8]",
         )
-
-
-def project_ground_polygon(
-    intrinsics: CameraIntrinsics,
-    X_WC: RigidTransform,
-    p_WP,
-    near_distance=0.05,
-    margin=None,
-):
-    """The pixel polygon a camera sees of a closed polygon in W.
-
-    Args:
-        intrinsics: the camera's intrinsics.
-        X_WC: the camera's pose in W.
-        p_WP: ``(M, 3)`` polygon vertices in W [m].
-        near_distance: near clipping plane along the optical axis [m].
-        margin: if given, also clip to the image enlarged by this many
-            pixels on each side (0: exactly the image) [px].
-
-    Returns:
-        ``(K, 2)`` continuous pixel coordinates ``(u, v)`` of the visible
-        part (``K = 0`` when none is in front of the camera).
-    """
-    p_CP = X_WC.inverse().multiply(np.asarray(p_WP, dtype=float).T).T
-    p_CP = fast_clip_polygon_to_half_space(p_CP, p_CP[:, 2] - near_distance)
-    if p_CP.shape[0] == 0:
-        return np.zeros((0, 2))
-    uv = intrinsics.normalized_to_pixel(p_CP[:, :2] / p_CP[:, 2:3])
-    if margin is not None:
-        uv = fast_clip_polygon_to_box(
-            np.ascontiguousarray(uv, dtype=float),
-            (-margin, -margin),
-            (intrinsics.width + margin, intrinsics.height + margin),
-        )
-    return uv
-
-
-def _inset_polygon(points, distance: float):
-    """The closed polygon with every edge moved inwards by ``distance``
-    (a miter offset; the turn at each vertex is capped at 120 degrees)."""
-    following = np.concatenate((points[1:], points[:1]))
-    edge = following - points
-    length = np.maximum(np.hypot(edge[:, 0], edge[:, 1]), 1e-12)
-    x, y = points.T
-    turn = np.sign((x * following[:, 1]).sum() - (following[:, 0] * y).sum())
-    normal = np.empty_like(edge)
-    normal[:, 0] = -edge[:, 1]
-    normal[:, 1] = edge[:, 0]
-    normal = turn * normal / length[:, None]
-    previous = np.concatenate((normal[-1:], normal[:-1]))
-    scale = distance / np.maximum(1.0 + (normal * previous).sum(axis=1), 0.5)
-    return points + scale[:, None] * (normal + previous)
-
-
-# Pixels around a boundary edge whose samples may disagree: the half-pixel
-# inset, the sub-pixel offsets and a LINE_8 fill's touched pixels stay
-# within 2 px of the edge; 3 px is kept.
-_BOUNDARY_MARGIN = 3
-
-
-def _boundary_box(uv, shape, margin: float):
-    """The pixel box ``((x0, y0), (x1, y1))`` (end exclusive) within
-    :data:`_BOUNDARY_MARGIN` of every edge of the polygon ``uv`` (clipped
-    to the image enlarged by ``margin``) that is not on that enlarged
-    border, clipped to the image; None when the box is the whole image or
-    the polygon has no such edge inside."""
-    height, width = shape
-    low, high = -margin, (width + margin, height + margin)
-    following = np.roll(uv, -1, axis=0)
-    on_border = (
-        ((uv[:, 0] <= low) & (following[:, 0] <= low))
-        | ((uv[:, 0] >= high[0]) & (following[:, 0] >= high[0]))
-        | ((uv[:, 1] <= low) & (following[:, 1] <= low))
-        | ((uv[:, 1] >= high[1]) & (following[:, 1] >= high[1]))
-    )
-    inner = ~on_border
-    if not inner.any():
-        return None
-    ends = np.concatenate([uv[inner], following[inner]])
-    x0, y0 = np.floor(ends.min(axis=0)).astype(int) - _BOUNDARY_MARGIN
-    x1, y1 = np.ceil(ends.max(axis=0)).astype(int) + _BOUNDARY_MARGIN + 1
-    x0, y0 = max(x0, 0), max(y0, 0)
-    x1, y1 = min(x1, width), min(y1, height)
-    if x0 == 0 and y0 == 0 and x1 == width and y1 == height:
-        return None
-    if x1 <= x0 or y1 <= y0:
-        # Every edge off the image: the box is empty, the one fill exact.
-        x1, y1 = x0, y0
-    return (int(x0), int(y0)), (int(x1), int(y1))
 
 
 def _periodic_noise_tile(rng, size: int, blob_texels: float):
@@ -331,11 +244,8 @@ class GroundRenderer:
         # OpenCV's integer pixel coordinates are the pixels' centres.
         inset = _inset_polygon(uv, 0.5) - 0.5
         weight = 256 // (s * s)
-        # The samples' offsets [dx, dy], dx the outer loop; every sample's
-        # polygon in OpenCV's fixed point (4 fractional bits).
-        offsets = (np.arange(s) + 0.5) / s - 0.5
-        grid = np.stack(np.meshgrid(offsets, offsets, indexing="ij"), axis=-1)
-        samples = np.round((inset + grid.reshape(-1, 1, 2)) * 16.0).astype(np.int32)
+        # Every sample's polygon in OpenCV's fixed point (4 fractional bits).
+        samples = np.round((inset + _sample_offsets(s)) * 16.0).astype(np.int32)
         # Away from the boundary every sample agrees (all 255 or all 0, as
         # the sum saturates): one fill there, the samples' sum only in the
         # box around the boundary's edges inside the image.
