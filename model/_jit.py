@@ -13,6 +13,10 @@ so only a process that finds no cached code compiles (about a second a
 kernel); ``error_model="numpy"`` gives IEEE results where Python would
 raise on a division by zero (a kernel's caller guards those cases as its
 twin does).
+
+A kernel calls only kernels of its own module: numba's cache checks a
+kernel's own source file, so a caller cached against another file's older
+kernel would be reloaded with that kernel's old machine code.
 """
 
 import numba

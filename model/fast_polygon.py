@@ -66,6 +66,91 @@ _SCALAR_POINTS = 16
 _ARC_ROW, _EDGE_X, _EDGE_Y, _CORNER, _ARC_COLUMN = 1, 2, 3, 4, 5
 
 
+# numpy's pairwise summation: blocks of up to this many values are summed
+# with eight accumulators, longer runs split in halves (at a multiple of 8).
+_BLOCK = 128
+
+
+@njit
+def _block_sum(values, start, count):
+    """numpy's sum of ``values[start : start + count]``, count <= 128: a
+    plain loop below 8 values, else eight accumulators and the rest."""
+    if count < 8:
+        total = 0.0
+        for i in range(count):
+            total += values[start + i]
+        return total
+    r0, r1 = values[start], values[start + 1]
+    r2, r3 = values[start + 2], values[start + 3]
+    r4, r5 = values[start + 4], values[start + 5]
+    r6, r7 = values[start + 6], values[start + 7]
+    i = 8
+    while i < count - count % 8:
+        k = start + i
+        r0 += values[k]
+        r1 += values[k + 1]
+        r2 += values[k + 2]
+        r3 += values[k + 3]
+        r4 += values[k + 4]
+        r5 += values[k + 5]
+        r6 += values[k + 6]
+        r7 += values[k + 7]
+        i += 8
+    total = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < count:
+        total += values[start + i]
+        i += 1
+    return total
+
+
+@njit
+def _pairwise(values, start, count):
+    """numpy's pairwise sum of ``values[start : start + count]``: the
+    halving recursion walked with an explicit stack (numba's cache cannot
+    reload a recursive function)."""
+    starts = np.empty(64, np.int64)
+    counts = np.empty(64, np.int64)
+    lefts = np.empty(64)
+    has_left = np.zeros(64, np.bool_)
+    depth = 0
+    starts[0], counts[0] = start, count
+    while True:
+        n = counts[depth]
+        if n > _BLOCK:  # descend into the left half
+            half = n // 2
+            half -= half % 8
+            depth += 1
+            starts[depth], counts[depth] = starts[depth - 1], half
+            has_left[depth] = False
+            continue
+        value = _block_sum(values, starts[depth], n)
+        # Hand the value up: a parent without its left half takes it and
+        # goes on to its right half; one with it adds the two.
+        while True:
+            if depth == 0:
+                return value
+            parent = depth - 1
+            half = counts[parent] // 2
+            half -= half % 8
+            if not has_left[parent]:
+                has_left[parent] = True
+                lefts[parent] = value
+                starts[depth] = starts[parent] + half
+                counts[depth] = counts[parent] - half
+                has_left[depth] = False
+                break
+            value = lefts[parent] + value
+            depth = parent
+
+
+@njit
+def numpy_sum(values):
+    """``np.add.reduce`` of a 1-D float array, to the bit: numpy starts
+    from its identity, 0.0, and adds the pairwise sum
+    (tests/test_compiled_kernels.py)."""
+    return 0.0 + _pairwise(values, 0, values.size)
+
+
 def _plain(s) -> bool:
     """True for finite coordinates within ``MAX_NORMALIZED_COORDINATE``
     (NaN fails the comparison)."""
@@ -130,7 +215,7 @@ def fast_area_terms(s):
     if not largest <= MAX_NORMALIZED_COORDINATE:
         signed_area(s)  # raises: not finite, or too large
     d, x_next, y_next = _cross_terms(s)
-    A = 0.5 * np.add.reduce(d)
+    A = 0.5 * numpy_sum(d)
     if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return float(A), None
     return float(A), (s, d, x_next, y_next, A)
@@ -140,13 +225,22 @@ def fast_centroid_of_terms(terms) -> np.ndarray:
     """``area_centroid(s)`` from the cross terms of
     :func:`fast_area_terms` (not None)."""
     s, d, x_next, y_next, A = terms
-    scale = 6.0 * A
-    return np.array(
-        [
-            np.add.reduce((s[:, 0] + x_next) * d) / scale,
-            np.add.reduce((s[:, 1] + y_next) * d) / scale,
-        ]
-    )
+    return _centroid_kernel(s, d, x_next, y_next, 6.0 * A)
+
+
+@njit
+def _centroid_kernel(s, d, x_next, y_next, scale):
+    """The centroid's two sums, numpy's pairwise ones, over ``scale``."""
+    K = d.size
+    terms_x = np.empty(K)
+    terms_y = np.empty(K)
+    for k in range(K):
+        terms_x[k] = (s[k, 0] + x_next[k]) * d[k]
+        terms_y[k] = (s[k, 1] + y_next[k]) * d[k]
+    centroid = np.empty(2)
+    centroid[0] = numpy_sum(terms_x) / scale
+    centroid[1] = numpy_sum(terms_y) / scale
+    return centroid
 
 
 @njit

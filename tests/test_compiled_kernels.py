@@ -5,6 +5,8 @@ so the results are compared bit for bit (``np.array_equal``), on random
 data and on the closed loop's own inputs.
 """
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -18,10 +20,17 @@ from model.clipping import (
     fast_clip_polygon_to_box,
     fast_clip_polygon_to_half_space,
 )
+from model.fast_polygon import numpy_sum
 from vision.contours import CoastlineConfig, contour_at
-from vision.outline import approximated_points, contour_outline, largest_contour
+from vision.outline import (
+    Outline,
+    approximated_points,
+    contour_outline,
+    largest_contour,
+)
 from vision.projection import _boundary_box, _inset_polygon, project_ground_polygon
 from vision.rendering import _ROTATION_BC
+from vision.resampling import nearest_outline_point
 from vision.sample_frames import noisy_renderer, target_frames
 from vision.segmentation import (
     SegmentationConfig,
@@ -316,3 +325,123 @@ def test_the_cameras_inset_and_boundary_box_are_the_numpy_forms(rng):
         assert box == _numpy_boundary_box(uv, shape, margin)
         boxes.add("none" if box is None else "empty" if box[0] == box[1] else "box")
     assert boxes == {"none", "box"} or boxes == {"none", "box", "empty"}
+
+
+def test_numpy_sum_is_numpys_reduction_to_the_bit(rng):
+    for n in [*range(0, 140), 255, 256, 257, 1000, 4097]:
+        for _ in range(5):
+            values = rng.normal(0.0, 1.0, n) * 10.0 ** rng.integers(-6, 6, n)
+            assert numpy_sum(values) == np.add.reduce(values)
+    assert math.copysign(1.0, numpy_sum(np.array([-0.0, -0.0]))) == 1.0
+
+
+def _numpy_arc_arrays(points):
+    closed = np.concatenate([points, points[:1]])
+    segment = closed[1:] - closed[:-1]
+    cumulative = np.concatenate(
+        [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
+    )
+    squared = np.maximum(np.add.reduce(segment * segment, axis=1), 1e-300)
+    return closed, segment, cumulative, squared
+
+
+def _numpy_nearest_arc(outline, point):
+    start, segment, cumulative = outline.start, outline.segment, outline.cumulative
+    along = np.add.reduce((point - start) * segment, axis=1)
+    t = np.clip(along / outline.squared, 0.0, 1.0)
+    nearest = start + t[:, None] * segment - point
+    i = int(np.argmin(np.add.reduce(nearest * nearest, axis=1)))
+    return float(cumulative[i] + t[i] * (cumulative[i + 1] - cumulative[i]))
+
+
+def _numpy_area_and_centroid(s):
+    x, y = s[:, 0], s[:, 1]
+    x_next = np.concatenate((x[1:], x[:1]))
+    y_next = np.concatenate((y[1:], y[:1]))
+    d = x * y_next - x_next * y
+    A = 0.5 * np.add.reduce(d)
+    scale = 6.0 * A
+    centroid = np.array(
+        [
+            np.add.reduce((x + x_next) * d) / scale,
+            np.add.reduce((y + y_next) * d) / scale,
+        ]
+    )
+    return float(A), centroid
+
+
+def test_the_outlines_arcs_nearest_points_and_centroid_are_numpys(rng):
+    outlines = [random_polygon(rng, N, scale=0.4) for N in (3, 7, 8, 9, 30, 200)]
+    outlines += [_wavy_polygon(rng, M) * 0.3 for M in (4, 16, 64, 129, 300)]
+    outlines += [np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.0], [0.0, 0.1]])]
+    for points in outlines:
+        outline = Outline(points)
+        arrays = (outline.closed, outline.segment, outline.cumulative, outline.squared)
+        for fast, slow in zip(arrays, _numpy_arc_arrays(outline.points), strict=True):
+            assert np.array_equal(fast, slow)
+        assert outline.perimeter == float(_numpy_arc_arrays(outline.points)[2][-1])
+        for point in rng.uniform(-0.6, 0.6, (20, 2)):
+            expected = _numpy_nearest_arc(outline, point)
+            assert nearest_outline_point(outline, point) == expected
+        area, centroid = _numpy_area_and_centroid(outline.points)
+        assert outline.area == abs(area)
+        assert np.array_equal(outline.centroid, centroid)
+
+
+_EVERY_KERNEL = """
+import numpy as np
+from conftest import random_polygon
+from model.clipping import fast_clip_polygon_to_box, fast_clip_polygon_to_half_space
+from model.fast_polygon import fast_polygon_state, fast_vertex_motion_map, numpy_sum
+from vision.outline import Outline, contour_outline
+from vision.projection import _boundary_box, _inset_polygon
+from vision.resampling import nearest_outline_point
+from vision.segmentation import SegmentationConfig, segment_region
+
+rng = np.random.default_rng(0)
+s = random_polygon(rng, 12, scale=0.4)
+box = fast_clip_polygon_to_box(s * 3.0, (-0.5, -0.4), (0.6, 0.3))
+half = fast_clip_polygon_to_half_space(s, s[:, 0])
+state = fast_polygon_state(s)
+kinds = np.array([4, 2, 1, 1, 3, 4])
+motion = fast_vertex_motion_map(kinds, np.tile([0.6, 0.8], (6, 1)))
+outline = Outline(s)
+arc = nearest_outline_point(outline, np.zeros(2))
+total = numpy_sum(rng.normal(size=1000))
+uv = s * 300.0 + 300.0
+geometry = (_inset_polygon(uv, 0.5), _boundary_box(uv, (480, 720), 4.0))
+image = rng.integers(0, 256, (480, 720, 4), dtype=np.uint8)
+mask = segment_region(image, SegmentationConfig())
+contour = np.array([[[0, 0]], [[9, 0]], [[9, 7]], [[0, 7]]], np.int32)
+outlined = contour_outline(contour, (240, 360), 2)
+print(repr((box.sum(), half.sum(), state.sum(), motion.sum(), arc, total,
+            geometry[0].sum(), mask.sum(), outlined[0].sum())))
+"""
+
+
+def test_every_kernel_reloads_from_numbas_cache(tmp_path):
+    """Each kernel compiled, cached and reloaded by a second process (a
+    cached recursive kernel, for one, crashes on reload), with the same
+    results."""
+    import os
+    import pathlib
+    import subprocess
+    import sys
+
+    tests = pathlib.Path(__file__).parent
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env["PYTHONPATH"] = os.pathsep.join([str(tests.parent), str(tests)])
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", _EVERY_KERNEL],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        for _ in range(2)
+    ]
+    for run in runs:
+        assert run.returncode == 0, run.stderr[-2000:]
+    assert runs[0].stdout == runs[1].stdout
+    assert len(list(tmp_path.rglob("*.nbc"))) >= 10

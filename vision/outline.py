@@ -36,6 +36,33 @@ __all__ = [
 _ARC_ATTRIBUTES = ("closed", "segment", "cumulative", "perimeter", "squared")
 
 
+@njit
+def _arc_arrays(points):
+    """The closed points, each segment's vector, the arc length at each
+    closed point (a running sum of the segments' ``np.hypot``) and each
+    segment's squared length (at least 1e-300) of ``(K, 2)`` points,
+    compiled with the numpy forms' operations
+    (tests/test_compiled_kernels.py)."""
+    K = points.shape[0]
+    closed = np.empty((K + 1, 2))
+    closed[:K] = points
+    closed[K] = points[0]
+    segment = np.empty((K, 2))
+    cumulative = np.empty(K + 1)
+    squared = np.empty(K)
+    cumulative[0] = 0.0
+    total = 0.0
+    for k in range(K):
+        dx = closed[k + 1, 0] - closed[k, 0]
+        dy = closed[k + 1, 1] - closed[k, 1]
+        segment[k, 0], segment[k, 1] = dx, dy
+        total += np.hypot(dx, dy)
+        cumulative[k + 1] = total
+        length = dx * dx + dy * dy
+        squared[k] = length if length >= 1e-300 else 1e-300
+    return closed, segment, cumulative, squared
+
+
 class Outline:
     """A closed outline with its arc lengths, area and area centroid.
 
@@ -74,16 +101,8 @@ class Outline:
             raise AttributeError(
                 f"'{type(self).__name__}' object has no attribute '{name}'"
             )
-        closed = np.concatenate([points, points[:1]])
-        segment = closed[1:] - closed[:-1]
-        self.closed, self.segment = closed, segment
-        self.cumulative = np.concatenate(
-            [[0.0], np.cumsum(np.hypot(segment[:, 0], segment[:, 1]))]
-        )
+        self.closed, self.segment, self.cumulative, self.squared = _arc_arrays(points)
         self.perimeter = float(self.cumulative[-1])
-        self.squared = np.maximum(
-            np.add.reduce(segment * segment, axis=1), 1e-300
-        )  # each segment's squared length, at least 1e-300
         return self.__dict__[name]
 
     @property

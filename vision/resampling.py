@@ -17,6 +17,7 @@ import functools
 
 import numpy as np
 
+from model._jit import njit
 from vision.outline import Outline
 
 __all__ = [
@@ -76,13 +77,29 @@ def nearest_outline_point(outline, point) -> float:
         point: ``(2,)`` the point.
     """
     outline = _as_outline(outline)
-    start, segment, cumulative = outline.start, outline.segment, outline.cumulative
-    # np.add.reduce: ndarray.sum without its wrapper.
-    along = np.add.reduce((point - start) * segment, axis=1)
-    t = np.clip(along / outline.squared, 0.0, 1.0)
-    nearest = start + t[:, None] * segment - point
-    i = int(np.argmin(np.add.reduce(nearest * nearest, axis=1)))
-    return float(cumulative[i] + t[i] * (cumulative[i + 1] - cumulative[i]))
+    x, y = (float(v) for v in point)
+    return _nearest_arc(
+        outline.closed, outline.segment, outline.cumulative, outline.squared, x, y
+    )
+
+
+@njit
+def _nearest_arc(closed, segment, cumulative, squared, x, y):
+    """:func:`nearest_outline_point` on the outline's arrays, compiled with
+    the numpy form's operations (the first nearest segment)."""
+    best, best_arc = np.inf, 0.0
+    for k in range(segment.shape[0]):
+        sx, sy = closed[k, 0], closed[k, 1]
+        ex, ey = segment[k, 0], segment[k, 1]
+        # The sum of two as numpy's reduction makes it, from 0.0.
+        t = ((0.0 + (x - sx) * ex) + (y - sy) * ey) / squared[k]
+        t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+        nx, ny = sx + t * ex - x, sy + t * ey - y
+        distance = nx * nx + ny * ny
+        if distance < best:
+            best = distance
+            best_arc = cumulative[k] + t * (cumulative[k + 1] - cumulative[k])
+    return best_arc
 
 
 def polygon_from_outline(outline, num_vertices: int, anchor_arc: float | None = None):
