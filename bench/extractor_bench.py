@@ -26,7 +26,13 @@ scene, for the default configuration and for variants side by side:
 
 The CPU columns are the calling thread's CPU time around the same calls
 (``time.thread_time_ns``): on a shared machine they leave out the time
-the thread waited for a core, which the wall times include.
+the thread waited for a core, which the wall times include. The "best
+pass p99" column is the p99 over the frames of each frame's fastest call
+in the ``--repeats`` passes: every pass does the same work on a frame, so
+its fastest is that frame's time with the least interference from the
+machine's other load, and the p99 over frames is the spread of the work
+itself (a quiet machine's p99, which the plain p99 approaches as the
+machine quiets).
 
 Goal: p99 under 0.5 ms a frame. Run: ``python bench/extractor_bench.py``.
 """
@@ -166,9 +172,10 @@ def main(argv=None):
         f"{platform.python_version()}, OpenCV {cv2.__version__}"
     )
     print(
-        "| scene | variant | median ms | p99 ms | max ms | CPU median ms | CPU p99 ms |"
+        "| scene | variant | median ms | p99 ms | best pass p99 ms | max ms "
+        "| CPU median ms | CPU p99 ms |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for scene in ("coastline", "target"):
         samples = render_scene(scene, args.frames)
         runs = [(name, call, samples) for name, call in variants.items()]
@@ -178,10 +185,12 @@ def main(argv=None):
         for name, call, frames in runs:
             repeats = args.repeats * max(1, len(samples) // len(frames))
             times, cpu = time_calls(call, frames, repeats)
+            best = times.reshape(repeats, len(frames)).min(axis=0)
             print(
                 f"| {scene} | {name} | {np.median(times):.3f} | "
-                f"{np.percentile(times, 99):.3f} | {times.max():.3f} | "
-                f"{np.median(cpu):.3f} | {np.percentile(cpu, 99):.3f} |"
+                f"{np.percentile(times, 99):.3f} | {np.percentile(best, 99):.3f} | "
+                f"{times.max():.3f} | {np.median(cpu):.3f} | "
+                f"{np.percentile(cpu, 99):.3f} |"
             )
 
 
