@@ -15,8 +15,12 @@ depth changing as Z' = -vz, the target drifting on the image as
 
 Tables:
 
-1. for (N, n, dof) in ``--sizes``: median and p99 solve time (wall,
-   measured around the solve call), the ratio project / CasADi, median
+1. for (N, n, dof) in ``--sizes``, over ``--rounds`` rounds of every mode
+   (run in turn, the order reversed every other round, so that a shared
+   machine's slow spells fall on all modes alike): median and p99 solve
+   time over the rounds' solves (wall, measured around the solve call),
+   the ratio project / CasADi (the median over the rounds of each round's
+   ratio of medians, with their range), median
    iterations (IPOPT through Drake reports cost evaluations instead), the
    peak RSS, and the closed-loop integrated absolute error
    ``IAE = sum_k |e_k|_1 dt`` with its relative difference to CasADi;
@@ -279,6 +283,7 @@ def run_case(mode, N, n, dof, steps):
     times = np.array(times)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
+        "times": times,
         "median": float(np.median(times)),
         "p99": float(np.percentile(times, 99)),
         "max": float(times.max()),
@@ -293,6 +298,22 @@ def run_case(mode, N, n, dof, steps):
 
 def in_process(pool, mode, N, n, dof, steps):
     return pool.apply(run_case, (mode, N, n, dof, steps))
+
+
+def _pooled(runs):
+    """One mode's figures over its rounds: the solve times pooled, the
+    largest RSS; the closed loop (IAE, iterations, failures) is the same
+    in every round, and the first round's is kept."""
+    times = np.concatenate([r["times"] for r in runs])
+    pooled = dict(runs[0])
+    pooled.update(
+        median=float(np.median(times)),
+        p99=float(np.percentile(times, 99)),
+        max=float(times.max()),
+        peak_rss_mb=max(r["peak_rss_mb"] for r in runs),
+        solver_rss_mb=max(r["solver_rss_mb"] for r in runs),
+    )
+    return pooled
 
 
 def parse_sizes(text):
@@ -314,6 +335,9 @@ def main(argv=None):
         help="(N, n, dof) triples, ';'-separated",
     )
     parser.add_argument("--modes", default=",".join(MODES))
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="rounds of every mode a size (3)"
+    )
     parser.add_argument("--scale-vertices", default="8,16,32,64")
     parser.add_argument("--scale-horizons", default="10,20,40")
     parser.add_argument("--scale-modes", default="rti,ipopt")
@@ -340,20 +364,26 @@ def main(argv=None):
     print(f"# steps {args.steps}, dt {DT} s, weights Q={Q}")
     print()
     print(
-        "| N | n | dof | mode | median ms | p99 ms | ratio to CasADi (median) "
+        "| N | n | dof | mode | median ms | p99 ms | ratio to CasADi (median; range) "
         "| iterations | failures | peak RSS MB (solver part) | IAE | IAE vs CasADi |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for N, n, dof in parse_sizes(args.sizes):
-        results = {}
-        for mode in modes:
-            with context.Pool(1) as pool:
-                results[mode] = in_process(pool, mode, N, n, dof, args.steps)
+        rounds = []
+        for k in range(args.rounds):
+            rounds.append({})
+            for mode in modes if k % 2 == 0 else modes[::-1]:
+                with context.Pool(1) as pool:
+                    rounds[k][mode] = in_process(pool, mode, N, n, dof, args.steps)
+        results = {mode: _pooled([r[mode] for r in rounds]) for mode in modes}
         reference = results.get("casadi")
         for mode, r in results.items():
             ratio = iae = "-"
             if reference is not None:
-                ratio = f"{r['median'] / reference['median']:.2f}"
+                ratios = [r_[mode]["median"] / r_["casadi"]["median"] for r_ in rounds]
+                ratio = f"{np.median(ratios):.2f}"
+                if len(ratios) > 1:
+                    ratio += f" ({min(ratios):.2f}-{max(ratios):.2f})"
                 iae = f"{100 * (r['iae'] / reference['iae'] - 1):+.2f}%"
             print(
                 f"| {N} | {n} | {dof} | {mode} | {1e3 * r['median']:.2f} "
