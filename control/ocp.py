@@ -41,7 +41,12 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.cost import angle_residual, stage_costs_and_gradients
-from model.fast_increments import checked_state_increments, state_increment_jacobians
+from model.fast_increments import (
+    IncrementTerms,
+    checked_state_increments,
+    checked_state_increments_and_terms,
+    state_increment_jacobians,
+)
 from model.fast_prediction import checked_vertex_rollouts, vertex_sensitivities
 
 __all__ = ["VisualServoOcp"]
@@ -58,6 +63,8 @@ class _Evaluation(NamedTuple):
     dJ_dU: np.ndarray | None  # (n, dof)
     error: str  # why the polygon degenerates, or ""
     angle_slope: np.ndarray | None = None  # (n + 1,) of _angle_errors, or None
+    # The exact increments' intermediates, for their Jacobians; or None.
+    increment_terms: IncrementTerms | None = None
 
 
 class VisualServoOcp:
@@ -246,8 +253,9 @@ class VisualServoOcp:
                 data.motion_map,
             )
             model = self._increment_model(s_traj, nus, data)
+            terms = None
             if config.g_form == "exact":
-                increments = checked_state_increments(*model)
+                increments, terms = checked_state_increments_and_terms(*model)
             else:
                 increments = np.stack(
                     [
@@ -268,6 +276,7 @@ class VisualServoOcp:
             _Evaluation(
                 J if math.isfinite(J) else math.inf,
                 *(x_traj[b], s_traj[b], nus[b], dJ_dx, dJ_dU, "", slope),
+                None if terms is None else terms.plan(b),
             )
             for b, (J, dJ_dx, dJ_dU, slope) in enumerate(self._terms(Us, x_traj, data))
         ]
@@ -398,7 +407,10 @@ class VisualServoOcp:
         Phi = vertex_sensitivities(
             s_traj, nus, data.depth, config.dt, data.motion_map, self.free
         ).reshape(n + 1, size, -1)
-        jac = state_increment_jacobians(*self._increment_model(s_traj, nus, data))
+        jac = state_increment_jacobians(
+            *self._increment_model(s_traj, nus, data),
+            terms=evaluation.increment_terms,
+        )
         # d (x~_{k+1} - x~_k) / d U, (n, n dof, 4).
         D = Phi[:-1] @ jac.d_s.transpose(0, 2, 1)
         D += Phi[1:] @ jac.d_s_next.transpose(0, 2, 1)

@@ -21,6 +21,8 @@ from model.polygon import MIN_AREA, TAN_DENOMINATOR_TOLERANCE, select_feature_ma
 __all__ = [
     "state_increments",
     "checked_state_increments",
+    "checked_state_increments_and_terms",
+    "IncrementTerms",
     "IncrementJacobians",
     "state_increment_jacobians",
     "StepJacobians",
@@ -85,14 +87,30 @@ def _paper_row_3(s, cross, Z):
     return row
 
 
-def _exact_increments(z, jacobians):
+class IncrementTerms(NamedTuple):
+    """The exact increments along ``(..., n + 1, N)`` complex vertices and
+    the intermediates their Jacobians take (:func:`_increment_terms`)."""
+
+    increments: np.ndarray  # (..., n, 4)
+    delta: np.ndarray  # (..., n, N) complex s_{k+1} - s_k
+    A: np.ndarray  # (..., n) areas
+    E1: np.ndarray  # (..., n) x_1 + x_2 - 2 xbar
+    T: np.ndarray  # (..., n) tan(a)
+    epsilon: np.ndarray  # (..., n) complex c . delta
+    area_gradient: np.ndarray  # (..., n, N) complex
+    log_area_change: np.ndarray  # (..., n)
+
+    def plan(self, b: int) -> IncrementTerms:
+        """The terms of plan ``b`` of a stack (views)."""
+        return IncrementTerms(*(value[b] for value in self))
+
+
+def _increment_terms(z) -> IncrementTerms:
     """The exact g's x~ increments along ``(..., n + 1, N)`` complex
-    vertices, ``(..., n, 4)``, and with ``jacobians`` (one trajectory,
-    ``(n + 1, N)``) their derivatives w.r.t. ``s_k`` and ``s_{k+1}`` as
-    ``(n, 4, N)`` complex functionals (else None)."""
+    vertices, ``(..., n, 4)``, with their intermediates."""
     zs, delta = z[..., :-1, :], z[..., 1:, :] - z[..., :-1, :]
-    n, N = zs.shape[-2:]
-    next_, previous, c, c_complex = _neighbours(N)
+    N = zs.shape[-1]
+    next_, previous, _, c_complex = _neighbours(N)
     z_next = zs[..., next_]
     A = 0.5 * (zs.conj() * z_next).imag.sum(axis=-1)
     E = zs @ c_complex
@@ -107,22 +125,44 @@ def _exact_increments(z, jacobians):
     increments[..., :2] = (delta.sum(axis=-1) / N)[..., None].view(np.float64)
     increments[..., 2] = log_area_change
     increments[..., 3] = (epsilon.imag - T * epsilon.real) / E1
-    if not jacobians:
-        return increments, None, None
+    return IncrementTerms(
+        increments, delta, A, E1, T, epsilon, area_gradient, log_area_change
+    )
+
+
+def _increment_jacobians(terms: IncrementTerms):
+    """The derivatives of one trajectory's increments (``(n, 4)``) w.r.t.
+    ``s_k`` and ``s_{k+1}`` as ``(n, 4, N)`` complex functionals, from
+    their :class:`IncrementTerms`."""
+    delta, A, E1, T = terms.delta, terms.A, terms.E1, terms.T
+    n, N = delta.shape
+    next_, previous, c, _ = _neighbours(N)
+    epsilon = terms.epsilon
     # Row 4: the increment (eps_2 - T eps_1) / E1 with eps = c . delta.
     by_next = np.empty((n, 4, N), dtype=complex)
     by_next[:, 0] = 1.0 / N
     by_next[:, 1] = 1j / N
-    by_next[:, 2] = area_gradient / A[:, None]
+    by_next[:, 2] = terms.area_gradient / A[:, None]
     by_next[:, 3] = ((-T + 1j) / E1)[:, None] * c
     # d/d s_k with delta held: the Hessians of A and of E2 / E1 along delta.
     by_s = -by_next
     by_s[:, 2] += (0.5j / A)[:, None] * (
         delta[:, previous] - delta[:, next_]
-    ) - log_area_change[:, None] * by_next[:, 2]
+    ) - terms.log_area_change[:, None] * by_next[:, 2]
     row = (2.0 * T * epsilon.real - epsilon.imag) - 1j * epsilon.real
     by_s[:, 3] += (row / (E1 * E1))[:, None] * c
-    return increments, by_s, by_next
+    return by_s, by_next
+
+
+def _exact_increments(z, jacobians):
+    """The exact g's x~ increments along ``(..., n + 1, N)`` complex
+    vertices, ``(..., n, 4)``, and with ``jacobians`` (one trajectory,
+    ``(n + 1, N)``) their derivatives w.r.t. ``s_k`` and ``s_{k+1}`` as
+    ``(n, 4, N)`` complex functionals (else None)."""
+    terms = _increment_terms(z)
+    if not jacobians:
+        return terms.increments, None, None
+    return (terms.increments, *_increment_jacobians(terms))
 
 
 def _paper_log_area_increment(s, nus, Z, dt, ds_dt, motion_map):
@@ -182,6 +222,20 @@ def checked_state_increments(
     return increments
 
 
+def checked_state_increments_and_terms(
+    s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None
+):
+    """:func:`checked_state_increments` and, for the exact g, the
+    :class:`IncrementTerms` that :func:`state_increment_jacobians` can
+    take instead of recomputing them (None for ``g_form="paper"``)."""
+    if g_form != "exact":
+        return checked_state_increments(
+            s_traj, nus, Z, dt, ds_dt, g_form, motion_map
+        ), None
+    terms = _increment_terms(_as_complex(s_traj))
+    return terms.increments, terms
+
+
 class IncrementJacobians(NamedTuple):
     """The x~ increments along a vertex trajectory and their Jacobians.
 
@@ -197,7 +251,7 @@ class IncrementJacobians(NamedTuple):
 
 
 def state_increment_jacobians(
-    s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None
+    s_traj, nus, Z, dt, ds_dt=None, g_form="exact", motion_map=None, terms=None
 ):
     """:func:`state_increments` and their closed-form Jacobians.
 
@@ -212,6 +266,10 @@ def state_increment_jacobians(
     Args:
         s_traj, nus, Z, dt, ds_dt, g_form, motion_map: as
             :func:`state_increments`.
+        terms: for the exact g, the trajectory's :class:`IncrementTerms`
+            from :func:`checked_state_increments_and_terms` (its
+            increments and intermediates, which are then not recomputed),
+            or None.
 
     Returns:
         :class:`IncrementJacobians`.
@@ -221,7 +279,10 @@ def state_increment_jacobians(
     """
     select_feature_matrix(g_form)
     check_fast_depth(Z)
-    increments, by_s, by_next = _exact_increments(_as_complex(s_traj), True)
+    if terms is None or g_form != "exact":
+        terms = _increment_terms(_as_complex(s_traj))
+    increments = terms.increments.copy()
+    by_s, by_next = _increment_jacobians(terms)
     d_s, d_s_next = by_s.view(np.float64), by_next.view(np.float64)
     d_nu = None
     if g_form == "paper":

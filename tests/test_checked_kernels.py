@@ -188,3 +188,35 @@ def test_a_plan_past_its_limits_is_costed_as_alone(rng):
     ocp._memo = []
     assert together == [ocp.cost(inside, data), ocp.cost(past, data)]
     assert together[1] == np.inf
+
+
+@pytest.mark.parametrize("mapped", [False, True])
+def test_jacobians_from_a_stacks_kept_terms_are_each_plans_own(rng, mapped):
+    """The increments' intermediates the cost kept for a stack of plans give
+    each plan the Jacobians it gets computed alone, to the bit."""
+    from model.fast_increments import (
+        checked_state_increments_and_terms,
+        state_increment_jacobians,
+    )
+    from model.fast_prediction import checked_vertex_rollouts
+
+    N = 6
+    s = random_polygon(rng, N)
+    nus = np.stack([_twists(rng, 8, level=bool(b % 2)) for b in range(3)])
+    ds_dt = rng.normal(0.0, 0.1, (N, 2))
+    K = np.eye(2 * N) + rng.normal(0.0, 0.05, (2 * N, 2 * N)) if mapped else None
+    stacked = checked_vertex_rollouts(s, nus, 2.0, 0.05, ds_dt, K)
+    increments, terms = checked_state_increments_and_terms(
+        stacked, nus, 2.0, 0.05, ds_dt, "exact", K
+    )
+    for b, (plan, rollout) in enumerate(zip(nus, stacked, strict=True)):
+        model = (rollout, plan, 2.0, 0.05, ds_dt, "exact", K)
+        kept = state_increment_jacobians(*model, terms=terms.plan(b))
+        alone = state_increment_jacobians(*model)
+        for field in ("x_increment", "d_s", "d_s_next"):
+            np.testing.assert_array_equal(getattr(kept, field), getattr(alone, field))
+        np.testing.assert_array_equal(kept.x_increment, increments[b])
+    paper = checked_state_increments_and_terms(
+        stacked[0], nus[0], 2.0, 0.05, ds_dt, "paper", K
+    )
+    assert paper[1] is None
