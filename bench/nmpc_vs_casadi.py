@@ -15,15 +15,15 @@ depth changing as Z' = -vz, the target drifting on the image as
 
 Tables:
 
-1. for (N, n, dof) in ``--sizes``, over ``--rounds`` rounds of every mode
-   (run in turn, the order reversed every other round, so that a shared
-   machine's slow spells fall on all modes alike): median and p99 solve
-   time over the rounds' solves (wall, measured around the solve call),
-   the ratio project / CasADi (the median over the rounds of each round's
-   ratio of medians, with their range), median
+1. for (N, n, dof) in ``--sizes``: median and p99 solve time (wall,
+   measured around the solve call), the ratio project / CasADi, median
    iterations (IPOPT through Drake reports cost evaluations instead), the
    peak RSS, and the closed-loop integrated absolute error
-   ``IAE = sum_k |e_k|_1 dt`` with its relative difference to CasADi;
+   ``IAE = sum_k |e_k|_1 dt`` with its relative difference to CasADi.
+   The ratio comes from ``--rounds`` further processes a mode, each
+   running the mode's closed loop and CasADi's side by side, a step of
+   one then of the other, so that a shared machine's slow spells fall on
+   both alike: the median of their ratios of medians, with the range;
 2. the project's median solve time against N (``--scale-vertices``) and n
    (``--scale-horizons``);
 3. with ``--deadline-steps K``: missed 50 ms deadlines of the fastest mode
@@ -246,74 +246,91 @@ class CasadiMpc:
         return nu, elapsed, stats["iter_count"], bool(stats["success"])
 
 
+class _Loop:
+    """One closed loop of a controller with the kinematic camera."""
+
+    def __init__(self, mode, N, n, dof):
+        from control.mpc import VisualServoMpc
+        from model.polygon import polygon_state
+
+        self.mode, self.N = mode, N
+        config = mpc_config(mode, n, dof)
+        self.x_desired = polygon_state(polygon(N, 0.35, (0.0, 0.0), 0.0))
+        self.s = polygon(N, 0.28, (0.4, -0.3), 0.3)
+        self.Z = 2.0
+        self.controller = (
+            CasadiMpc(config, N) if mode == "casadi" else VisualServoMpc(config)
+        )
+        self.times, self.iterations, self.failures, self.iae = [], [], 0, 0.0
+
+    def step(self, k):
+        from model.polygon import polygon_state
+        from model.prediction import euler_step
+
+        ds_dt = drift(k * DT, self.N)
+        x = polygon_state(self.s)
+        if self.mode == "casadi":
+            nu, elapsed, iters, ok = self.controller.solve(
+                self.s, self.Z, self.x_desired, ds_dt, x
+            )
+        else:
+            # The measured x~ is an input of both sides, as in the loop.
+            nu, stats = self.controller.solve(
+                self.s, self.Z, self.x_desired, ds_dt, x_tilde=x
+            )
+            elapsed, ok = stats.solve_time, stats.success
+            iters = stats.iterations if self.mode != "ipopt" else stats.cost_evaluations
+        self.times.append(elapsed)
+        self.iterations.append(iters)
+        self.failures += not ok
+        self.iae += np.sum(np.abs(x - self.x_desired)) * DT
+        h = DT / 10
+        for _ in range(10):
+            self.s, _ = euler_step(self.s, np.zeros(4), nu, self.Z, h, ds_dt)
+            self.Z -= nu[2] * h
+
+
 def run_case(mode, N, n, dof, steps):
     """One closed loop in this process; returns its figures."""
     import casadi  # noqa: F401  (both sides import both, for a fair RSS)
     import psutil
 
-    from control.mpc import VisualServoMpc
-    from model.polygon import polygon_state
-    from model.prediction import euler_step
+    import control.mpc  # noqa: F401  (imported before the baseline)
+    import model.prediction  # noqa: F401
 
     baseline_rss = psutil.Process().memory_info().rss
-    config = mpc_config(mode, n, dof)
-    x_desired = polygon_state(polygon(N, 0.35, (0.0, 0.0), 0.0))
-    s = polygon(N, 0.28, (0.4, -0.3), 0.3)
-    Z = 2.0
-    controller = CasadiMpc(config, N) if mode == "casadi" else VisualServoMpc(config)
-    times, iterations, failures, iae = [], [], 0, 0.0
+    loop = _Loop(mode, N, n, dof)
     for k in range(steps):
-        ds_dt = drift(k * DT, N)
-        x = polygon_state(s)
-        if mode == "casadi":
-            nu, elapsed, iters, ok = controller.solve(s, Z, x_desired, ds_dt, x)
-        else:
-            # The measured x~ is an input of both sides, as in the loop.
-            nu, stats = controller.solve(s, Z, x_desired, ds_dt, x_tilde=x)
-            elapsed, ok = stats.solve_time, stats.success
-            iters = stats.iterations if mode != "ipopt" else stats.cost_evaluations
-        times.append(elapsed)
-        iterations.append(iters)
-        failures += not ok
-        iae += np.sum(np.abs(x - x_desired)) * DT
-        h = DT / 10
-        for _ in range(10):
-            s, _ = euler_step(s, np.zeros(4), nu, Z, h, ds_dt)
-            Z -= nu[2] * h
-    times = np.array(times)
+        loop.step(k)
+    times = np.array(loop.times)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
-        "times": times,
         "median": float(np.median(times)),
         "p99": float(np.percentile(times, 99)),
         "max": float(times.max()),
         "missed": int(np.sum(times > DEADLINE)),
-        "iterations": float(np.median(iterations)),
-        "failures": failures,
+        "iterations": float(np.median(loop.iterations)),
+        "failures": loop.failures,
         "peak_rss_mb": peak_kb / 1024,
         "solver_rss_mb": peak_kb / 1024 - baseline_rss / 2**20,
-        "iae": iae,
+        "iae": loop.iae,
     }
 
 
-def in_process(pool, mode, N, n, dof, steps):
-    return pool.apply(run_case, (mode, N, n, dof, steps))
+def run_pair(mode, N, n, dof, steps):
+    """The closed loops of ``mode`` and of CasADi in this process, a step
+    of one then a step of the other, so that both meet the machine's load
+    alike; returns the ratio of their median solve times."""
+    loops = _Loop(mode, N, n, dof), _Loop("casadi", N, n, dof)
+    for k in range(steps):
+        for loop in loops if k % 2 == 0 else loops[::-1]:
+            loop.step(k)
+    medians = [float(np.median(loop.times)) for loop in loops]
+    return medians[0] / medians[1]
 
 
-def _pooled(runs):
-    """One mode's figures over its rounds: the solve times pooled, the
-    largest RSS; the closed loop (IAE, iterations, failures) is the same
-    in every round, and the first round's is kept."""
-    times = np.concatenate([r["times"] for r in runs])
-    pooled = dict(runs[0])
-    pooled.update(
-        median=float(np.median(times)),
-        p99=float(np.percentile(times, 99)),
-        max=float(times.max()),
-        peak_rss_mb=max(r["peak_rss_mb"] for r in runs),
-        solver_rss_mb=max(r["solver_rss_mb"] for r in runs),
-    )
-    return pooled
+def in_process(pool, mode, N, n, dof, steps, function=run_case):
+    return pool.apply(function, (mode, N, n, dof, steps))
 
 
 def parse_sizes(text):
@@ -336,7 +353,10 @@ def main(argv=None):
     )
     parser.add_argument("--modes", default=",".join(MODES))
     parser.add_argument(
-        "--rounds", type=int, default=3, help="rounds of every mode a size (3)"
+        "--rounds",
+        type=int,
+        default=3,
+        help="paired runs of each mode with CasADi a size, for the ratio (3)",
     )
     parser.add_argument("--scale-vertices", default="8,16,32,64")
     parser.add_argument("--scale-horizons", default="10,20,40")
@@ -369,21 +389,25 @@ def main(argv=None):
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for N, n, dof in parse_sizes(args.sizes):
-        rounds = []
-        for k in range(args.rounds):
-            rounds.append({})
-            for mode in modes if k % 2 == 0 else modes[::-1]:
+        results = {}
+        for mode in modes:
+            with context.Pool(1) as pool:
+                results[mode] = in_process(pool, mode, N, n, dof, args.steps)
+        ratios = {mode: [] for mode in modes if mode != "casadi"}
+        for k in range(args.rounds if "casadi" in modes else 0):
+            for mode in list(ratios) if k % 2 == 0 else list(ratios)[::-1]:
                 with context.Pool(1) as pool:
-                    rounds[k][mode] = in_process(pool, mode, N, n, dof, args.steps)
-        results = {mode: _pooled([r[mode] for r in rounds]) for mode in modes}
+                    ratios[mode].append(
+                        in_process(pool, mode, N, n, dof, args.steps, run_pair)
+                    )
         reference = results.get("casadi")
         for mode, r in results.items():
             ratio = iae = "-"
             if reference is not None:
-                ratios = [r_[mode]["median"] / r_["casadi"]["median"] for r_ in rounds]
-                ratio = f"{np.median(ratios):.2f}"
-                if len(ratios) > 1:
-                    ratio += f" ({min(ratios):.2f}-{max(ratios):.2f})"
+                paired = ratios.get(mode, [1.0])
+                ratio = f"{np.median(paired):.2f}"
+                if len(paired) > 1:
+                    ratio += f" ({min(paired):.2f}-{max(paired):.2f})"
                 iae = f"{100 * (r['iae'] / reference['iae'] - 1):+.2f}%"
             print(
                 f"| {N} | {n} | {dof} | {mode} | {1e3 * r['median']:.2f} "
