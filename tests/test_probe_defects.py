@@ -119,6 +119,9 @@ def test_sigint_stops_the_run_and_the_folder_says_interrupted(tmp_path):
     """SIGINT at 8 s of a 20 s run wrote nothing: now the run stops
     between steps, writes what was simulated and is marked interrupted."""
     calls = []
+    # The handler the context restores: Python's default, or SIG_IGN when
+    # the tests were started with SIGINT ignored (a background job).
+    before = signal.getsignal(signal.SIGINT)
     with StopOnSignals() as stop:
 
         def requested():
@@ -134,7 +137,7 @@ def test_sigint_stops_the_run_and_the_folder_says_interrupted(tmp_path):
             RunFolder(tmp_path), result, CoastlineTrackingScenario()
         )
         assert stop.exit_code() == 128 + signal.SIGINT
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
     assert result.outcome == written.status == "interrupted"
     summary = _strict_json(tmp_path / "summary.json")
     assert summary["status"] == "interrupted"
