@@ -15,8 +15,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from model._jit import njit
-
 if TYPE_CHECKING:
     from model.barriers import StateBarrierParams
 
@@ -115,31 +113,13 @@ def constraint_L2_and_gradient(sigma_bars, params: StateBarrierParams):
 
 def _column_ranges(a):
     """The column-wise minima and maxima of a non-empty 2-D float array, as
-    lists, or None when an entry is not finite (where numpy's minimum or
-    maximum would not be finite either), compiled."""
+    lists, or None when an entry is not finite."""
     if not a.size:
         return None
-    finite, low, high = _ranges_kernel(a)
-    return (low.tolist(), high.tolist()) if finite else None
-
-
-@njit
-def _ranges_kernel(a):
-    """``(all finite, column minima, column maxima)`` of a 2-D float array
-    with at least one row."""
-    rows, columns = a.shape
-    low = np.empty(columns)
-    high = np.empty(columns)
-    for j in range(columns):
-        lo = hi = a[0, j]
-        for i in range(rows):
-            value = a[i, j]
-            if not np.isfinite(value):
-                return False, low, high
-            lo = value if value < lo else lo
-            hi = value if value > hi else hi
-        low[j], high[j] = lo, hi
-    return True, low, high
+    low, high = a.min(axis=0).tolist(), a.max(axis=0).tolist()
+    if not all(map(math.isfinite, low + high)):
+        return None
+    return low, high
 
 
 def _fov_plateau(low, high, params) -> bool:

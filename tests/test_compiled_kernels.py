@@ -392,7 +392,6 @@ _EVERY_KERNEL = """
 import numpy as np
 from conftest import random_polygon
 from model.clipping import fast_clip_polygon_to_box, fast_clip_polygon_to_half_space
-from model.fast_barriers import _column_ranges
 from model.fast_polygon import fast_polygon_state, fast_vertex_motion_map, numpy_sum
 from vision.outline import Outline, contour_outline
 from vision.projection import _boundary_box, _inset_polygon
@@ -408,7 +407,7 @@ kinds = np.array([4, 2, 1, 1, 3, 4])
 motion = fast_vertex_motion_map(kinds, np.tile([0.6, 0.8], (6, 1)))
 outline = Outline(s)
 arc = nearest_outline_point(outline, np.zeros(2))
-total = numpy_sum(rng.normal(size=1000)) + sum(_column_ranges(s)[0])
+total = numpy_sum(rng.normal(size=1000))
 uv = s * 300.0 + 300.0
 geometry = (_inset_polygon(uv, 0.5), _boundary_box(uv, (480, 720), 4.0))
 image = rng.integers(0, 256, (480, 720, 4), dtype=np.uint8)
@@ -446,22 +445,3 @@ def test_every_kernel_reloads_from_numbas_cache(tmp_path):
         assert run.returncode == 0, run.stderr[-2000:]
     assert runs[0].stdout == runs[1].stdout
     assert len(list(tmp_path.rglob("*.nbc"))) >= 10
-
-
-def _numpy_column_ranges(a):
-    low, high = a.min(axis=0).tolist(), a.max(axis=0).tolist()
-    if not all(map(math.isfinite, low + high)):
-        return None
-    return low, high
-
-
-def test_the_barriers_column_ranges_are_numpys(rng):
-    from model.fast_barriers import _column_ranges
-
-    specials = (np.nan, np.inf, -np.inf)
-    for k in range(300):
-        a = rng.normal(0.0, 1.0, (int(rng.integers(1, 25)), int(rng.integers(1, 5))))
-        if k % 4 == 0:
-            a.flat[rng.integers(a.size)] = specials[k % 3]
-        assert _column_ranges(a) == _numpy_column_ranges(a)
-    assert _column_ranges(np.zeros((0, 4))) is None
