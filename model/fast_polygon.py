@@ -20,7 +20,14 @@ bits either way.
   Z) @ nu``, the rows written out;
 - :func:`fast_vertex_motion_map`: ``model.clipped_region.vertex_motion_map``
   for kinds and tangents a trusted caller built (integer codes, finite),
-  entry by entry.
+  entry by entry;
+- :func:`fast_offset_polygon`: a polygon's edges moved along their normals
+  with mitred vertices (the camera's inset, the outline's correction to
+  the region's edge);
+- :func:`numpy_sum`: ``np.add.reduce`` of a float array, to the bit.
+
+The loops over vertices are compiled (model/_jit.py), with the numpy or
+Python forms' operations in the same order (tests/test_compiled_kernels.py).
 
 A value the fast path does not take as is (a coordinate that is not finite
 or beyond ``MAX_NORMALIZED_COORDINATE``, a possibly degenerate polygon) is
@@ -57,6 +64,8 @@ __all__ = [
     "fast_camera_to_level_points",
     "fast_point_flow",
     "fast_vertex_motion_map",
+    "fast_offset_polygon",
+    "numpy_sum",
 ]
 
 # Point sets up to this size are done in scalar arithmetic.
@@ -396,6 +405,55 @@ def fast_point_flow(s, Z: float, nu) -> np.ndarray:
     out = np.empty((s.shape[0], 2))
     out[:, 0] = tx + x * sz + xy * wx - (1.0 + x * x) * wy + y * wz
     out[:, 1] = ty + y * sz + (1.0 + y * y) * wx - xy * wy - x * wz
+    return out
+
+
+def fast_offset_polygon(points, sign: float, distance=None, scale: float = 1.0):
+    """The closed ``(K, 2)`` float polygon with every edge moved along its
+    normal ``sign (-e_y, e_x) / |e|`` (``|e|`` at least 1e-12) and each
+    vertex by the mean of its two edges' distances over ``max(1 + n_k .
+    n_{k-1}, 0.5)`` along ``n_k + n_{k-1}`` (a mitre, its turn capped at
+    120 degrees), then times ``scale``.
+
+    Args:
+        points: ``(K, 2)`` float vertices.
+        sign: +1 moves a counter-clockwise polygon's edges inwards, -1
+            outwards (0: no move).
+        distance: every edge's distance, or None for a pixel outline's
+            ``0.5 max(|n_x|, |n_y|)`` (its centres' bias from the edge).
+        scale: the result's factor.
+    """
+    staircase = distance is None
+    return _offset_kernel(
+        points, float(sign), 0.0 if staircase else float(distance), staircase, scale
+    )
+
+
+@njit
+def _offset_kernel(points, sign, distance, staircase, scale):
+    """:func:`fast_offset_polygon`'s vertices."""
+    K = points.shape[0]
+    nx = np.empty(K)
+    ny = np.empty(K)
+    moved = np.empty(K)
+    for k in range(K):
+        k1 = k + 1 if k + 1 < K else 0
+        ex = points[k1, 0] - points[k, 0]
+        ey = points[k1, 1] - points[k, 1]
+        length = np.hypot(ex, ey)
+        length = length if length >= 1e-12 else 1e-12
+        nx[k] = sign * -ey / length
+        ny[k] = sign * ex / length
+        moved[k] = 0.5 * max(abs(nx[k]), abs(ny[k])) if staircase else distance
+    out = np.empty((K, 2))
+    for k in range(K):
+        p = k - 1 if k > 0 else K - 1  # the edge into the vertex
+        denominator = 1.0 + (nx[k] * nx[p] + ny[k] * ny[p])
+        shift = (0.5 * (moved[k] + moved[p])) / (
+            denominator if denominator >= 0.5 else 0.5
+        )
+        out[k, 0] = (points[k, 0] + shift * (nx[k] + nx[p])) * scale
+        out[k, 1] = (points[k, 1] + shift * (ny[k] + ny[p])) * scale
     return out
 
 

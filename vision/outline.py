@@ -19,6 +19,7 @@ from model.fast_polygon import (
     fast_area_centroid,
     fast_area_terms,
     fast_centroid_of_terms,
+    fast_offset_polygon,
 )
 
 __all__ = [
@@ -159,37 +160,6 @@ def approximated_points(contour, approximation: float = 1.0):
     return points
 
 
-@njit
-def _miter_offset(points, scale):
-    """The miter offset of each vertex of the ``(K, 2)`` ``points`` (every
-    edge moves out by its ``delta(n)``), times ``scale``, compiled: per
-    vertex the operations of the numpy form
-    (tests/test_compiled_kernels.py)."""
-    K = points.shape[0]
-    nx = np.empty(K)
-    ny = np.empty(K)
-    delta = np.empty(K)
-    for k in range(K):
-        k1 = k + 1 if k + 1 < K else 0
-        ex = points[k1, 0] - points[k, 0]
-        ey = points[k1, 1] - points[k, 1]
-        length = np.hypot(ex, ey)
-        length = length if length >= 1e-12 else 1e-12
-        nx[k] = ey / length  # [e_y, -e_x] / |e|
-        ny[k] = -(ex / length)
-        delta[k] = 0.5 * max(abs(nx[k]), abs(ny[k]))
-    out = np.empty((K, 2))
-    for k in range(K):
-        p = k - 1 if k > 0 else K - 1  # the edge into the vertex
-        delta_vertex = 0.5 * (delta[k] + delta[p])
-        denominator = 1.0 + (nx[k] * nx[p] + ny[k] * ny[p])
-        denominator = denominator if denominator >= 0.5 else 0.5
-        shift = delta_vertex / denominator
-        out[k, 0] = (points[k, 0] + shift * (nx[k] + nx[p])) * scale
-        out[k, 1] = (points[k, 1] + shift * (ny[k] + ny[p])) * scale
-    return out
-
-
 def contour_outline(contour, shape, downsample: int = 1, approximation: float = 1.0):
     """A contour's outline, corrected to the region's true edge.
 
@@ -207,7 +177,8 @@ def contour_outline(contour, shape, downsample: int = 1, approximation: float = 
     points = approximated_points(contour, approximation)
     if points is None:
         return None
-    return _miter_offset(points, float(downsample)), touches
+    # Every edge moves out by its pixel centres' bias, 0.5 max(|n_x|, |n_y|).
+    return fast_offset_polygon(points, -1.0, None, float(downsample)), touches
 
 
 def region_outline(mask, downsample: int = 1, approximation: float = 1.0):

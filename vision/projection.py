@@ -23,6 +23,7 @@ from model.clipping import (
     fast_clip_polygon_to_box,
     fast_clip_polygon_to_half_space,
 )
+from model.fast_polygon import fast_offset_polygon
 
 __all__ = ["project_ground_polygon"]
 
@@ -64,38 +65,12 @@ def project_ground_polygon(
 
 def _inset_polygon(points, distance: float):
     """The closed polygon with every edge moved inwards by ``distance``
-    (a miter offset; the turn at each vertex is capped at 120 degrees):
-    the orientation by numpy, each vertex's offset compiled with the numpy
-    form's operations (tests/test_compiled_kernels.py)."""
+    (a miter offset; the turn at each vertex is capped at 120 degrees),
+    its orientation by numpy."""
     following = np.concatenate((points[1:], points[:1]))
     x, y = points.T
     turn = np.sign((x * following[:, 1]).sum() - (following[:, 0] * y).sum())
-    return _inset_kernel(points, float(turn), float(distance))
-
-
-@njit
-def _inset_kernel(points, turn, distance):
-    """:func:`_inset_polygon`'s offsets of an ``(K, 2)`` float polygon
-    turning by ``turn`` (+-1 or 0)."""
-    K = points.shape[0]
-    nx = np.empty(K)
-    ny = np.empty(K)
-    for k in range(K):
-        k1 = k + 1 if k + 1 < K else 0
-        ex = points[k1, 0] - points[k, 0]
-        ey = points[k1, 1] - points[k, 1]
-        length = np.hypot(ex, ey)
-        length = length if length >= 1e-12 else 1e-12
-        nx[k] = turn * -ey / length
-        ny[k] = turn * ex / length
-    out = np.empty((K, 2))
-    for k in range(K):
-        p = k - 1 if k > 0 else K - 1
-        denominator = 1.0 + (nx[k] * nx[p] + ny[k] * ny[p])
-        scale = distance / (denominator if denominator >= 0.5 else 0.5)
-        out[k, 0] = points[k, 0] + scale * (nx[k] + nx[p])
-        out[k, 1] = points[k, 1] + scale * (ny[k] + ny[p])
-    return out
+    return fast_offset_polygon(points, float(turn), float(distance))
 
 
 @functools.lru_cache(maxsize=8)
