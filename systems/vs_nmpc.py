@@ -18,7 +18,7 @@ from control.latency import compensate_latency, history_length
 from control.mpc import VisualServoMpc
 from control.policy import TargetSearch
 from model.clipped_region import VertexKind, vertex_motion_map
-from model.fast_polygon import fast_vertex_motion_map
+from model.fast_motion_map import fast_vertex_motion_map
 from model.polygon import polygon_state
 from model.status import FeatureStatus
 from systems.held_twist import HeldMpcController

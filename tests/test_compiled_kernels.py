@@ -242,7 +242,7 @@ def test_the_motion_map_kernel_is_the_generic_maps_on_window_polygons(rng):
     """The compiled motion map on the window polygons of rendered frames
     (tests/test_extractor_exact_paths.py checks random kinds and tangents)."""
     from model.clipped_region import vertex_motion_map
-    from model.fast_polygon import fast_vertex_motion_map
+    from model.fast_motion_map import fast_vertex_motion_map
     from vision.window_polygon import window_polygon
 
     lower, upper = np.array([-0.5, -0.4]), np.array([0.6, 0.3])
@@ -392,7 +392,8 @@ _EVERY_KERNEL = """
 import numpy as np
 from conftest import random_polygon
 from model.clipping import fast_clip_polygon_to_box, fast_clip_polygon_to_half_space
-from model.fast_polygon import fast_polygon_state, fast_vertex_motion_map, numpy_sum
+from model.fast_motion_map import fast_vertex_motion_map
+from model.fast_polygon import fast_polygon_state, numpy_sum
 from vision.outline import Outline, contour_outline
 from vision.projection import _boundary_box, _inset_polygon
 from vision.resampling import nearest_outline_point

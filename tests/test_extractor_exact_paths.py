@@ -25,11 +25,11 @@ from slow_paths import reference_window_in_view, reference_window_polygon
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
+from model.fast_motion_map import fast_vertex_motion_map
 from model.fast_polygon import (
     _is_clearly_simple,
     fast_area_and_centroid,
     fast_point_flow,
-    fast_vertex_motion_map,
 )
 from model.interaction import stacked_interaction_matrix
 from model.polygon import _crossing_edges

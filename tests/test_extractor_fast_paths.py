@@ -38,6 +38,7 @@ from slow_paths import (
 
 from model.camera import CameraIntrinsics
 from model.clipped_region import vertex_motion_map
+from model.fast_motion_map import fast_vertex_motion_map
 from model.fast_polygon import (
     fast_area_and_centroid,
     fast_area_centroid,
@@ -45,7 +46,6 @@ from model.fast_polygon import (
     fast_point_flow,
     fast_polygon_state,
     fast_signed_area,
-    fast_vertex_motion_map,
     level_rotation,
 )
 from model.frames import R_BC, camera_to_level_points, rotation_rpy

@@ -63,7 +63,8 @@ import numpy as np
 from model._validation import require
 from model.camera import CameraIntrinsics
 from model.clipped_region import VertexKind
-from model.fast_polygon import fast_polygon_state, fast_vertex_motion_map
+from model.fast_motion_map import fast_vertex_motion_map
+from model.fast_polygon import fast_polygon_state
 from model.polygon import polygon_state
 from model.status import FeatureStatus
 from vision.frame_outline import FrameOutliner
