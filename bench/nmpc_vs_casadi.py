@@ -15,15 +15,20 @@ depth changing as Z' = -vz, the target drifting on the image as
 
 Tables:
 
-1. for (N, n, dof) in ``--sizes``: median and p99 solve time (wall,
-   measured around the solve call), the ratio project / CasADi, median
-   iterations (IPOPT through Drake reports cost evaluations instead), the
-   peak RSS, and the closed-loop integrated absolute error
-   ``IAE = sum_k |e_k|_1 dt`` with its relative difference to CasADi.
-   The ratio comes from ``--rounds`` further processes a mode, each
-   running the mode's closed loop and CasADi's side by side, a step of
-   one then of the other, so that a shared machine's slow spells fall on
-   both alike: the median of their ratios of medians, with the range;
+1. for (N, n, dof) in ``--sizes``: median and p99 step time (wall: the
+   project's ``MpcStats.solve_time``, its whole control step from the
+   measurement to the twist; CasADi's whole ``solve``, from the same data
+   to the twist: parameters, warm start, solver call and unpacking), the
+   ratios project / CasADi, median iterations (IPOPT through Drake
+   reports cost evaluations instead), the peak RSS, and the closed-loop
+   integrated absolute error ``IAE = sum_k |e_k|_1 dt`` with its
+   relative difference to CasADi. The ratios come from ``--rounds``
+   further processes a mode, each running the mode's closed loop and
+   CasADi's side by side, a step of one then of the other, so that a
+   shared machine's slow spells fall on both alike: the median of their
+   ratios of medians, with the range; once to CasADi's whole step (like
+   for like) and once to its solver call alone (CasADi's median call is
+   also in its row);
 2. the project's median solve time against N (``--scale-vertices``) and n
    (``--scale-horizons``);
 3. with ``--deadline-steps K``: missed 50 ms deadlines of the fastest mode
@@ -199,6 +204,11 @@ class CasadiMpc:
         self.plan = None
 
     def solve(self, s, Z, x_desired, ds_dt, x0):
+        """``(nu, step seconds, solver-call seconds, iterations, success)``:
+        the step times the whole method (the parameters, the warm start, the
+        solver call and the twist), as the project's ``solve_time`` times
+        its whole control step."""
+        step_start = time.perf_counter()
         n, m, N = self._n, self._m, self._N
         b, db = self._barrier_sum(x_desired, self.barrier)
         p = np.concatenate([s.reshape(-1), x0, [Z], x_desired, ds_dt.reshape(-1)])
@@ -243,7 +253,8 @@ class CasadiMpc:
 
         nu = np.zeros(6)
         nu[list(FREE_TWIST_COMPONENTS[m])] = U[0]
-        return nu, elapsed, stats["iter_count"], bool(stats["success"])
+        step = time.perf_counter() - step_start
+        return nu, step, elapsed, stats["iter_count"], bool(stats["success"])
 
 
 class _Loop:
@@ -262,6 +273,8 @@ class _Loop:
             CasadiMpc(config, N) if mode == "casadi" else VisualServoMpc(config)
         )
         self.times, self.iterations, self.failures, self.iae = [], [], 0, 0.0
+        # CasADi's solver call alone (the project's: its whole step).
+        self.call_times = []
 
     def step(self, k):
         from model.polygon import polygon_state
@@ -270,7 +283,7 @@ class _Loop:
         ds_dt = drift(k * DT, self.N)
         x = polygon_state(self.s)
         if self.mode == "casadi":
-            nu, elapsed, iters, ok = self.controller.solve(
+            nu, elapsed, call, iters, ok = self.controller.solve(
                 self.s, self.Z, self.x_desired, ds_dt, x
             )
         else:
@@ -280,7 +293,9 @@ class _Loop:
             )
             elapsed, ok = stats.solve_time, stats.success
             iters = stats.iterations if self.mode != "ipopt" else stats.cost_evaluations
+            call = elapsed
         self.times.append(elapsed)
+        self.call_times.append(call)
         self.iterations.append(iters)
         self.failures += not ok
         self.iae += np.sum(np.abs(x - self.x_desired)) * DT
@@ -303,9 +318,11 @@ def run_case(mode, N, n, dof, steps):
     for k in range(steps):
         loop.step(k)
     times = np.array(loop.times)
+    calls = np.array(loop.call_times)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
         "median": float(np.median(times)),
+        "call_median": float(np.median(calls)),
         "p99": float(np.percentile(times, 99)),
         "max": float(times.max()),
         "missed": int(np.sum(times > DEADLINE)),
@@ -320,13 +337,17 @@ def run_case(mode, N, n, dof, steps):
 def run_pair(mode, N, n, dof, steps):
     """The closed loops of ``mode`` and of CasADi in this process, a step
     of one then a step of the other, so that both meet the machine's load
-    alike; returns the ratio of their median solve times."""
+    alike; returns the ratios of the mode's median step time to CasADi's
+    median step and to its median solver call."""
     loops = _Loop(mode, N, n, dof), _Loop("casadi", N, n, dof)
     for k in range(steps):
         for loop in loops if k % 2 == 0 else loops[::-1]:
             loop.step(k)
-    medians = [float(np.median(loop.times)) for loop in loops]
-    return medians[0] / medians[1]
+    ours, casadi = loops
+    median = float(np.median(ours.times))
+    return median / float(np.median(casadi.times)), median / float(
+        np.median(casadi.call_times)
+    )
 
 
 def in_process(pool, mode, N, n, dof, steps, function=run_case):
@@ -339,6 +360,14 @@ def parse_sizes(text):
         N, n, dof = (int(v) for v in item.split(","))
         sizes.append((N, n, dof))
     return sizes
+
+
+def _median_and_range(values):
+    """``"median (min-max)"`` of the paired ratios (the median alone for one)."""
+    text = f"{np.median(values):.2f}"
+    if len(values) > 1:
+        text += f" ({min(values):.2f}-{max(values):.2f})"
+    return text
 
 
 def main(argv=None):
@@ -384,10 +413,11 @@ def main(argv=None):
     print(f"# steps {args.steps}, dt {DT} s, weights Q={Q}")
     print()
     print(
-        "| N | n | dof | mode | median ms | p99 ms | ratio to CasADi (median; range) "
-        "| iterations | failures | peak RSS MB (solver part) | IAE | IAE vs CasADi |"
+        "| N | n | dof | mode | median ms | p99 ms | ratio to CasADi's step "
+        "(median; range) | ratio to CasADi's solver call | iterations | failures "
+        "| peak RSS MB (solver part) | IAE | IAE vs CasADi |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for N, n, dof in parse_sizes(args.sizes):
         results = {}
         for mode in modes:
@@ -402,16 +432,20 @@ def main(argv=None):
                     )
         reference = results.get("casadi")
         for mode, r in results.items():
-            ratio = iae = "-"
+            ratio = call_ratio = iae = "-"
             if reference is not None:
-                paired = ratios.get(mode, [1.0])
-                ratio = f"{np.median(paired):.2f}"
-                if len(paired) > 1:
-                    ratio += f" ({min(paired):.2f}-{max(paired):.2f})"
+                ratio, call_ratio = (
+                    _median_and_range(values)
+                    for values in zip(*ratios.get(mode, [(1.0, 1.0)]), strict=True)
+                )
                 iae = f"{100 * (r['iae'] / reference['iae'] - 1):+.2f}%"
+            median = f"{1e3 * r['median']:.2f}"
+            if mode == "casadi":
+                median += f" (call {1e3 * r['call_median']:.2f})"
             print(
-                f"| {N} | {n} | {dof} | {mode} | {1e3 * r['median']:.2f} "
-                f"| {1e3 * r['p99']:.2f} | {ratio} | {r['iterations']:.0f} "
+                f"| {N} | {n} | {dof} | {mode} | {median} "
+                f"| {1e3 * r['p99']:.2f} | {ratio} | {call_ratio} "
+                f"| {r['iterations']:.0f} "
                 f"| {r['failures']} "
                 f"| {r['peak_rss_mb']:.0f} ({r['solver_rss_mb']:.0f}) "
                 f"| {r['iae']:.4f} | {iae} |",
