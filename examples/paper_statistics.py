@@ -71,7 +71,7 @@ FLIGHT_LABELS = {
 }
 COMPUTE_LABELS = {
     "refresh_rate": "refresh rate [solves/s]",
-    "controller_peak_memory_kib": "peak allocation in a solve [KiB]",
+    "controller_peak_memory_kib": "peak allocation in a solve, median [KiB]",
     "process_rss_mib": "worker resident set [MiB]",
 }
 ALL_TARGETS = "all targets"

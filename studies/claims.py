@@ -193,7 +193,11 @@ def MemoryClaims(rows: pd.DataFrame, figure: str) -> list[Claim]:
         f"outside it, refuted if not positive"
     )
     for column, words in (
-        ("controller_peak_memory", "the controller's peak allocation in a solve"),
+        (
+            "controller_peak_memory",
+            "the controller's peak allocation in a solve (the median over the "
+            "traced solves)",
+        ),
         ("process_rss", "the worker process's resident set (RSS)"),
     ):
         claim = f'The VS-NMPC uses "15-25 %" less memory: {words}.'

@@ -35,6 +35,7 @@ import pathlib
 import signal
 import threading
 
+import dask
 import pandas as pd
 from distributed import Client, LocalCluster, as_completed
 from tqdm import tqdm
@@ -142,6 +143,10 @@ def StudyClient(scheduler: str | None = None, workers: int | None = None):
     if isinstance(workers, bool) or not (isinstance(workers, int) and workers >= 1):
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     with (
+        # Without the workers' statistical profiler: a thread that samples
+        # every 10 ms costs a core's time and allocates during the solves
+        # whose allocations the sessions trace (studies.sessions.SolveProbe).
+        dask.config.set({"distributed.worker.profile.enabled": False}),
         LocalCluster(
             n_workers=workers,
             threads_per_worker=1,

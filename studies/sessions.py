@@ -78,6 +78,7 @@ NON_REPRODUCIBLE_FIELDS = (
     "solve_time_max",
     "refresh_rate",
     "controller_peak_memory",
+    "controller_peak_memory_max",
     "process_rss",
 )
 
@@ -206,9 +207,13 @@ class SessionRow:
     solve_time_max: float = math.nan  # [s]
     # Solves per second of the controller's own compute [1/s].
     refresh_rate: float = math.nan
-    # Peak Python and numpy allocation during a solve (tracemalloc), max
-    # over the traced solves; NaN for a controller without a solve [bytes].
+    # Peak Python and numpy allocation during a solve (tracemalloc), the
+    # median over the traced solves (SolveProbe.PeakMemory); NaN for a
+    # controller without a solve [bytes].
     controller_peak_memory: float = math.nan
+    # The largest of the traced solves' peaks, other threads' allocations
+    # during that solve included [bytes].
+    controller_peak_memory_max: float = math.nan
     memory_traced_solves: int = 0  # solves traced for memory
     process_rss: float = math.nan  # of the worker at the session's end [bytes]
 
@@ -223,6 +228,14 @@ class SolveProbe:
     the others' times are the controller's own (``MpcStats.solve_time``).
     Drake's C++ allocations inside its solvers are not seen by
     ``tracemalloc``; both NMPCs run the same ones.
+
+    ``tracemalloc`` counts the allocations of every thread of the process:
+    in a Dask worker, its own threads (heartbeats, monitors) allocate
+    during some solves and add up to a few hundred KiB to those solves'
+    peaks. :meth:`PeakMemory` therefore gives the median over the traced
+    solves, which such a solve does not move (a controller's solves
+    allocate alike: within 1 % of each other when run alone), and the
+    largest, which it does.
 
     Args:
         mpc: the controller, with ``solve(...) -> (nu, MpcStats)``.
@@ -254,6 +267,13 @@ class SolveProbe:
             self.peaks.append(tracemalloc.get_traced_memory()[1] - base)
             if not was_tracing:
                 tracemalloc.stop()
+
+    def PeakMemory(self) -> tuple[float, float]:
+        """``(median, max)`` of the traced solves' peak allocations [bytes];
+        NaN without a traced solve."""
+        if not self.peaks:
+            return math.nan, math.nan
+        return float(np.median(self.peaks)), float(max(self.peaks))
 
 
 def LoadSessionScenario(session: Session) -> SensingAndControlConfig:
@@ -398,7 +418,10 @@ def _compute_metrics(result: SimulationResult, probe: SolveProbe | None) -> dict
             refresh_rate=float(len(times) / np.sum(times)),
         )
     if peaks:
-        metrics["controller_peak_memory"] = float(max(peaks))
+        median, largest = probe.PeakMemory()
+        metrics.update(
+            controller_peak_memory=median, controller_peak_memory_max=largest
+        )
     return metrics
 
 

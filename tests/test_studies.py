@@ -10,7 +10,9 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
+import types
 
 import numpy as np
 import pandas as pd
@@ -31,6 +33,7 @@ from studies.sessions import (
     RunSession,
     Session,
     SessionRow,
+    SolveProbe,
 )
 from studies.table import ResultTable
 
@@ -79,6 +82,34 @@ def test_same_seed_reproduces_the_session_bit_for_bit():
     other = RunSession(_target_session(4))
     assert other.scenario_hash != first.scenario_hash
     assert other.centroid_u != first.centroid_u
+
+
+def test_the_probes_figure_is_not_moved_by_another_threads_allocation():
+    # A solve that allocates 200 kB; during one traced solve another thread
+    # allocates 2 MB, as a Dask worker's own threads do during some solves.
+    class FakeMpc:
+        def __init__(self):
+            self.calls = 0
+
+        def solve(self):
+            self.calls += 1
+            buffer = bytearray(200_000)
+            if self.calls == 6:
+                other = threading.Thread(target=lambda: bytearray(2_000_000))
+                other.start()
+                other.join()
+            del buffer
+            return np.zeros(6), types.SimpleNamespace(solve_time=1e-3)
+
+    mpc = FakeMpc()
+    probe = SolveProbe(mpc, trace_every=2)
+    for _ in range(12):
+        mpc.solve()
+    median, largest = probe.PeakMemory()
+    assert len(probe.peaks) == 6 and len(probe.times) == 6
+    assert 200_000 <= median < 210_000
+    assert largest >= 2_000_000
+    assert all(map(math.isnan, SolveProbe(FakeMpc(), trace_every=2).PeakMemory()))
 
 
 @pytest.mark.parametrize(
