@@ -78,7 +78,10 @@ ALL_TARGETS = "all targets"
 
 
 def StudySessions(study: str, sessions: int, duration: float | None) -> list[Session]:
-    """The sessions of one study, seeds 0 .. sessions - 1."""
+    """The sessions of one study, seeds 0 .. sessions - 1; a coastline
+    study's seed by seed, each seed's controllers in turn, so that the
+    controllers' solve times meet the machine's slow and fast spells
+    alike (the refresh-rate claim compares them)."""
     if study == "targets":
         return [
             Session(
@@ -94,8 +97,8 @@ def StudySessions(study: str, sessions: int, duration: float | None) -> list[Ses
     controllers = COASTLINE_CONTROLLERS if study == "coastline" else COMPUTE_CONTROLLERS
     return [
         Session(diagram="coastline", controller=c, seed=seed, duration=duration)
-        for c in controllers
         for seed in range(sessions)
+        for c in controllers
     ]
 
 
