@@ -10,14 +10,17 @@ Three studies, each a list of seeded sessions (studies/runner.py):
              coastline (K = 25 as the paper's): the comparison figure;
   compute    the refresh rate (solves per second of the controller's own
              compute) and the memory (the controller's peak allocation in a
-             solve, the worker's resident set) of the VS-NMPC against the
-             image-moment NMPC over the coastline sessions: the paper's
-             computational figure. Its sessions are the coastline study's,
-             so after that study it runs nothing new.
+             solve) of the VS-NMPC against the image-moment NMPC over the
+             coastline sessions: the paper's computational figure. Its
+             sessions are the coastline study's, so after that study it
+             runs nothing new. With the coastline or this study, the first
+             --memory-sessions seeds of both NMPCs also run each in a fresh
+             local process, for the peak resident set of a process that
+             ran nothing else (studies/memory.py; memory.csv).
 
 Writes to the output folder: rows/ (one Parquet row per session: a re-run
 resumes, a killed run loses only the sessions in flight), STUDY.csv and
-STUDY.png for each study, and claims.md: each claim of the paper's
+STUDY.png for each study, memory.csv, and claims.md: each claim of the paper's
 comparison, the number measured here and the verdict that follows from it
 (studies/claims.py).
 
@@ -42,6 +45,7 @@ from studies.claims import (
     SuperiorityClaims,
 )
 from studies.cli import HelpFormatter, add_study_arguments
+from studies.memory import MemoryProbes
 from studies.runner import PrepareSession, RunStudy
 from studies.sessions import ERROR_METRICS, Session
 from studies.statistics import SaveBarFigure, Summarise
@@ -72,7 +76,6 @@ FLIGHT_LABELS = {
 COMPUTE_LABELS = {
     "refresh_rate": "refresh rate [solves/s]",
     "controller_peak_memory_kib": "peak allocation in a solve, median [KiB]",
-    "process_rss_mib": "worker resident set [MiB]",
 }
 ALL_TARGETS = "all targets"
 
@@ -142,7 +145,6 @@ def SaveStudyFigure(study: str, rows: pd.DataFrame, path: pathlib.Path, count: i
     else:
         scaled = rows.assign(
             controller_peak_memory_kib=rows["controller_peak_memory"] / 1024,
-            process_rss_mib=rows["process_rss"] / 1024**2,
         )
         summary = Summarise(scaled, "controller", COMPUTE_LABELS)
         SaveBarFigure(
@@ -176,13 +178,26 @@ def _measured_table(rows: pd.DataFrame, by: str, labels: dict, order) -> str:
     return "\n".join(lines)
 
 
-def WriteClaims(path: pathlib.Path, table: ResultTable, sessions: int | None, duration):
+def MemorySessions(count: int, duration: float | None) -> list[Session]:
+    """The fresh-process memory sessions: seeds 0 .. count - 1 of both
+    NMPCs on the coastline, the controllers in turn."""
+    return StudySessions("compute", count, duration)
+
+
+def WriteClaims(
+    path: pathlib.Path,
+    table: ResultTable,
+    sessions: int | None,
+    duration,
+    fresh: pd.DataFrame | None = None,
+):
     """claims.md: the claims from the coastline and compute rows in the
     folder, and the measured statistics of every study found there.
 
     Args:
         sessions: ``--sessions`` (None for each study's default).
         duration: ``--duration`` (None for the scenarios' own).
+        fresh: the fresh-process memory rows (studies.memory), or None.
     """
     rows = {
         study: StudyRows(
@@ -195,16 +210,19 @@ def WriteClaims(path: pathlib.Path, table: ResultTable, sessions: int | None, du
     claims = [SteadyStateErrorClaim(coastline, "coastline.png")]
     claims += SuperiorityClaims(coastline, "coastline.png")
     claims += [RefreshRateClaim(compute, "compute.png")]
-    claims += MemoryClaims(compute, "compute.png")
+    claims += MemoryClaims(compute, "compute.png", fresh)
     length = "the scenarios' durations" if duration is None else f"{duration:g} s"
     preamble = (
         "# The paper's claims, measured\n\n"
         f"Sessions of {length}; {len(coastline)} coastline, {len(compute)} "
-        f"compute and {len(targets)} deformable-target rows. The numbers are "
-        f"computed from the rows in rows/ by examples/paper_statistics.py, "
-        f"the verdicts by the rules "
-        f"of studies/claims.py. Errors are each session's mean |error| over "
-        f"the second half of its run, then mean +- std over sessions."
+        f"compute and {len(targets)} deformable-target rows"
+        + ("" if fresh is None else f", {len(fresh)} fresh-process memory rows")
+        + ". The numbers are "
+        "computed from the rows in rows/ (and memory.csv) by "
+        "examples/paper_statistics.py, "
+        "the verdicts by the rules "
+        "of studies/claims.py. Errors are each session's mean |error| over "
+        "the second half of its run, then mean +- std over sessions."
     )
     parts = [ClaimsMarkdown(claims, preamble)]
     error_labels = {k: f"{k} [{u}]" for k, u in ERROR_METRICS.items()}
@@ -250,6 +268,14 @@ def main(argv=None):
         default=None,
         help="simulated time of a session [s]; None for the scenarios' own",
     )
+    parser.add_argument(
+        "--memory-sessions",
+        type=int,
+        default=3,
+        metavar="M",
+        help="seeds of each NMPC run in a fresh local process for the "
+        "resident-set claim (with the coastline or compute study; 0: none)",
+    )
     add_study_arguments(
         parser,
         "output/paper_statistics",
@@ -258,6 +284,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.sessions is not None and args.sessions < 1:
         parser.error(f"--sessions must be at least 1, got {args.sessions}")
+    if args.memory_sessions < 0:
+        parser.error(
+            f"--memory-sessions must be at least 0, got {args.memory_sessions}"
+        )
     selected = STUDIES if args.study == "all" else (args.study,)
     table = ResultTable(args.output_dir)
     exit_code = 0
@@ -288,7 +318,22 @@ def main(argv=None):
         figure = args.output_dir / f"{study}.png"
         SaveStudyFigure(study, report.rows, figure, count)
         print(f"wrote {args.output_dir / f'{study}.csv'}, {figure}")
-    WriteClaims(args.output_dir / "claims.md", table, args.sessions, args.duration)
+    fresh = None
+    if args.memory_sessions and {"coastline", "compute"} & set(selected):
+        start = time.perf_counter()
+        fresh = MemoryProbes(
+            MemorySessions(args.memory_sessions, args.duration),
+            args.output_dir / "memory.csv",
+            processes=max(1, min(args.processes, 2)),
+        )
+        print(
+            f"memory: {len(fresh)} fresh-process sessions in "
+            f"{time.perf_counter() - start:.0f} s; wrote "
+            f"{args.output_dir / 'memory.csv'}"
+        )
+    WriteClaims(
+        args.output_dir / "claims.md", table, args.sessions, args.duration, fresh
+    )
     print(f"wrote {args.output_dir / 'claims.md'}")
     return exit_code
 

@@ -181,10 +181,14 @@ def RefreshRateClaim(rows: pd.DataFrame, figure: str) -> Claim:
     return Claim(claim, measured, verdict, rule, figure)
 
 
-def MemoryClaims(rows: pd.DataFrame, figure: str) -> list[Claim]:
+def MemoryClaims(
+    rows: pd.DataFrame, figure: str, fresh: pd.DataFrame | None = None
+) -> list[Claim]:
     """ "A reduction in memory consumption around 15-25 %": one minus the
     ratio of the medians, for the controller's peak allocation during a
-    solve and for the worker's resident set at the session's end."""
+    solve (the study's ``rows``) and for the peak resident set of a fresh
+    process that runs one session (``fresh``, studies.memory's rows: a
+    study worker's resident set depends on the sessions it ran before)."""
     claims = []
     low, high = MEMORY_REDUCTION
     rule = (
@@ -192,16 +196,22 @@ def MemoryClaims(rows: pd.DataFrame, figure: str) -> list[Claim]:
         f"in [{100 * low:.0f} %, {100 * high:.0f} %], partly if positive "
         f"outside it, refuted if not positive"
     )
-    for column, words in (
+    empty = pd.DataFrame()
+    for table, column, words in (
         (
+            rows,
             "controller_peak_memory",
             "the controller's peak allocation in a solve (the median over the "
             "traced solves)",
         ),
-        ("process_rss", "the worker process's resident set (RSS)"),
+        (
+            empty if fresh is None else fresh,
+            "process_peak_rss",
+            "the peak resident set (RSS) of a fresh process running one session",
+        ),
     ):
         claim = f'The VS-NMPC uses "15-25 %" less memory: {words}.'
-        vs, moments = _ok(rows, _VS, column), _ok(rows, _MOMENTS, column)
+        vs, moments = _ok(table, _VS, column), _ok(table, _MOMENTS, column)
         if vs.empty or moments.empty:
             claims.append(Claim(claim, "no sessions", "not measured", rule, figure))
             continue

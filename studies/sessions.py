@@ -215,7 +215,10 @@ class SessionRow:
     # during that solve included [bytes].
     controller_peak_memory_max: float = math.nan
     memory_traced_solves: int = 0  # solves traced for memory
-    process_rss: float = math.nan  # of the worker at the session's end [bytes]
+    # Of the worker at the session's end [bytes]: it keeps what the sessions
+    # the worker ran before took, so it is not a controller's figure
+    # (studies/memory.py measures that in fresh processes).
+    process_rss: float = math.nan
 
 
 class SolveProbe:

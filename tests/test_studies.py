@@ -27,6 +27,7 @@ from studies.claims import (
     SteadyStateErrorClaim,
     SuperiorityClaims,
 )
+from studies.memory import MemoryProbes
 from studies.runner import RunStudy
 from studies.sessions import (
     NON_REPRODUCIBLE_FIELDS,
@@ -110,6 +111,24 @@ def test_the_probes_figure_is_not_moved_by_another_threads_allocation():
     assert 200_000 <= median < 210_000
     assert largest >= 2_000_000
     assert all(map(math.isnan, SolveProbe(FakeMpc(), trace_every=2).PeakMemory()))
+
+
+def test_memory_probes_run_each_session_in_its_own_process_and_resume(tmp_path):
+    sessions = [_target_session(0), _target_session(0, controller="moments_nmpc")]
+    path = tmp_path / "memory.csv"
+    rows = MemoryProbes(sessions, path, processes=1)
+    assert list(rows["status"]) == ["ok", "ok"], list(rows["error"])
+    assert list(rows["controller"]) == ["vs_nmpc", "moments_nmpc"]
+    assert rows["pid"].nunique() == 2 and os.getpid() not in set(rows["pid"])
+    # Drake, OpenCV and numba are in before the session starts.
+    assert (rows["process_start_rss"] > 100 * 2**20).all()
+    assert (rows["process_peak_rss"] >= rows["process_start_rss"]).all()
+    written = path.stat().st_mtime_ns
+    again = MemoryProbes(sessions, path, processes=2)
+    assert path.stat().st_mtime_ns == written  # nothing measured again
+    assert list(again["process_peak_rss"]) == list(rows["process_peak_rss"])
+    with pytest.raises(ValueError, match="processes must be an integer >= 1, got 0"):
+        MemoryProbes(sessions, path, processes=0)
 
 
 @pytest.mark.parametrize(
@@ -265,8 +284,11 @@ def test_claims_follow_from_the_numbers():
     memory = MemoryClaims(_rows([80.0], [100.0], column), "f")[0]
     assert memory.verdict == "reproduced" and "20.0 % less" in memory.measured
     assert MemoryClaims(_rows([120.0], [100.0], column), "f")[0].verdict == "refuted"
-    # The other memory figure has no rows here.
+    # The resident-set figure comes from the fresh processes' rows alone.
     assert MemoryClaims(_rows([1.0], [1.0], column), "f")[1].verdict == "not measured"
+    fresh = _rows([430e6, 440e6], [500e6, 510e6], "process_peak_rss")
+    resident = MemoryClaims(_rows([1.0], [1.0], column), "f", fresh)[1]
+    assert resident.verdict == "partly" and "13.9 % less" in resident.measured
     errors = pd.concat(
         [
             _rows([1.0, 1.1, 0.9], [3.0, 5.0, 1.0], "centroid_u"),
@@ -290,11 +312,13 @@ def test_claims_follow_from_the_numbers():
 def test_paper_statistics_runs_and_a_second_call_runs_nothing(tmp_path, capsys):
     example = load_example("paper_statistics")
     argv = ["--study", "coastline", "--sessions", "2", "--duration", "5"]
+    argv += ["--memory-sessions", "1"]
     argv += ["--processes", "2", "--output-dir", str(tmp_path)]
     assert example.main(argv) == 0
     out = capsys.readouterr().out
     assert "coastline: 6 sessions, 0 found done, 6 run (0 failed)" in out
-    for name in ("coastline.csv", "coastline.png", "claims.md"):
+    assert "memory: 2 fresh-process sessions" in out
+    for name in ("coastline.csv", "coastline.png", "claims.md", "memory.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
     rows = pd.read_csv(tmp_path / "coastline.csv")
     assert sorted(rows["controller"].unique()) == [
