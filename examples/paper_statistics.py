@@ -324,7 +324,7 @@ def main(argv=None):
         fresh = MemoryProbes(
             MemorySessions(args.memory_sessions, args.duration),
             args.output_dir / "memory.csv",
-            processes=max(1, min(args.processes, 2)),
+            processes=args.processes,
         )
         print(
             f"memory: {len(fresh)} fresh-process sessions in "

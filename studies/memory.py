@@ -8,12 +8,13 @@ sessions in turn, both NMPCs' workers read the same (within 0.3 % in a
 run of the paper's 50 sessions), while in the order controller by
 controller they read 14 % apart, the later controller's the larger.
 
-:func:`FreshProcessMemory` runs one session in a new spawned process, where
+:func:`MemoryProbes` runs each session in a new spawned process, where
 nothing ran before, and reads that process's resident set when the
 session starts (the imports: Drake, OpenCV, numba, the package) and its
-peak (``ru_maxrss``) at the end. :func:`MemoryProbes` does so for a list of
-sessions, a few at a time, and keeps the figures in a CSV file, so that a
-re-run measures only what it has not.
+peak (``ru_maxrss``) at the end (a session that raised is a row with
+status "failed" and the error's text). It runs a few at a time and keeps
+the figures in a CSV file, so that a re-run measures only what it has
+not.
 """
 
 import multiprocessing
@@ -26,7 +27,7 @@ import psutil
 
 from studies.sessions import RunSession, Session
 
-__all__ = ["MEMORY_COLUMNS", "FreshProcessMemory", "MemoryProbes"]
+__all__ = ["MEMORY_COLUMNS", "MemoryProbes"]
 
 # The columns of a probe's row (and of the CSV file).
 MEMORY_COLUMNS = (
@@ -45,7 +46,8 @@ def _measure(session: Session) -> dict:
     """Runs in the fresh process: the session, and its process's memory."""
     start = psutil.Process().memory_info().rss
     row = RunSession(session)
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB
+    # ru_maxrss is in KiB (Linux).
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return dict(
         session_id=row.session_id,
         controller=row.controller,
@@ -65,19 +67,11 @@ def _pool(processes: int):
     return context.Pool(processes, maxtasksperchild=1)
 
 
-def FreshProcessMemory(session: Session) -> dict:
-    """One session in a new process: a row of :data:`MEMORY_COLUMNS`
-    (``status`` "failed" with the error's text for a session that raised;
-    its memory figures are then those of the failed run)."""
-    with _pool(1) as pool:
-        return pool.apply(_measure, (session,))
-
-
 def MemoryProbes(
     sessions: list[Session], path: str | pathlib.Path, processes: int = 1
 ) -> pd.DataFrame:
-    """:func:`FreshProcessMemory` of every session not yet in the CSV file
-    at ``path`` with status "ok", ``processes`` at a time; writes the file
+    """Runs every session not yet in the CSV file at ``path`` with status
+    "ok" in a fresh process, ``processes`` at a time; writes the file
     after each session (an interrupted run keeps the finished ones) and
     returns the rows of ``sessions``.
 
