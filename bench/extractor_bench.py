@@ -24,6 +24,10 @@ scene, for the default configuration and for variants side by side:
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
   moment-based baseline computes.
 
+The variants take turns, a pass over the frames each, so that a slow
+spell of a shared machine falls on all of them alike rather than on the
+variant that happened to be running.
+
 The CPU columns are the calling thread's CPU time around the same calls
 (``time.thread_time_ns``): on a shared machine they leave out the time
 the thread waited for a core, which the wall times include. The "best
@@ -82,20 +86,31 @@ def render_scene(scene: str, frames: int):
     return samples
 
 
-def time_calls(call, samples, repeats: int):
-    """Per-call wall times and thread CPU times [ms] of ``call(sample,
-    repeat)`` over all samples."""
-    for sample in samples[:5]:
-        call(sample, -1)
-    times, cpu = [], []
-    for repeat in range(repeats):
-        for sample in samples:
-            start_cpu = time.thread_time_ns()
-            start = time.perf_counter_ns()
-            call(sample, repeat)
-            times.append(time.perf_counter_ns() - start)
-            cpu.append(time.thread_time_ns() - start_cpu)
-    return np.array(times) * 1e-6, np.array(cpu) * 1e-6
+def time_interleaved(runs, passes: int):
+    """Per-call wall times and thread CPU times [ms] of each ``call(sample,
+    repeat)`` of ``runs`` (``(call, samples, repeats)``), in ``passes``
+    rounds: each round runs every call's share of its repeats (``repeats /
+    passes`` passes over its samples) in turn, so that a slow spell of a
+    shared machine, which lasts seconds, falls on each alike. Returns
+    ``[(times, cpu)]``, each ``(repeats, len(samples))``."""
+    for call, samples, _ in runs:
+        for sample in samples[:5]:
+            call(sample, -1)
+    results = [
+        (np.empty((repeats, len(samples))), np.empty((repeats, len(samples))))
+        for _, samples, repeats in runs
+    ]
+    for round_ in range(passes):
+        for (call, samples, repeats), (times, cpu) in zip(runs, results, strict=True):
+            share = repeats // passes
+            for repeat in range(round_ * share, (round_ + 1) * share):
+                for k, sample in enumerate(samples):
+                    start_cpu = time.thread_time_ns()
+                    start = time.perf_counter_ns()
+                    call(sample, repeat)
+                    times[repeat, k] = time.perf_counter_ns() - start
+                    cpu[repeat, k] = time.thread_time_ns() - start_cpu
+    return [(times * 1e-6, cpu * 1e-6) for times, cpu in results]
 
 
 def tracker_call(config: ExtractorConfig):
@@ -182,10 +197,15 @@ def main(argv=None):
         runs.insert(
             1, ("default, cache-warm (4 frames)", tracker_call(default), samples[:4])
         )
-        for name, call, frames in runs:
-            repeats = args.repeats * max(1, len(samples) // len(frames))
-            times, cpu = time_calls(call, frames, repeats)
-            best = times.reshape(repeats, len(frames)).min(axis=0)
+        timed = time_interleaved(
+            [
+                (call, frames, args.repeats * max(1, len(samples) // len(frames)))
+                for _, call, frames in runs
+            ],
+            args.repeats,
+        )
+        for (name, _, _), (times, cpu) in zip(runs, timed, strict=True):
+            best = times.min(axis=0)
             print(
                 f"| {scene} | {name} | {np.median(times):.3f} | "
                 f"{np.percentile(times, 99):.3f} | {np.percentile(best, 99):.3f} | "
