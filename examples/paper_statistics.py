@@ -321,16 +321,23 @@ def main(argv=None):
     fresh = None
     if args.memory_sessions and {"coastline", "compute"} & set(selected):
         start = time.perf_counter()
-        fresh = MemoryProbes(
+        memory = MemoryProbes(
             MemorySessions(args.memory_sessions, args.duration),
             args.output_dir / "memory.csv",
             processes=args.processes,
         )
+        fresh = memory.rows
         print(
-            f"memory: {len(fresh)} fresh-process sessions in "
-            f"{time.perf_counter() - start:.0f} s; wrote "
+            f"memory: {len(fresh)} fresh-process sessions, {memory.measured} run, "
+            f"in {time.perf_counter() - start:.0f} s; wrote "
             f"{args.output_dir / 'memory.csv'}"
         )
+        if memory.interrupted:
+            print(
+                f"interrupted by {memory.interrupted}; run the same command "
+                f"again to resume"
+            )
+            return 1
     WriteClaims(
         args.output_dir / "claims.md", table, args.sessions, args.duration, fresh
     )

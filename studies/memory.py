@@ -17,17 +17,19 @@ the figures in a CSV file, so that a re-run measures only what it has
 not.
 """
 
+import dataclasses
 import multiprocessing
 import os
 import pathlib
 import resource
+import signal
 
 import pandas as pd
 import psutil
 
 from studies.sessions import RunSession, Session
 
-__all__ = ["MEMORY_COLUMNS", "MemoryProbes"]
+__all__ = ["MEMORY_COLUMNS", "MemoryReport", "MemoryProbes"]
 
 # The columns of a probe's row (and of the CSV file).
 MEMORY_COLUMNS = (
@@ -40,6 +42,15 @@ MEMORY_COLUMNS = (
     "process_peak_rss",  # the process's peak resident set [bytes]
     "pid",  # the process's id (one process a session)
 )
+
+
+@dataclasses.dataclass
+class MemoryReport:
+    """What :func:`MemoryProbes` did."""
+
+    rows: pd.DataFrame  # the sessions' rows found in the file, of MEMORY_COLUMNS
+    measured: int  # sessions run this time
+    interrupted: str = ""  # the signal that stopped the run, "" if none
 
 
 def _measure(session: Session) -> dict:
@@ -60,20 +71,37 @@ def _measure(session: Session) -> dict:
     )
 
 
+def _ignore_interrupts():
+    """A probe process's signals: SIGINT (a terminal's Ctrl-C reaches the
+    whole process group) is the parent's to handle, which then ends its
+    probes by SIGTERM; a process started after the parent began ignoring
+    signals would otherwise inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _pool(processes: int):
     """Worker processes that each run one task and exit (a fresh process a
     session), spawned so that none inherits this process's memory."""
     context = multiprocessing.get_context("spawn")
-    return context.Pool(processes, maxtasksperchild=1)
+    return context.Pool(processes, _ignore_interrupts, maxtasksperchild=1)
+
+
+def _write(rows: list, path: pathlib.Path):
+    """The rows as CSV, written to a temporary name and renamed (a kill
+    mid-write leaves the previous file)."""
+    temporary = path.with_name(path.name + ".tmp")
+    pd.DataFrame(rows, columns=list(MEMORY_COLUMNS)).to_csv(temporary, index=False)
+    os.replace(temporary, path)
 
 
 def MemoryProbes(
     sessions: list[Session], path: str | pathlib.Path, processes: int = 1
-) -> pd.DataFrame:
+) -> MemoryReport:
     """Runs every session not yet in the CSV file at ``path`` with status
-    "ok" in a fresh process, ``processes`` at a time; writes the file
-    after each session (an interrupted run keeps the finished ones) and
-    returns the rows of ``sessions``.
+    "ok" in a fresh process, ``processes`` at a time, and writes the file
+    after each session. SIGTERM or SIGINT stop the run
+    (``MemoryReport.interrupted``) with every finished session kept.
 
     Raises:
         ValueError: for ``processes`` below 1.
@@ -82,7 +110,8 @@ def MemoryProbes(
         isinstance(processes, int) and processes >= 1
     ):
         raise ValueError(f"processes must be an integer >= 1, got {processes!r}")
-    from studies.runner import PrepareSession  # not in the probes' processes
+    # Not in the probes' processes, which need none of it.
+    from studies.runner import Interrupted, PrepareSession, StopOnSignals
 
     path = pathlib.Path(path)
     ids = [PrepareSession(s).session_id for s in sessions]
@@ -92,12 +121,17 @@ def MemoryProbes(
         rows = done[done["status"] == "ok"].to_dict("records")
     measured = {row["session_id"] for row in rows}
     pending = [s for s, i in zip(sessions, ids, strict=True) if i not in measured]
-    if pending:
-        with _pool(processes) as pool:
-            for row in pool.imap(_measure, pending):
-                rows.append(row)
-                pd.DataFrame(rows, columns=list(MEMORY_COLUMNS)).to_csv(
-                    path, index=False
-                )
+    count, interrupted = 0, ""
+    try:
+        with StopOnSignals():
+            if pending:
+                with _pool(processes) as pool:
+                    for row in pool.imap(_measure, pending):
+                        rows.append(row)
+                        count += 1
+                        _write(rows, path)
+    except (Interrupted, KeyboardInterrupt) as stop:
+        interrupted = str(stop) or "SIGINT"
     table = pd.DataFrame(rows, columns=list(MEMORY_COLUMNS))
-    return table[table["session_id"].isin(ids)].reset_index(drop=True)
+    table = table[table["session_id"].isin(ids)].reset_index(drop=True)
+    return MemoryReport(table, count, interrupted)

@@ -57,6 +57,8 @@ __all__ = [
     "StudyReport",
     "PrepareSession",
     "StudyClient",
+    "Interrupted",
+    "StopOnSignals",
     "RunStudy",
 ]
 
@@ -159,13 +161,13 @@ def StudyClient(scheduler: str | None = None, workers: int | None = None):
         yield client
 
 
-class _Interrupted(Exception):
+class Interrupted(Exception):
     """A signal stopped the study."""
 
 
 @contextlib.contextmanager
-def _StopOnSignals():
-    """SIGTERM and SIGINT raise :class:`_Interrupted` once (in the main
+def StopOnSignals():
+    """SIGTERM and SIGINT raise :class:`Interrupted` once (in the main
     thread); later ones are ignored while the study cleans up."""
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -175,7 +177,7 @@ def _StopOnSignals():
     def stop(signum, _frame):
         for s in signals:
             signal.signal(s, signal.SIG_IGN)
-        raise _Interrupted(signal.Signals(signum).name)
+        raise Interrupted(signal.Signals(signum).name)
 
     previous = {s: signal.signal(s, stop) for s in signals}
     try:
@@ -239,7 +241,7 @@ def RunStudy(
         bar.update()
 
     try:
-        with _StopOnSignals():
+        with StopOnSignals():
             for entry in [e for e in pending if e.scenario_yaml is None]:
                 record(entry, FailedRow(entry.session, entry.error))
             runnable = [e for e in pending if e.scenario_yaml is not None]
@@ -269,7 +271,7 @@ def RunStudy(
                             record(entry, row)
                     finally:
                         client.cancel(list(futures))
-    except (_Interrupted, KeyboardInterrupt) as stop:
+    except (Interrupted, KeyboardInterrupt) as stop:
         interrupted = str(stop) or "SIGINT"
     finally:
         bar.close()

@@ -116,7 +116,9 @@ def test_the_probes_figure_is_not_moved_by_another_threads_allocation():
 def test_memory_probes_run_each_session_in_its_own_process_and_resume(tmp_path):
     sessions = [_target_session(0), _target_session(0, controller="moments_nmpc")]
     path = tmp_path / "memory.csv"
-    rows = MemoryProbes(sessions, path, processes=1)
+    report = MemoryProbes(sessions, path, processes=1)
+    rows = report.rows
+    assert report.measured == 2 and not report.interrupted
     assert list(rows["status"]) == ["ok", "ok"], list(rows["error"])
     assert list(rows["controller"]) == ["vs_nmpc", "moments_nmpc"]
     assert rows["pid"].nunique() == 2 and os.getpid() not in set(rows["pid"])
@@ -125,8 +127,8 @@ def test_memory_probes_run_each_session_in_its_own_process_and_resume(tmp_path):
     assert (rows["process_peak_rss"] >= rows["process_start_rss"]).all()
     written = path.stat().st_mtime_ns
     again = MemoryProbes(sessions, path, processes=2)
-    assert path.stat().st_mtime_ns == written  # nothing measured again
-    assert list(again["process_peak_rss"]) == list(rows["process_peak_rss"])
+    assert again.measured == 0 and path.stat().st_mtime_ns == written
+    assert list(again.rows["process_peak_rss"]) == list(rows["process_peak_rss"])
     with pytest.raises(ValueError, match="processes must be an integer >= 1, got 0"):
         MemoryProbes(sessions, path, processes=0)
 
@@ -257,6 +259,54 @@ def test_sigterm_keeps_every_finished_row_and_the_next_run_resumes(tmp_path):
     assert set(table.Read()["status"]) == {"ok"} and len(table.RowFiles()) == 3
 
 
+STOPPABLE_PROBES = textwrap.dedent(
+    """
+    import sys
+    from studies.memory import MemoryProbes
+    from studies.sessions import Session
+
+    SESSIONS = [
+        Session(diagram="deformable", overrides=["target_preset=rotating_star"],
+                seed=seed, duration=2.0)
+        for seed in range(3)
+    ]
+
+    if __name__ == "__main__":
+        report = MemoryProbes(SESSIONS, sys.argv[1], processes=1)
+        print(f"measured {report.measured} of {len(report.rows)}")
+        sys.exit(3 if report.interrupted else 0)
+    """
+)
+
+
+def test_sigterm_keeps_every_finished_memory_probe_and_the_next_run_resumes(
+    tmp_path,
+):
+    script = tmp_path / "probes.py"
+    script.write_text(STOPPABLE_PROBES)
+    path = tmp_path / "memory.csv"
+    environment = dict(os.environ, PYTHONPATH=str(ROOT))
+    command = [sys.executable, str(script), str(path)]
+    process = subprocess.Popen(
+        command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    deadline = time.monotonic() + 120
+    while not path.exists() and time.monotonic() < deadline:
+        assert process.poll() is None, process.communicate()
+        time.sleep(0.2)
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 3, stderr
+    finished = pd.read_csv(path)
+    assert 1 <= len(finished) < 3 and set(finished["status"]) == {"ok"}
+    run = subprocess.run(
+        command, env=environment, capture_output=True, text=True, timeout=180
+    )
+    assert run.returncode == 0, run.stderr
+    assert f"measured {3 - len(finished)} of 3" in run.stdout
+    assert len(pd.read_csv(path)) == 3
+
+
 # ------------------------------------------------------------ the claims
 
 
@@ -317,7 +367,7 @@ def test_paper_statistics_runs_and_a_second_call_runs_nothing(tmp_path, capsys):
     assert example.main(argv) == 0
     out = capsys.readouterr().out
     assert "coastline: 6 sessions, 0 found done, 6 run (0 failed)" in out
-    assert "memory: 2 fresh-process sessions" in out
+    assert "memory: 2 fresh-process sessions, 2 run" in out
     for name in ("coastline.csv", "coastline.png", "claims.md", "memory.csv"):
         assert (tmp_path / name).stat().st_size > 0, name
     rows = pd.read_csv(tmp_path / "coastline.csv")
