@@ -19,7 +19,11 @@ Measures, in one process:
    paths against the generic ones, Drake's RollPitchYaw maps), the plant
    system against Drake's C++ ``QuadrotorPlant`` (no drag, wind or rotor
    limits: not the coastline's vehicle) and one derivative evaluation of
-   the whole coastline diagram.
+   the whole coastline diagram;
+4. the camera's frame along the default run's own flight (its logged
+   poses, the evolving coastline at each frame's time): median, p99 and
+   max of each frame's render time, flat and textured in turn frame by
+   frame.
 
 Prints tables; ``bench/README.md`` keeps them.
 
@@ -135,6 +139,7 @@ def loop_speed(duration, repeats):
             f"| {slow[name]:.4g} | {_difference(default[name], slow[name])} "
             f"| {_difference(default[name], previous[name])} |"
         )
+    return results[next(iter(PATHS))]
 
 
 def _profile_shares(overrides, duration):
@@ -311,6 +316,48 @@ def _diagram_derivatives():
     return call
 
 
+def camera_along_flight(result, frames: int):
+    """Each frame's render time [ms] of the flat and the textured camera at
+    ``frames`` instants of a run, from its logged vehicle poses."""
+    from pydrake.math import RigidTransform, RollPitchYaw
+
+    from diagrams.scenarios import CoastlineTrackingScenario
+    from vision.contours import contour_at
+    from vision.rendering import GroundRenderer
+
+    scenario = CoastlineTrackingScenario()
+    renderers = {
+        "flat": GroundRenderer(scenario.camera),
+        "textured": GroundRenderer(dataclasses.replace(scenario.camera, texture=True)),
+    }
+    times = {name: [] for name in renderers}
+    # Into one image, as the camera system renders into its output's.
+    intrinsics = scenario.camera.intrinsics
+    image = np.zeros((intrinsics.height, intrinsics.width, 4), np.uint8)
+    vehicle_times = result.vehicle_times
+    last = len(vehicle_times) - 1
+    for t in np.linspace(0.0, vehicle_times[-1], frames):
+        state = result.vehicle_state[min(np.searchsorted(vehicle_times, t), last)]
+        X_WB = RigidTransform(RollPitchYaw(state[3:6]), state[0:3])
+        p_WP, _ = contour_at(scenario.coastline, t)
+        for name, renderer in renderers.items():
+            start = time.perf_counter()
+            renderer.render(X_WB, p_WP, t, out=image)
+            times[name].append(1e3 * (time.perf_counter() - start))
+    print(
+        f"\n## The camera's frame along the default run's flight ({frames} frames, "
+        f"720 x 480)\n"
+    )
+    print("| path | median [ms] | p99 [ms] | max [ms] |")
+    print("|---|---|---|---|")
+    for name, values in times.items():
+        values = np.array(values)
+        print(
+            f"| {name} | {np.median(values):.3f} | {np.percentile(values, 99):.3f} "
+            f"| {values.max():.3f} |"
+        )
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(
         description=__doc__,
@@ -320,10 +367,17 @@ def main(argv=None):
         "--duration", type=float, default=30.0, help="simulated time [s] (30)"
     )
     parser.add_argument("--repeats", type=int, default=3, help="runs of each path (3)")
+    parser.add_argument(
+        "--camera-frames",
+        type=int,
+        default=300,
+        help="frames of the camera table along the flight (300)",
+    )
     args = parser.parse_args(argv)
-    loop_speed(args.duration, args.repeats)
+    default_run = loop_speed(args.duration, args.repeats)
     loop_profile(args.duration)
     parts()
+    camera_along_flight(default_run, args.camera_frames)
     return 0
 
 
