@@ -203,17 +203,20 @@ def test_runner_on_an_existing_cluster_records_failures_and_goes_on(tmp_path):
         assert np.all(np.isfinite(ok[metric])), metric
 
 
-STOPPABLE_STUDY = textwrap.dedent(
-    """
-    import sys
-    from studies.runner import RunStudy
-    from studies.sessions import Session
+# Three short sessions, then the script's own ending (argv[1]: its output).
+_THREE_SESSIONS = """
+import sys
+from studies.sessions import Session
 
-    SESSIONS = [
-        Session(diagram="deformable", overrides=["target_preset=rotating_star"],
-                seed=seed, duration=2.0)
-        for seed in range(3)
-    ]
+SESSIONS = [
+    Session(diagram="deformable", overrides=["target_preset=rotating_star"],
+            seed=seed, duration=2.0)
+    for seed in range(3)
+]
+"""
+STOPPABLE_STUDY = _THREE_SESSIONS + textwrap.dedent(
+    """
+    from studies.runner import RunStudy
 
     if __name__ == "__main__":
         report = RunStudy(SESSIONS, sys.argv[1], workers=1, progress=False)
@@ -221,55 +224,9 @@ STOPPABLE_STUDY = textwrap.dedent(
         sys.exit(3 if report.interrupted else 0)
     """
 )
-
-
-def test_sigterm_keeps_every_finished_row_and_the_next_run_resumes(tmp_path):
-    script = tmp_path / "study.py"
-    script.write_text(STOPPABLE_STUDY)
-    folder = tmp_path / "study"
-    environment = dict(os.environ, PYTHONPATH=str(ROOT))
-    process = subprocess.Popen(
-        [sys.executable, str(script), str(folder)],
-        env=environment,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    table = ResultTable(folder)
-    deadline = time.monotonic() + 120
-    while not table.RowFiles() and time.monotonic() < deadline:
-        assert process.poll() is None, process.communicate()
-        time.sleep(0.2)
-    process.send_signal(signal.SIGTERM)
-    stdout, stderr = process.communicate(timeout=60)
-    assert process.returncode == 3, stderr
-    finished = table.RowFiles()
-    assert 1 <= len(finished) < 3
-    for path in finished:
-        assert pd.read_parquet(path).loc[0, "status"] == "ok"
-    run = subprocess.run(
-        [sys.executable, str(script), str(folder)],
-        env=environment,
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
-    assert run.returncode == 0, run.stderr
-    assert f"ran {3 - len(finished)} skipped {len(finished)}" in run.stdout
-    assert set(table.Read()["status"]) == {"ok"} and len(table.RowFiles()) == 3
-
-
-STOPPABLE_PROBES = textwrap.dedent(
+STOPPABLE_PROBES = _THREE_SESSIONS + textwrap.dedent(
     """
-    import sys
     from studies.memory import MemoryProbes
-    from studies.sessions import Session
-
-    SESSIONS = [
-        Session(diagram="deformable", overrides=["target_preset=rotating_star"],
-                seed=seed, duration=2.0)
-        for seed in range(3)
-    ]
 
     if __name__ == "__main__":
         report = MemoryProbes(SESSIONS, sys.argv[1], processes=1)
@@ -279,24 +236,52 @@ STOPPABLE_PROBES = textwrap.dedent(
 )
 
 
-def test_sigterm_keeps_every_finished_memory_probe_and_the_next_run_resumes(
-    tmp_path,
-):
-    script = tmp_path / "probes.py"
-    script.write_text(STOPPABLE_PROBES)
-    path = tmp_path / "memory.csv"
+def _stopped_after_the_first(tmp_path, script_text, output, started):
+    """Runs the script on ``output`` until ``started()``, stops it by
+    SIGTERM and checks it said so (exit 3); returns the command and its
+    environment, to run it again."""
+    script = tmp_path / "script.py"
+    script.write_text(script_text)
     environment = dict(os.environ, PYTHONPATH=str(ROOT))
-    command = [sys.executable, str(script), str(path)]
+    command = [sys.executable, str(script), str(output)]
     process = subprocess.Popen(
         command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.PIPE
     )
     deadline = time.monotonic() + 120
-    while not path.exists() and time.monotonic() < deadline:
+    while not started() and time.monotonic() < deadline:
         assert process.poll() is None, process.communicate()
         time.sleep(0.2)
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 3, stderr
+    return command, environment
+
+
+def test_sigterm_keeps_every_finished_row_and_the_next_run_resumes(tmp_path):
+    folder = tmp_path / "study"
+    table = ResultTable(folder)
+    command, environment = _stopped_after_the_first(
+        tmp_path, STOPPABLE_STUDY, folder, lambda: bool(table.RowFiles())
+    )
+    finished = table.RowFiles()
+    assert 1 <= len(finished) < 3
+    for path in finished:
+        assert pd.read_parquet(path).loc[0, "status"] == "ok"
+    run = subprocess.run(
+        command, env=environment, capture_output=True, text=True, timeout=180
+    )
+    assert run.returncode == 0, run.stderr
+    assert f"ran {3 - len(finished)} skipped {len(finished)}" in run.stdout
+    assert set(table.Read()["status"]) == {"ok"} and len(table.RowFiles()) == 3
+
+
+def test_sigterm_keeps_every_finished_memory_probe_and_the_next_run_resumes(
+    tmp_path,
+):
+    path = tmp_path / "memory.csv"
+    command, environment = _stopped_after_the_first(
+        tmp_path, STOPPABLE_PROBES, path, path.exists
+    )
     finished = pd.read_csv(path)
     assert 1 <= len(finished) < 3 and set(finished["status"]) == {"ok"}
     run = subprocess.run(
