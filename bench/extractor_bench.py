@@ -89,8 +89,8 @@ def render_scene(scene: str, frames: int):
 def time_interleaved(runs, passes: int):
     """Per-call wall times and thread CPU times [ms] of each ``call(sample,
     repeat)`` of ``runs`` (``(call, samples, repeats)``), in ``passes``
-    rounds: each round runs every call's share of its repeats (``repeats /
-    passes`` passes over its samples) in turn, so that a slow spell of a
+    rounds: each round runs every call's share of its repeats (about
+    ``repeats / passes`` passes over its samples) in turn, so that a slow spell of a
     shared machine, which lasts seconds, falls on each alike. Returns
     ``[(times, cpu)]``, each ``(repeats, len(samples))``."""
     for call, samples, _ in runs:
@@ -102,8 +102,9 @@ def time_interleaved(runs, passes: int):
     ]
     for round_ in range(passes):
         for (call, samples, repeats), (times, cpu) in zip(runs, results, strict=True):
-            share = repeats // passes
-            for repeat in range(round_ * share, (round_ + 1) * share):
+            # This round's repeats: every repeat falls in one round.
+            first, end = round_ * repeats // passes, (round_ + 1) * repeats // passes
+            for repeat in range(first, end):
                 for k, sample in enumerate(samples):
                     start_cpu = time.thread_time_ns()
                     start = time.perf_counter_ns()
