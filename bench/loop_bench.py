@@ -5,13 +5,15 @@ Measures, in one process:
 1. the default coastline scenario, headless (no Meshcat, no video): wall
    and CPU time per simulated second (the real-time factor), over repeats
    run in turn, and the integrator's work (steps and derivative evaluations
-   per simulated second), for three paths: the default (flat camera,
-   fixed-step RK3 at 1/60 s), the same with the error-controlled RK3 the
-   fixed step replaced, and the slow path (textured camera, error-controlled
-   RK3), with the relative differences of their closed-loop errors (mean
-   |error| over each run's last third);
-2. where the time goes in one run of the default and one of the
-   error-controlled integrator (cProfile, cumulative seconds of each part:
+   per simulated second), for four paths: the default (flat camera,
+   fixed-step RK3 at 1/60 s, the NMPC's compiled horizon), the same with
+   the numpy horizon the kernels replaced (``mpc.evaluation=numpy``), the
+   same with the error-controlled RK3 the fixed step replaced, and the slow
+   path (textured camera, error-controlled RK3, numpy horizon), with the
+   relative differences of their closed-loop errors (mean |error| over
+   each run's last third);
+2. where the time goes in one run of the default and one of the numpy
+   horizon (cProfile, cumulative seconds of each part:
    camera, extractor, controller, plant and autopilot, the non-finite
    monitor, the simulator's own work, the rest);
 3. each part alone against its peer: the camera's frame (flat against
@@ -67,12 +69,16 @@ ERROR_CONTROLLED = [
     "simulator.max_step_size=0.01",
     "simulator.accuracy=0.001",
 ]
+# The NMPC's numpy evaluation the compiled horizon replaced.
+NUMPY_HORIZON = ["mpc.evaluation=numpy"]
 PATHS = {
-    "default (flat camera, fixed-step RK3)": [],
+    "default (flat camera, fixed-step RK3, compiled horizon)": [],
+    "numpy horizon (the NMPC's previous arithmetic)": NUMPY_HORIZON,
     "error-controlled RK3 (previous integrator)": ERROR_CONTROLLED,
-    "slow (textured camera, error-controlled RK3)": [
+    "slow (textured camera, error-controlled RK3, numpy horizon)": [
         "camera.texture=true",
         *ERROR_CONTROLLED,
+        *NUMPY_HORIZON,
     ],
 }
 
@@ -127,16 +133,21 @@ def loop_speed(duration, repeats):
             f"| {work['steps'] / duration:.0f} "
             f"| {work['derivative_evaluations'] / duration:.0f} |"
         )
-    default, previous, slow = (_tail_errors(results[label]) for label in PATHS)
-    print(
-        "\n| error (last third) | default | previous integrator | slow "
-        "| default vs slow | default vs previous integrator |"
+    default, numpy_horizon, previous, slow = (
+        _tail_errors(results[label]) for label in PATHS
     )
-    print("|---|---|---|---|---|---|")
+    print(
+        "\n| error (last third) | default | numpy horizon | previous integrator "
+        "| slow | default vs slow | default vs numpy horizon "
+        "| default vs previous integrator |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for name in ERRORS:
         print(
-            f"| {name} | {default[name]:.4g} | {previous[name]:.4g} "
-            f"| {slow[name]:.4g} | {_difference(default[name], slow[name])} "
+            f"| {name} | {default[name]:.4g} | {numpy_horizon[name]:.4g} "
+            f"| {previous[name]:.4g} | {slow[name]:.4g} "
+            f"| {_difference(default[name], slow[name])} "
+            f"| {_difference(default[name], numpy_horizon[name])} "
             f"| {_difference(default[name], previous[name])} |"
         )
     return results[next(iter(PATHS))]

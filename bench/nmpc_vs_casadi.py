@@ -56,9 +56,12 @@ DEADLINE = 0.05  # [s]
 Q = (650.0, 650.0, 1.0, 180.0)  # the authors' weights
 R = {4: (5.0, 10.0, 300.0, 5.0), 6: (5.0, 10.0, 300.0, 50.0, 50.0, 5.0)}
 # "rti": two Gauss-Newton iterations a step, each an unconstrained Newton
-# step of the barrier-augmented cost (qp_solver "newton"); "rti1": one;
-# "rti_clarabel": two, each a box-constrained QP solved by Clarabel.
-MODES = ("rti", "rti1", "rti_clarabel", "ipopt", "casadi")
+# step of the barrier-augmented cost (qp_solver "newton"); "rti_numpy": the
+# same on the numpy horizon (MpcConfig.evaluation "numpy", the one the
+# compiled kernels replaced); "rti1": one iteration; "rti_clarabel": two,
+# each a box-constrained QP solved by Clarabel. All but "rti_numpy"
+# evaluate the horizon by the compiled kernels (the default).
+MODES = ("rti", "rti_numpy", "rti1", "rti_clarabel", "ipopt", "casadi")
 
 
 def polygon(N, radius, center, angle):
@@ -83,11 +86,10 @@ def mpc_config(mode, n, dof):
         P=Q,
         R=R[dof],
         dof=dof,
-        solver={"casadi": "ipopt", "rti1": "rti", "rti_clarabel": "rti"}.get(
-            mode, mode
-        ),
+        solver={"casadi": "ipopt", "ipopt": "ipopt"}.get(mode, "rti"),
         rti_iterations=1 if mode == "rti1" else 2,
         qp_solver="clarabel" if mode == "rti_clarabel" else "newton",
+        evaluation="numpy" if mode == "rti_numpy" else "compiled",
         max_solve_time=10.0,
         max_iterations=1000,
     )

@@ -25,6 +25,7 @@ __all__ = [
     "QP_SOLVERS",
     "G_FORMS",
     "ANGLE_ERRORS",
+    "EVALUATIONS",
     "TWIST_REFERENCES",
     "WEIGHTINGS",
     "Fallback",
@@ -66,6 +67,8 @@ G_FORMS = ("exact", "paper")
 # How the orientation error is measured: "tangent" (the paper's tan(a)
 # error) or "angle" (the wrapped angle error, model.cost.angle_residual).
 ANGLE_ERRORS = ("tangent", "angle")
+# How the OCP evaluates a plan (MpcConfig.evaluation).
+EVALUATIONS = ("compiled", "numpy")
 # What R weighs the twist against: "zero" (the paper's nu' R nu) or
 # "target_motion" (the twist that holds the centroid still against the
 # estimated target motion: an offset-free tracker's input target).
@@ -217,6 +220,12 @@ class MpcConfig:
     qp_solver: str = "newton"
     # g(x~; s): "exact" or "paper" (row 3 as printed; see docs/design.md).
     g_form: str = "exact"
+    # How a plan's rollout, cost and state Jacobian are evaluated:
+    # "compiled" (one numba kernel each, model.fast_horizon) or "numpy"
+    # (vectorised numpy, the reference they are tested against: the same
+    # model, agreeing to rounding). g_form "paper" is evaluated by numpy
+    # either way.
+    evaluation: str = "compiled"
     # "tangent": Q_4 and P_4 weigh the tan(a) error, as the paper's; "angle":
     # they weigh the angle error (mod 180 degrees) in units of tan(a) at the
     # goal, the same to first order there and well-conditioned where tan(a)
@@ -316,6 +325,7 @@ class MpcConfig:
             ("qp_solver", QP_SOLVERS),
             ("g_form", G_FORMS),
             ("angle_error", ANGLE_ERRORS),
+            ("evaluation", EVALUATIONS),
             ("twist_reference", TWIST_REFERENCES),
             ("weighting", WEIGHTINGS),
         ):

@@ -11,20 +11,19 @@ barriers ``B_x``, ``B_nu``), subject to the coupled Euler model (eq.
 twist components are decision variables: with ``dof=4`` (an underactuated
 multirotor) ``vx, vy, vz, wz``, and ``wx = wy = 0``.
 
-:class:`VisualServoOcp` evaluates the cost, its gradient by an adjoint
-(reverse) recursion, and a Gauss-Newton Hessian by forward sensitivities,
-all vectorised numpy from the closed-form Jacobians of the Euler step
-(``model.fast_increments.euler_step_jacobians``). The solvers of
-:mod:`control.rti` and :mod:`control.nlp` take it.
+:class:`VisualServoOcp` evaluates the cost, and its gradient and a
+Gauss-Newton Hessian by forward sensitivities: a plan's rollout, cost and
+states' Jacobian in compiled kernels (``model.fast_horizon``), or in the
+vectorised numpy they are tested against (``MpcConfig.evaluation``). The
+solvers of :mod:`control.rti` and :mod:`control.nlp` take it.
 """
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from control.config import FREE_TWIST_COMPONENTS, MpcConfig
-from control.ocp_data import OcpData
+from control.ocp_data import OcpData, PlanEvaluation
 from control.penalties import (
     change_penalty,
     change_penalty_hessian,
@@ -41,8 +40,9 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.cost import angle_residual, stage_costs_and_gradients
+from model.fast_horizon import horizon_evaluations, horizon_model
+from model.fast_horizon_jacobian import horizon_state_jacobian
 from model.fast_increments import (
-    IncrementTerms,
     checked_state_increments,
     checked_state_increments_and_terms,
     state_increment_jacobians,
@@ -50,21 +50,6 @@ from model.fast_increments import (
 from model.fast_prediction import checked_vertex_rollouts, vertex_sensitivities
 
 __all__ = ["VisualServoOcp"]
-
-
-class _Evaluation(NamedTuple):
-    """One plan's rollout and cost terms, kept for its derivatives."""
-
-    J: float  # J_n; inf where undefined
-    x_traj: np.ndarray | None  # (n + 1, 4); None where the polygon degenerates
-    s_traj: np.ndarray | None  # (n + 1, N, 2) vertices; None likewise
-    nus: np.ndarray  # (n, 6) the twists the camera makes
-    dJ_dx: np.ndarray | None  # (n + 1, 4) partial derivatives of J_n
-    dJ_dU: np.ndarray | None  # (n, dof)
-    error: str  # why the polygon degenerates, or ""
-    angle_slope: np.ndarray | None = None  # (n + 1,) of _angle_errors, or None
-    # The exact increments' intermediates, for their Jacobians; or None.
-    increment_terms: IncrementTerms | None = None
 
 
 class VisualServoOcp:
@@ -89,7 +74,10 @@ class VisualServoOcp:
         self._R = np.asarray(config.R, dtype=float)
         self._P = np.asarray(config.P, dtype=float)
         self._stage_weight, self._R_delta = stage_and_change_weights(config)
-        self._delta_hessian = self._change_hessian()
+        # The R_delta term's constant Hessian, (n dof, n dof).
+        self._delta_hessian = change_penalty_hessian(
+            self._R_delta, config.horizon, config.dof
+        )
         # The actuation lag: the twist made follows the command through a
         # first-order lag, made = T U + decay made_0 (identity without one).
         n = config.horizon
@@ -109,6 +97,14 @@ class VisualServoOcp:
             [np.tile(2.0 * self._stage_weight * self._Q, n), 2.0 * self._P]
         )
         self._R_diagonal = 2.0 * np.tile(self._R, n)
+        # The compiled horizon's fixed terms (model.fast_horizon), or None.
+        self._horizon = None
+        if config.evaluation == "compiled" and config.g_form == "exact":
+            weights = (self._Q, self._R, self._P, self._R_delta, self._stage_weight)
+            lag, angle = (self._lag, self._lag_decay), config.angle_error == "angle"
+            self._horizon = horizon_model(
+                self.free, lag, weights, self.nu_max, barrier, config.dt, angle
+            )
         self.evaluations = 0
         self._memo = []
         # (x_desired's bytes, b_1 + b_2 and its gradient there) of the last
@@ -177,14 +173,6 @@ class VisualServoOcp:
             s, x_tilde, float(depth), x_desired, ds_dt, (b[0], db[0]), motion_map
         )
 
-    def _change_hessian(self):
-        """The constant Hessian of the R_delta term, ``(n dof, n dof)``."""
-        return change_penalty_hessian(self._R_delta, self.horizon, self.dof)
-
-    def _change_terms(self, U, data: OcpData):
-        """The R_delta term and its gradient w.r.t. U."""
-        return change_penalty(U, data.previous_twist, self._R_delta)
-
     def constraint_values(self, data: OcpData):
         """``(L1, L2)`` at the measured state (0 outside the constraints)."""
         L1 = constraint_L1_and_gradient(data.state[:2], self.barrier)[0][0]
@@ -218,7 +206,7 @@ class VisualServoOcp:
             nus = nus + data.feed_forward
         return nus
 
-    def _evaluation(self, U, data: OcpData, count=True) -> _Evaluation:
+    def _evaluation(self, U, data: OcpData, count=True) -> PlanEvaluation:
         """The rollout and cost terms of ``U``, from the memory of the last
         two plans when they are there (a line search's accepted candidate
         is the next iteration's plan, and the warm start one of the two
@@ -233,13 +221,15 @@ class VisualServoOcp:
         self._memo = [*self._memo[-1:], (key, data, evaluation)]
         return evaluation
 
-    def _rollout_and_terms(self, U, data: OcpData) -> _Evaluation:
+    def _rollout_and_terms(self, U, data: OcpData) -> PlanEvaluation:
         return self._rollouts_and_terms(U[None], data)[0]
 
     def _rollouts_and_terms(self, Us, data: OcpData) -> list:
         """The evaluations of ``(B, n, dof)`` plans, vectorised over them
         (each plan's numbers as alone, to the bit); one by one where a
         polygon degenerates."""
+        if self._horizon is not None:
+            return self._compiled_evaluations(Us, data)
         nus = np.stack([self._twists(U, data) for U in Us])
         config = self.config
         try:
@@ -266,19 +256,34 @@ class VisualServoOcp:
         except ValueError as error:
             if len(Us) > 1:
                 return [self._rollout_and_terms(U, data) for U in Us]
-            return [_Evaluation(math.inf, None, None, nus[0], None, None, str(error))]
+            return [
+                PlanEvaluation(math.inf, None, None, nus[0], None, None, str(error))
+            ]
         B, n = Us.shape[:2]
         x_traj = np.empty((B, n + 1, 4))
         x_traj[:, 0] = data.state
         np.cumsum(increments, axis=1, out=x_traj[:, 1:])
         x_traj[:, 1:] += data.state
         return [
-            _Evaluation(
+            PlanEvaluation(
                 J if math.isfinite(J) else math.inf,
                 *(x_traj[b], s_traj[b], nus[b], dJ_dx, dJ_dU, "", slope),
                 None if terms is None else terms.plan(b),
             )
             for b, (J, dJ_dx, dJ_dU, slope) in enumerate(self._terms(Us, x_traj, data))
+        ]
+
+    def _compiled_evaluations(self, Us, data: OcpData) -> list:
+        """:meth:`_rollouts_and_terms` by ``model.fast_horizon``'s kernel."""
+        reference = self._twist_reference(data)
+        evaluations = horizon_evaluations(Us, data, self._horizon, reference)
+        return [
+            PlanEvaluation(math.inf, None, None, nus, None, None, error)
+            if error
+            else PlanEvaluation(J, x, s, nus, dJ_dx, dJ_dU, "", slope)
+            for J, x, s, nus, dJ_dx, dJ_dU, slope, error in zip(
+                *evaluations, strict=True
+            )
         ]
 
     def _angle_errors(self, x_traj, data: OcpData):
@@ -355,7 +360,9 @@ class VisualServoOcp:
         terms = []
         for b in range(len(Us)):
             stages = slice(b * n, (b + 1) * n)
-            change, dchange_dU = self._change_terms(Us[b], data)
+            change, dchange_dU = change_penalty(
+                Us[b], data.previous_twist, self._R_delta
+            )
             J = float(w * F[stages].sum() + (self._P * e_n[b] * e_n[b]).sum() + change)
             dJ_dx = np.empty((n + 1, 4))
             dJ_dx[:-1] = w * dF_dx[stages]
@@ -395,7 +402,7 @@ class VisualServoOcp:
             x_traj = np.repeat(data.state[None, :], U.shape[0] + 1, axis=0)
         return x_traj
 
-    def _state_jacobian(self, evaluation: _Evaluation, data: OcpData):
+    def _state_jacobian(self, evaluation: PlanEvaluation, data: OcpData):
         """``d x~_k / d U`` by forward sensitivities: the vertices'
         (``model.fast_prediction.vertex_sensitivities``) through the increments'
         Jacobians, summed over the steps; ``(n dof, (n + 1) 4)``, column
@@ -404,6 +411,10 @@ class VisualServoOcp:
         size = n * m
         config = self.config
         s_traj, nus = evaluation.s_traj, evaluation.nus
+        if self._horizon is not None:
+            return horizon_state_jacobian(
+                s_traj, nus, data.depth, data.motion_map, self._horizon
+            )
         Phi = vertex_sensitivities(
             s_traj, nus, data.depth, config.dt, data.motion_map, self.free
         ).reshape(n + 1, size, -1)

@@ -1,12 +1,15 @@
-"""The data an OCP of the NMPC takes for one control step, and what its
-solvers give back (:mod:`control.ocp`, :mod:`control.rti`,
-:mod:`control.nlp`)."""
+"""The data an OCP of the NMPC takes for one control step, one plan's
+evaluation, and what its solvers give back (:mod:`control.ocp`,
+:mod:`control.rti`, :mod:`control.nlp`)."""
 
 import dataclasses
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["OcpData", "SolverOutcome"]
+from model.fast_increments import IncrementTerms
+
+__all__ = ["OcpData", "PlanEvaluation", "SolverOutcome"]
 
 
 @dataclasses.dataclass
@@ -45,3 +48,18 @@ class SolverOutcome:
     success: bool  # the solver's own verdict (checked again by the caller)
     iterations: int  # Gauss-Newton iterations (RTI); 0 where not reported
     message: str  # the solver's own words, for logs
+
+
+class PlanEvaluation(NamedTuple):
+    """One plan's rollout and cost terms, kept for its derivatives."""
+
+    J: float  # J_n; inf where undefined
+    x_traj: np.ndarray | None  # (n + 1, 4); None where the polygon degenerates
+    s_traj: np.ndarray | None  # (n + 1, N, 2) vertices; None likewise
+    nus: np.ndarray  # (n, 6) the twists the camera makes
+    dJ_dx: np.ndarray | None  # (n + 1, 4) partial derivatives of J_n
+    dJ_dU: np.ndarray | None  # (n, dof)
+    error: str  # why the polygon degenerates, or ""
+    angle_slope: np.ndarray | None = None  # (n + 1,) of _angle_errors, or None
+    # The exact increments' intermediates, for their Jacobians; or None.
+    increment_terms: IncrementTerms | None = None

@@ -391,6 +391,9 @@ def test_the_outlines_arcs_nearest_points_and_centroid_are_numpys(rng):
 _EVERY_KERNEL = """
 import numpy as np
 from conftest import random_polygon
+from control.config import MpcConfig
+from control.ocp import VisualServoOcp
+from model.barriers import StateBarrierParams
 from model.clipping import fast_clip_polygon_to_box, fast_clip_polygon_to_half_space
 from model.fast_motion_map import fast_vertex_motion_map
 from model.fast_polygon import fast_polygon_state, numpy_sum
@@ -415,8 +418,13 @@ image = rng.integers(0, 256, (480, 720, 4), dtype=np.uint8)
 mask = segment_region(image, SegmentationConfig())
 contour = np.array([[[0, 0]], [[9, 0]], [[9, 7]], [[0, 7]]], np.int32)
 outlined = contour_outline(contour, (240, 360), 2)
+ocp = VisualServoOcp(MpcConfig(actuation_time_constant=0.5), StateBarrierParams())
+data = ocp.make_data(s, 2.0, state, motion_map=np.eye(24))
+data.state = state
+plan = ocp._rollouts_and_terms(np.full((1, 10, 4), 0.1), data)[0]
+horizon = (plan.J, ocp._state_jacobian(plan, data).sum())
 print(repr((box.sum(), half.sum(), state.sum(), motion.sum(), arc, total,
-            geometry[0].sum(), mask.sum(), outlined[0].sum())))
+            geometry[0].sum(), mask.sum(), outlined[0].sum(), horizon)))
 """
 
 
