@@ -41,7 +41,7 @@ from model.barriers import (
 )
 from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_horizon import horizon_evaluations, horizon_model
-from model.fast_horizon_jacobian import horizon_state_jacobian
+from model.fast_horizon_jacobian import horizon_gauss_newton, horizon_state_jacobian
 from model.fast_increments import (
     checked_state_increments,
     checked_state_increments_and_terms,
@@ -97,10 +97,10 @@ class VisualServoOcp:
             [np.tile(2.0 * self._stage_weight * self._Q, n), 2.0 * self._P]
         )
         self._R_diagonal = 2.0 * np.tile(self._R, n)
-        # The compiled horizon's fixed terms (model.fast_horizon), or None.
-        self._horizon = None
+        self._horizon = None  # the compiled horizon's terms (model.fast_horizon)
         if config.evaluation == "compiled" and config.g_form == "exact":
             weights = (self._Q, self._R, self._P, self._R_delta, self._stage_weight)
+            weights += (self._delta_hessian,)
             lag, angle = (self._lag, self._lag_decay), config.angle_error == "angle"
             self._horizon = horizon_model(
                 self.free, lag, weights, self.nu_max, barrier, config.dt, angle
@@ -469,6 +469,9 @@ class VisualServoOcp:
         self.evaluations += 1
         if evaluation.s_traj is None:
             raise ValueError(evaluation.error)
+        if self._horizon is not None:
+            model = self._horizon
+            return evaluation.J, *horizon_gauss_newton(U, evaluation, data, model)
         Jx = self._state_jacobian(evaluation, data)
         curvature = None
         if not data.relaxed:

@@ -45,6 +45,7 @@ class HorizonModel(NamedTuple):
     P: np.ndarray  # (4,) terminal weights
     nu_max: np.ndarray  # (m,) the commands' limits [m/s, rad/s]
     R_delta: np.ndarray  # (m,) on the command's change, or (0,)
+    delta_hessian: np.ndarray  # (n m, n m) that term's Hessian, or (0, 0)
     fov: np.ndarray  # (4,) the state barrier's field of view [normalized]
     gamma: np.ndarray  # (2,) its margins
     area_bounds: np.ndarray  # (2,) [normalized^2]
@@ -61,19 +62,23 @@ def horizon_model(free, lag, weights, nu_max, barrier, dt, angle) -> HorizonMode
         free: the free twist components' indices.
         lag: ``(matrix (n, n), decay (n,))`` of the actuation lag, or
             ``(None, None)`` without one.
-        weights: ``(Q, R, P, R_delta, stage_weight)``.
+        weights: ``(Q, R, P, R_delta, stage_weight, delta_hessian)``, the
+            last the R_delta term's constant Hessian.
         nu_max: the free components' limits; barrier: the state barrier's
             ``StateBarrierParams``; dt: the prediction step [s].
         angle: the orientation error as the wrapped angle.
     """
     matrix, decay = lag
-    Q, R, P, R_delta, stage_weight = weights
+    Q, R, P, R_delta, stage_weight, delta_hessian = weights
     floats = [np.ascontiguousarray(w, dtype=float) for w in (Q, R, P, nu_max, R_delta)]
+    if not floats[-1].size:
+        delta_hessian = _EMPTY_MATRIX
     return HorizonModel(
         np.asarray(free, dtype=np.int64),
         _EMPTY_MATRIX if matrix is None else np.ascontiguousarray(matrix, dtype=float),
         _EMPTY if decay is None else np.ascontiguousarray(decay, dtype=float),
         *floats,
+        np.ascontiguousarray(delta_hessian, dtype=float),
         np.asarray(barrier.fov_bounds, dtype=float),
         np.asarray(barrier.gamma, dtype=float),
         np.asarray(barrier.area_bounds, dtype=float),

@@ -1,23 +1,31 @@
-"""The states' Jacobian of a plan of the NMPC's compiled horizon
-(:mod:`model.fast_horizon`), in one kernel.
+"""The states' Jacobian and the Gauss-Newton model of a plan of the NMPC's
+compiled horizon (:mod:`model.fast_horizon`), each in one kernel.
 
 ``d x~_k / d U`` by forward sensitivities: the vertices' sensitivities to
 the commands, ``d s_{k+1} = (I + K dt D_k) d s_k + K dt L(s_k) d nu_k``
 (``D_k`` the point flow's Jacobian, ``L`` the interaction matrices' free
 columns, ``K`` the motion map), through the exact increments' derivatives
 w.r.t. ``s_k`` and ``s_{k+1}``, summed along the horizon, and back through
-the actuation lag. The numpy forms it is tested against are
-:func:`model.fast_prediction.vertex_sensitivities` and
-:func:`model.fast_increments.state_increment_jacobians`, composed by
+the actuation lag. The Gauss-Newton model adds to it the cost's gradient
+and Hessian: the quadratic terms' weights (the angle error's through its
+slope) and the state barrier's convexified curvature through the
+Jacobian, the input barrier's and R's diagonal, the R_delta term's
+constant Hessian. The numpy forms it is tested against are
+:func:`model.fast_prediction.vertex_sensitivities`,
+:func:`model.fast_increments.state_increment_jacobians`,
+:func:`model.fast_barriers.state_barrier_curvature` and
+:func:`model.fast_barriers.input_barrier_hessian`, composed by
 ``control.ocp``; as there, the results agree to rounding, not to the bit.
 """
+
+import math
 
 import numpy as np
 
 from model._jit import njit
 from model.fast_horizon import HorizonModel
 
-__all__ = ["horizon_state_jacobian"]
+__all__ = ["horizon_state_jacobian", "horizon_gauss_newton"]
 
 _EMPTY_MATRIX = np.zeros((0, 0))
 
@@ -156,6 +164,10 @@ def horizon_state_jacobian(s_traj, nus, Z, motion_map, model: HorizonModel):
         motion_map: ``(2N, 2N)`` or None.
         model: the OCP's :class:`model.fast_horizon.HorizonModel`.
     """
+    return _jacobian(s_traj, nus, Z, motion_map, model)
+
+
+def _jacobian(s_traj, nus, Z, motion_map, model):
     s = np.ascontiguousarray(s_traj).reshape(nus.shape[0] + 1, -1)
     n, m, N2 = nus.shape[0], model.free.size, s.shape[1]
     Jx = np.empty((n * m, 4 * (n + 1)))
@@ -173,3 +185,138 @@ def horizon_state_jacobian(s_traj, nus, Z, motion_map, model: HorizonModel):
     K = _EMPTY_MATRIX if motion_map is None else motion_map
     _state_jacobian(s, nus, float(Z), K, model, Jx, *scratch)
     return Jx
+
+
+@njit
+def _inverse_bump(rho):
+    """``(L, b', b'')`` of ``b = 1 / L(rho)``: ``b'`` and ``b''`` zero
+    where ``L`` is 0 (outside) or 1 (flat)."""
+    if rho >= 1.0:
+        return 1.0, 0.0, 0.0
+    if not rho > 0.0:
+        return 0.0, 0.0, 0.0
+    q = rho / (rho - 1.0)
+    dq = -1.0 / ((rho - 1.0) * (rho - 1.0))
+    ddq = 2.0 / ((rho - 1.0) * (rho - 1.0) * (rho - 1.0))
+    e = math.exp(-q * q)
+    L, dL = 1.0 - e, e * 2.0 * q * dq
+    if not L > 0.0:
+        return 0.0, 0.0, 0.0
+    ddL = 2.0 * e * (dq * dq + q * ddq - 2.0 * q * q * dq * dq)
+    return L, -dL / (L * L), -ddL / (L * L) + 2.0 * dL * dL / (L * L * L)
+
+
+@njit
+def _barrier_curvature(x, model, H):
+    """The convexified Hessian ``(4, 4)`` of ``B_x`` at the state ``x``
+    into ``H``: zero outside the constraint set."""
+    H[:] = 0.0
+    if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2])):
+        return
+    fov, gamma = model.fov, model.gamma
+    # The active field-of-view ratio: the least, the first of equals.
+    rho1, active = (x[0] - fov[0]) / gamma[0], 0
+    for index, ratio in (
+        (1, (fov[1] - x[0]) / gamma[0]),
+        (2, (x[1] - fov[2]) / gamma[1]),
+        (3, (fov[3] - x[1]) / gamma[1]),
+    ):
+        if ratio < rho1:
+            rho1, active = ratio, index
+    sigma = math.exp(x[2])
+    lower, upper = sigma - model.area_bounds[0], model.area_bounds[1] - sigma
+    if lower <= upper:
+        rho2, d_rho2 = lower / model.area_margin, sigma / model.area_margin
+    else:
+        rho2, d_rho2 = upper / model.area_margin, -sigma / model.area_margin
+    L1, _, ddb1 = _inverse_bump(rho1)
+    L2, db2, ddb2 = _inverse_bump(rho2)
+    if not (L1 > 0.0 and L2 > 0.0):
+        return
+    # rho_1 is linear in one coordinate, rho_2'' = rho_2'.
+    axis = active // 2
+    H[axis, axis] = max(ddb1, 0.0) / (gamma[axis] * gamma[axis])
+    H[2, 2] = max(ddb2 * d_rho2 * d_rho2 + db2 * d_rho2, 0.0)
+
+
+@njit
+def _gauss_newton(U, Jx, x_traj, slope, dJ_dx, dJ_dU, model, relaxed, W, JW, H, g):
+    size, columns = Jx.shape
+    n, m = U.shape
+    weight = model.stage_weight
+    for k in range(n + 1):
+        # One state's block of the weights: the quadratic terms' (the angle
+        # residual's through its slope) and the barrier's curvature.
+        W[:] = 0.0
+        if k < n and not relaxed:
+            _barrier_curvature(x_traj[k], model, W)
+            for a in range(3):
+                for b in range(3):
+                    W[a, b] *= weight
+        for a in range(4):
+            W[a, a] += 2.0 * (weight * model.Q[a] if k < n else model.P[a])
+        if slope.size:
+            W[3, 3] *= slope[k] * slope[k]
+        for p in range(size):
+            for b in range(4):
+                total = 0.0
+                for a in range(4):
+                    total += Jx[p, 4 * k + a] * W[a, b]
+                JW[p, 4 * k + b] = total
+    np.dot(JW, Jx.T, H)
+    for p in range(size):
+        total = 0.0
+        for c in range(columns):
+            total += Jx[p, c] * dJ_dx[c // 4, c % 4]
+        g[p] = total + dJ_dU[p // m, p % m]
+    # The input barrier's and R's diagonal; the barrier's zero for a command
+    # past a limit.
+    for j in range(n):
+        inside = True
+        for i in range(m):
+            if not abs(U[j, i]) < model.nu_max[i]:
+                inside = False
+        for i in range(m):
+            upper, lower = model.nu_max[i] - U[j, i], model.nu_max[i] + U[j, i]
+            barrier = 2.0 / upper**3 + 2.0 / lower**3 if inside else 0.0
+            H[j * m + i, j * m + i] += weight * (2.0 * model.R[i] + barrier)
+
+
+def horizon_gauss_newton(U, evaluation, data, model: HorizonModel):
+    """The cost's gradient and Gauss-Newton Hessian of the ``(n, m)`` plan
+    ``U``, compiled.
+
+    Args:
+        U: the plan (its free components).
+        evaluation: its ``PlanEvaluation`` from
+            :func:`model.fast_horizon.horizon_evaluations` (the vertices,
+            twists, states, angle slope and partial derivatives).
+        data: the step's ``OcpData`` (depth, motion map, whether relaxed).
+        model: the OCP's :class:`model.fast_horizon.HorizonModel`.
+
+    Returns:
+        ``(gradient (n m,), H (n m, n m))``.
+    """
+    Jx = _jacobian(
+        evaluation.s_traj, evaluation.nus, data.depth, data.motion_map, model
+    )
+    size = Jx.shape[0]
+    H, gradient = np.empty((size, size)), np.empty(size)
+    slope = evaluation.angle_slope
+    _gauss_newton(
+        np.ascontiguousarray(U, dtype=float),
+        Jx,
+        evaluation.x_traj,
+        np.zeros(0) if slope is None else slope,
+        evaluation.dJ_dx,
+        evaluation.dJ_dU,
+        model,
+        bool(data.relaxed),
+        np.empty((4, 4)),
+        np.empty_like(Jx),
+        H,
+        gradient,
+    )
+    if model.delta_hessian.size:
+        H += model.delta_hessian
+    return gradient, H

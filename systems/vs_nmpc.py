@@ -25,8 +25,6 @@ from systems.held_twist import HeldMpcController
 
 __all__ = ["VisualServoMpcSystem"]
 
-_KIND_CODES = [int(kind) for kind in VertexKind]
-
 
 class VisualServoMpcSystem(HeldMpcController):
     """The NMPC as a Drake system: a periodic solve, output held between.
@@ -165,7 +163,9 @@ class VisualServoMpcSystem(HeldMpcController):
         codes = kinds.astype(int)
         if (
             np.array_equal(codes, kinds)
-            and np.isin(codes, _KIND_CODES).all()
+            # VertexKind's codes are 0 .. len(VertexKind) - 1.
+            and 0 <= codes.min()
+            and codes.max() < len(VertexKind)
             and np.isfinite(tangents).all()
         ):
             return fast_vertex_motion_map(codes, tangents)

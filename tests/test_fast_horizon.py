@@ -15,7 +15,7 @@ from conftest import TEST_Q, TEST_R4, random_polygon
 
 from control.config import MpcConfig
 from control.ocp import VisualServoOcp
-from model.barriers import StateBarrierParams
+from model.barriers import StateBarrierParams, state_barrier_curvature
 from model.polygon import polygon_state
 
 N = 6
@@ -40,6 +40,12 @@ FORMS = {
     ),
     "change penalty": ({"R_delta": [3.0, 2.0, 5.0, 1.0]}, {"previous": True}),
     "relaxed": ({"angle_error": "angle"}, {"relaxed": True, "mapped": True}),
+    # The centroid within the field of view's margin, the area within its
+    # bound's: the barriers' curvature in the Gauss-Newton Hessian.
+    "near the barriers": (
+        {"angle_error": "angle"},
+        {"center": (1.1, 0.0), "scale": 0.3, "drift": True, "plan_scale": 0.1},
+    ),
 }
 
 
@@ -52,7 +58,8 @@ def _ocp_pair(rng, fields, options):
         VisualServoOcp(dataclasses.replace(config, evaluation=evaluation), barrier)
         for evaluation in ("numpy", "compiled")
     ]
-    s = random_polygon(rng, N, scale=0.4)
+    scale, center = options.get("scale", 0.4), options.get("center", (0.05, -0.03))
+    s = random_polygon(rng, N, scale=scale, center=center)
     x_desired = polygon_state(random_polygon(rng, N, scale=0.4))
     ds_dt = rng.normal(0.0, 0.05, (N, 2)) if options.get("drift") else None
     K = None
@@ -73,18 +80,20 @@ def _ocp_pair(rng, fields, options):
     return ocps, data
 
 
-def _plans(rng, ocp, count=3):
+def _plans(rng, ocp, count=3, scale=0.4):
     return [
-        rng.uniform(-0.4, 0.4, (HORIZON, ocp.dof)) * ocp.nu_max for _ in range(count)
+        rng.uniform(-scale, scale, (HORIZON, ocp.dof)) * ocp.nu_max
+        for _ in range(count)
     ]
 
 
 @pytest.mark.parametrize("form", FORMS)
 def test_compiled_evaluations_are_numpys_to_rounding(rng, form):
+    fields, options = FORMS[form]
     (numpy_ocp, compiled_ocp), (numpy_data, compiled_data) = _ocp_pair(
-        rng, *FORMS[form]
+        rng, fields, options
     )
-    plans = np.stack(_plans(rng, numpy_ocp))
+    plans = np.stack(_plans(rng, numpy_ocp, scale=options.get("plan_scale", 0.4)))
     expected = numpy_ocp._rollouts_and_terms(plans, numpy_data)
     got = compiled_ocp._rollouts_and_terms(plans, compiled_data)
     finite = 0
@@ -114,13 +123,18 @@ def test_compiled_evaluations_are_numpys_to_rounding(rng, form):
 
 @pytest.mark.parametrize("form", FORMS)
 def test_compiled_gauss_newton_model_is_numpys(rng, form):
+    fields, options = FORMS[form]
     (numpy_ocp, compiled_ocp), (numpy_data, compiled_data) = _ocp_pair(
-        rng, *FORMS[form]
+        rng, fields, options
     )
-    U = _plans(rng, numpy_ocp, 1)[0] * 0.5
+    U = _plans(rng, numpy_ocp, 1, options.get("plan_scale", 0.2))[0]
     J, gradient, H = numpy_ocp.gauss_newton(U, numpy_data)
     J_c, gradient_c, H_c = compiled_ocp.gauss_newton(U, compiled_data)
     assert np.isfinite(J)
+    if form == "near the barriers":
+        x_traj = numpy_ocp._evaluation(U, numpy_data).x_traj
+        curvature = state_barrier_curvature(x_traj[:-1], numpy_ocp.barrier)
+        assert curvature[:, 0, 0].min() > 0 and curvature[:, 2, 2].min() > 0
     np.testing.assert_allclose(J_c, J, rtol=1e-12)
     np.testing.assert_allclose(
         gradient_c, gradient, rtol=0, atol=1e-9 * abs(gradient).max()

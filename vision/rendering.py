@@ -202,14 +202,9 @@ class GroundRenderer:
             colours[:, k] = cv2.addWeighted(ramp, (r - b) / 255.0, ramp, 0.0, float(b))
         colours[:, 3] = 255
         self._flat_colours = colours.view(np.int32).reshape(1, 256)
-        rng = np.random.default_rng([self.config.seed, 0])
-        self._tiles = np.stack(
-            [
-                _periodic_noise_tile(rng, self._TILE_TEXELS, self._TEXELS_PER_BLOB)
-                for _ in range(2)
-            ],
-            axis=-1,
-        )
+        # The texture's two tiles, made on the first textured render (the
+        # flat path needs none).
+        self._tiles = None
         self._texel_size = self.config.texture_scale / self._TEXELS_PER_BLOB  # [m]
         self._contrast = np.float32(self.config.texture_contrast)
 
@@ -284,6 +279,15 @@ class GroundRenderer:
         H_texel_from_cv = np.linalg.solve(
             H_image_ground @ ground_from_texel, continuous_from_cv
         )
+        if self._tiles is None:
+            rng = np.random.default_rng([self.config.seed, 0])
+            self._tiles = np.stack(
+                [
+                    _periodic_noise_tile(rng, self._TILE_TEXELS, self._TEXELS_PER_BLOB)
+                    for _ in range(2)
+                ],
+                axis=-1,
+            )
         return cv2.warpPerspective(
             self._tiles,
             H_texel_from_cv,
