@@ -41,7 +41,11 @@ from model.barriers import (
 )
 from model.cost import angle_residual, stage_costs_and_gradients
 from model.fast_horizon import horizon_evaluations, horizon_model
-from model.fast_horizon_jacobian import horizon_gauss_newton, horizon_state_jacobian
+from model.fast_horizon_jacobian import (
+    horizon_gauss_newton,
+    horizon_state_jacobian,
+    load_horizon_kernels,
+)
 from model.fast_increments import (
     checked_state_increments,
     checked_state_increments_and_terms,
@@ -105,13 +109,12 @@ class VisualServoOcp:
             self._horizon = horizon_model(
                 self.free, lag, weights, self.nu_max, barrier, config.dt, angle
             )
+            load_horizon_kernels(self._horizon, n)  # not in the first step
         self.evaluations = 0
         self._memo = []
         # (x_desired's bytes, b_1 + b_2 and its gradient there) of the last
         # goal: the goal seldom changes between control steps.
         self._desired_barrier = None
-
-    # ------------------------------------------------------------ data
 
     def make_data(
         self, vertices, depth, x_desired, ds_dt=None, x_tilde=None, motion_map=None
@@ -190,13 +193,9 @@ class VisualServoOcp:
         if self._lag is None:
             return U
         start = data.measured_twist
-        if start is None:
-            start = data.previous_twist
-        if start is None:
-            start = np.zeros(self.dof)
+        start = data.previous_twist if start is None else start
+        start = np.zeros(self.dof) if start is None else start
         return self._lag @ U + self._lag_decay[:, None] * start
-
-    # ------------------------------------------------------------ the cost
 
     def _twists(self, U, data: OcpData):
         """The ``(n, 6)`` twists the camera makes under the commands ``U``:

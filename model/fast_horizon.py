@@ -8,14 +8,15 @@ and vertex by vertex: each plan's twists (the actuation lag and the
 feed-forward), the vertex rollout under the point flow and the motion
 map, the exact g's x~ increments and the states, and the cost J_n with
 its partial derivatives w.r.t. every x~_k and command.
-:mod:`model.fast_horizon_jacobian` gives the states' Jacobian.
+:mod:`model.fast_horizon_jacobian` gives the states' Jacobian and the
+Gauss-Newton model.
 
 Unlike the image pipeline's kernels (model/_jit.py), these do not follow
 their numpy forms' order of operations: sums run in order and matrix
 products are loops, where numpy's go through BLAS. Their results agree
 with the numpy forms to rounding (tests/test_fast_horizon.py), not to the
 bit. Only the exact g is compiled (the printed row 3 has its own
-Jacobian). The kernels allocate nothing: their callers pass the scratch
+Jacobian). The kernel allocates nothing: its caller passes the scratch
 arrays, so that ``tracemalloc`` sees every byte.
 """
 

@@ -19,13 +19,14 @@ constant Hessian. The numpy forms it is tested against are
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
 from model._jit import njit
-from model.fast_horizon import HorizonModel
+from model.fast_horizon import HorizonModel, horizon_evaluations
 
-__all__ = ["horizon_state_jacobian", "horizon_gauss_newton"]
+__all__ = ["horizon_state_jacobian", "horizon_gauss_newton", "load_horizon_kernels"]
 
 _EMPTY_MATRIX = np.zeros((0, 0))
 
@@ -320,3 +321,39 @@ def horizon_gauss_newton(U, evaluation, data, model: HorizonModel):
     if model.delta_hessian.size:
         H += model.delta_hessian
     return gradient, H
+
+
+def load_horizon_kernels(model: HorizonModel, horizon: int):
+    """Runs the horizon's kernels once on a dummy plan of ``model``'s size
+    (``horizon`` steps), so that a process loads them (or compiles them,
+    the first time in a checkout) before its first control step rather
+    than in it: reading the cached kernels' machine code takes about 0.4 s,
+    several control periods. The dummy's numbers are discarded."""
+    n, m = horizon, model.free.size
+    s = np.array([[0.3, -0.05], [0.3, 0.05], [-0.2, 0.2], [-0.2, -0.2]])
+    data = SimpleNamespace(
+        vertices=s,
+        depth=1.0,
+        target_motion=np.zeros_like(s),
+        motion_map=np.eye(s.size),
+        state=np.zeros(4),
+        x_desired=np.zeros(4),
+        desired_barrier=(2.0, np.zeros(4)),
+        feed_forward=None,
+        measured_twist=None,
+        previous_twist=None,
+        relaxed=False,
+    )
+    U = np.zeros((1, n, m))
+    J, x_traj, s_traj, nus, dJ_dx, dJ_dU, slopes, _ = horizon_evaluations(
+        U, data, model, None
+    )
+    evaluation = SimpleNamespace(
+        s_traj=s_traj[0],
+        nus=nus[0],
+        x_traj=x_traj[0],
+        angle_slope=slopes[0],
+        dJ_dx=dJ_dx[0],
+        dJ_dU=dJ_dU[0],
+    )
+    horizon_gauss_newton(U[0], evaluation, data, model)
