@@ -18,7 +18,6 @@ import sys
 import time
 from collections.abc import Callable
 
-import cv2
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import EventStatus
@@ -386,11 +385,6 @@ def RunSimulation(
     termination, outcome, exception = "completed", "completed", None
     start = time.perf_counter()
     step = min(ADVANCE_STEP, duration)
-    # OpenCV on one thread while the loop runs (restored after): a frame's
-    # calls are small, and its pool's threads took a fifth more CPU time
-    # than the run's wall time, for no shorter run (docs/design.md, "Speed").
-    opencv_threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)
     try:
         simulator.Initialize()
         t = simulator.get_context().get_time()
@@ -411,8 +405,6 @@ def RunSimulation(
         first_line = (str(error).strip().splitlines() or [""])[0]
         termination = f"{type(error).__name__}: {first_line}"
         outcome, exception = "failed", error
-    finally:
-        cv2.setNumThreads(opencv_threads)
     t = simulator.get_context().get_time()
     wall_time = time.perf_counter() - start
     if bar:

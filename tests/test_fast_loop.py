@@ -280,30 +280,3 @@ def test_monitor_stops_at_any_non_finite_state():
             status = monitor(trial)
             assert status.severity() == EventStatus.Severity.kReachedTermination
             assert status.message().startswith("non-finite state")
-
-
-def test_the_run_holds_opencv_to_one_thread_and_restores_it(monkeypatch):
-    """The run loop sets OpenCV to one thread and puts the caller's count
-    back after; the closed loop's features are the same with OpenCV's pool
-    (its calls partition pixels, not sums)."""
-    import cv2
-
-    from diagrams.coastline import MakeCoastlineTrackingDiagram
-    from diagrams.scenario_io import LoadScenario
-    from diagrams.simulation import RunScenario
-
-    def features():
-        scenario = LoadScenario(data="duration: 2.0")
-        built = MakeCoastlineTrackingDiagram(scenario, record_video=False)
-        return RunScenario(built, scenario, progress=False).features
-
-    cv2.setNumThreads(2)
-    try:
-        one_thread = features()
-        assert cv2.getNumThreads() == 2
-        monkeypatch.setattr(cv2, "setNumThreads", lambda threads: None)
-        with_pool = features()
-    finally:
-        monkeypatch.undo()
-        cv2.setNumThreads(-1)
-    np.testing.assert_array_equal(one_thread, with_pool)
