@@ -357,6 +357,10 @@ def _evaluate(U, model, step, out):
         out.J[b] = total if math.isfinite(total) else math.inf
 
 
+def _floats(a):
+    return np.ascontiguousarray(a, dtype=float)
+
+
 def horizon_evaluations(U, data, model: HorizonModel, reference):
     """The rollouts and cost terms of ``(B, n, m)`` plans, compiled.
 
@@ -377,26 +381,27 @@ def horizon_evaluations(U, data, model: HorizonModel, reference):
         the angle error (else None), ``errors[b]`` why its polygon
         degenerates, or "" (its ``J`` is then ``inf``).
     """
-    U = np.ascontiguousarray(U, dtype=float)
+    U = _floats(U)
     B, n, m = U.shape
     N = data.vertices.shape[0]
     zeros = np.zeros(m)
     start = data.measured_twist
     start = data.previous_twist if start is None else start
     b_desired, db_desired = data.desired_barrier
+    # C-contiguous float arrays: the kernel's one compiled signature.
     step = _Step(
-        np.ascontiguousarray(data.vertices, dtype=float).reshape(-1),
+        _floats(data.vertices).reshape(-1),
         float(data.depth),
-        _EMPTY if data.target_motion is None else data.target_motion.reshape(-1),
-        _EMPTY_MATRIX if data.motion_map is None else data.motion_map,
-        data.state,
-        data.x_desired,
+        _EMPTY if data.target_motion is None else _floats(data.target_motion).ravel(),
+        _EMPTY_MATRIX if data.motion_map is None else _floats(data.motion_map),
+        _floats(data.state),
+        _floats(data.x_desired),
         float(b_desired),
-        db_desired,
-        zeros if start is None else start,
-        np.zeros(6) if data.feed_forward is None else data.feed_forward,
-        _EMPTY if reference is None or not reference.any() else reference,
-        zeros if data.previous_twist is None else data.previous_twist,
+        _floats(db_desired),
+        zeros if start is None else _floats(start),
+        np.zeros(6) if data.feed_forward is None else _floats(data.feed_forward),
+        _EMPTY if reference is None or not reference.any() else _floats(reference),
+        zeros if data.previous_twist is None else _floats(data.previous_twist),
         not data.relaxed,
     )
     out = _Outputs(

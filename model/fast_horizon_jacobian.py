@@ -183,7 +183,8 @@ def _jacobian(s_traj, nus, Z, motion_map, model):
         np.empty((4, N2)),
         np.empty_like(Jx),
     )
-    K = _EMPTY_MATRIX if motion_map is None else motion_map
+    K = _EMPTY_MATRIX if motion_map is None else np.ascontiguousarray(motion_map)
+    nus = np.ascontiguousarray(nus, dtype=float)
     _state_jacobian(s, nus, float(Z), K, model, Jx, *scratch)
     return Jx
 
