@@ -33,6 +33,8 @@ _EMPTY_MATRIX = np.zeros((0, 0))
 
 @njit
 def _state_jacobian(s, nus, Z, K, model, Jx, Phi, column, flowed, by_s, by_next, made):
+    """``d x~_k / d U`` into ``Jx`` (see :func:`horizon_state_jacobian`);
+    the arguments after it are scratch."""
     free, lag, dt = model.free, model.lag, model.dt
     n, N2 = nus.shape[0], s.shape[1]
     N, m = N2 // 2, free.size
@@ -165,10 +167,6 @@ def horizon_state_jacobian(s_traj, nus, Z, motion_map, model: HorizonModel):
         motion_map: ``(2N, 2N)`` or None.
         model: the OCP's :class:`model.fast_horizon.HorizonModel`.
     """
-    return _jacobian(s_traj, nus, Z, motion_map, model)
-
-
-def _jacobian(s_traj, nus, Z, motion_map, model):
     s = np.ascontiguousarray(s_traj).reshape(nus.shape[0] + 1, -1)
     n, m, N2 = nus.shape[0], model.free.size, s.shape[1]
     Jx = np.empty((n * m, 4 * (n + 1)))
@@ -299,7 +297,7 @@ def horizon_gauss_newton(U, evaluation, data, model: HorizonModel):
     Returns:
         ``(gradient (n m,), H (n m, n m))``.
     """
-    Jx = _jacobian(
+    Jx = horizon_state_jacobian(
         evaluation.s_traj, evaluation.nus, data.depth, data.motion_map, model
     )
     size = Jx.shape[0]
