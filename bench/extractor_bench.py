@@ -5,11 +5,23 @@ Renders ``--frames`` frames of each scene up front with ``GroundRenderer``
 target under a yawing camera; noise 3 levels, blur 0.7 px), then times
 ``ContourFeatureTracker.process`` alone (``time.perf_counter_ns`` around
 the call), cycling through the frames ``--repeats`` times so each call sees
-a new, cache-cold image, as in a simulation. Prints the median and p99 per
+a new, cache-cold image, as in a simulation. Each pass is one flight over
+the frames: the tracker is reset, outside the clock, before the first, so
+the pass does not start with the jump from the last frame back to the
+first, which no flight makes. A flight's first frame (the whole image
+segmented, the reference rule's anchor, the motion filter's start, and
+the first call after another variant's pass) comes once in a closed-loop
+flight of 900 frames but once in 120 here: the tracker rows are over the
+frames after it, and it has a row of its own. Prints the median and p99 per
 scene, for the default configuration and for variants side by side:
 
 - the default on 4 frames only (cache-warm: the image was just rendered,
   as when the extractor follows the camera in a diagram);
+- the default after a jump: before each frame, outside the clock, the
+  tracker sees the frame half the sequence away, so the region of interest
+  misses and the whole image is segmented after it (what the default pays
+  on a frame where the region left its box; in the default closed loop
+  that happened on 0 to 1 of about 750-850 boxed frames of seeds 0, 3, 10 and 20);
 - the default without its region of interest (``region_of_interest``
   off: the whole image segmented every frame);
 - the coastline scenario's extractor (``diagrams.scenarios``, the level
@@ -88,24 +100,30 @@ def render_scene(scene: str, frames: int):
 
 def time_interleaved(runs, passes: int):
     """Per-call wall times and thread CPU times [ms] of each ``call(sample,
-    repeat)`` of ``runs`` (``(call, samples, repeats)``), in ``passes``
-    rounds: each round runs every call's share of its repeats (about
-    ``repeats / passes`` passes over its samples) in turn, so that a slow spell of a
-    shared machine, which lasts seconds, falls on each alike. Returns
-    ``[(times, cpu)]``, each ``(repeats, len(samples))``."""
-    for call, samples, _ in runs:
+    repeat)`` of ``runs`` (``(call, samples, repeats, prepare)``), in
+    ``passes`` rounds: each round runs every call's share of its repeats
+    (about ``repeats / passes`` passes over its samples) in turn, so that a
+    slow spell of a shared machine, which lasts seconds, falls on each
+    alike. ``prepare(k, repeat)``, if not None, runs before the call on
+    sample ``k``, outside the clock. Returns ``[(times, cpu)]``, each
+    ``(repeats, len(samples))``."""
+    for call, samples, _, _ in runs:
         for sample in samples[:5]:
             call(sample, -1)
     results = [
         (np.empty((repeats, len(samples))), np.empty((repeats, len(samples))))
-        for _, samples, repeats in runs
+        for _, samples, repeats, _ in runs
     ]
     for round_ in range(passes):
-        for (call, samples, repeats), (times, cpu) in zip(runs, results, strict=True):
+        for (call, samples, repeats, prepare), (times, cpu) in zip(
+            runs, results, strict=True
+        ):
             # This round's repeats: every repeat falls in one round.
             first, end = round_ * repeats // passes, (round_ + 1) * repeats // passes
             for repeat in range(first, end):
                 for k, sample in enumerate(samples):
+                    if prepare is not None:
+                        prepare(k, repeat)
                     start_cpu = time.thread_time_ns()
                     start = time.perf_counter_ns()
                     call(sample, repeat)
@@ -114,12 +132,18 @@ def time_interleaved(runs, passes: int):
     return [(times * 1e-6, cpu * 1e-6) for times, cpu in results]
 
 
-def tracker_call(config: ExtractorConfig):
-    tracker = ContourFeatureTracker(config)
+class TrackerCall:
+    """A tracker timed on a scene's frames: ``call(sample, repeat)`` is one
+    ``process``; :meth:`flight` and :meth:`after_jump` are the two ways to
+    ``prepare`` a call (see :func:`time_interleaved`)."""
 
-    def call(sample, repeat):
+    def __init__(self, config: ExtractorConfig, samples=()):
+        self.tracker = ContourFeatureTracker(config)
+        self.samples = samples
+
+    def __call__(self, sample, repeat):
         image, roll, pitch, altitude, t, twist = sample
-        tracker.process(
+        self.tracker.process(
             image,
             roll=roll,
             pitch=pitch,
@@ -128,7 +152,14 @@ def tracker_call(config: ExtractorConfig):
             camera_twist=twist,
         )
 
-    return call
+    def flight(self, k, repeat):
+        """Each pass a flight of its own: reset before its first frame."""
+        if k == 0:
+            self.tracker.reset()
+
+    def after_jump(self, k, repeat):
+        """The tracker has just seen the frame half the sequence away."""
+        self(self.samples[(k + len(self.samples) // 2) % len(self.samples)], repeat)
 
 
 def moments_peer(sample, repeat):
@@ -148,32 +179,24 @@ def main(argv=None):
 
     default = ExtractorConfig()
     segmentation = default.segmentation
-    variants = {
-        "default (downsample 2, approxPolyDP 1 px)": tracker_call(default),
-        "no region of interest": tracker_call(
-            dataclasses.replace(default, region_of_interest=False)
+    trackers = {
+        "default (downsample 2, approxPolyDP 1 px)": default,
+        "no region of interest": dataclasses.replace(default, region_of_interest=False),
+        "coastline scenario's (level window, window polygon)": ExtractorConfig(
+            level_window_inset=list(COASTLINE_WINDOW_INSET)
         ),
-        "coastline scenario's (level window, window polygon)": tracker_call(
-            ExtractorConfig(level_window_inset=list(COASTLINE_WINDOW_INSET))
+        "downsample 1": dataclasses.replace(
+            default, segmentation=dataclasses.replace(segmentation, downsample=1)
         ),
-        "downsample 1": tracker_call(
-            dataclasses.replace(
-                default,
-                segmentation=dataclasses.replace(segmentation, downsample=1),
-            )
+        "downsample 4": dataclasses.replace(
+            default, segmentation=SegmentationConfig(downsample=4, opening_size=1)
         ),
-        "downsample 4": tracker_call(
-            dataclasses.replace(
-                default,
-                segmentation=SegmentationConfig(downsample=4, opening_size=1),
-            )
+        "no approxPolyDP": dataclasses.replace(
+            default,
+            segmentation=dataclasses.replace(segmentation, outline_tolerance=0.0),
         ),
-        "no approxPolyDP": tracker_call(
-            dataclasses.replace(
-                default,
-                segmentation=dataclasses.replace(segmentation, outline_tolerance=0.0),
-            )
-        ),
+    }
+    stages = {
         "stage: segmentation": lambda s, r: segment_region(s[0], segmentation),
         "stage: segmentation + outline": lambda s, r: region_outline(
             segment_region(s[0], segmentation),
@@ -182,6 +205,29 @@ def main(argv=None):
         ),
         "peer: full-res threshold + cv2.moments": moments_peer,
     }
+
+    def scene_runs(samples):
+        """``[(name, call, samples, prepare)]`` of one scene, the default
+        first, then its cache-warm and after-jump forms."""
+        runs = []
+        for name, config in trackers.items():
+            call = TrackerCall(config, samples)
+            runs.append((name, call, samples, call.flight))
+        warm = TrackerCall(default, samples[:4])
+        runs.insert(1, ("default, cache-warm (4 frames)", warm, samples[:4], None))
+        jump = TrackerCall(default, samples)
+        runs.insert(
+            2,
+            (
+                "default, after a jump (region of interest misses)",
+                jump,
+                samples,
+                jump.after_jump,
+            ),
+        )
+        runs += [(name, call, samples, None) for name, call in stages.items()]
+        return runs
+
     print(
         f"extractor bench: {args.frames} frames x {args.repeats} passes, 720 x 480, "
         f"{platform.processor() or platform.machine()}, Python "
@@ -194,25 +240,39 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|")
     for scene in ("coastline", "target"):
         samples = render_scene(scene, args.frames)
-        runs = [(name, call, samples) for name, call in variants.items()]
-        runs.insert(
-            1, ("default, cache-warm (4 frames)", tracker_call(default), samples[:4])
-        )
+        runs = scene_runs(samples)
         timed = time_interleaved(
             [
-                (call, frames, args.repeats * max(1, len(samples) // len(frames)))
-                for _, call, frames in runs
+                (
+                    call,
+                    frames,
+                    args.repeats * max(1, len(samples) // len(frames)),
+                    prepare,
+                )
+                for _, call, frames, prepare in runs
             ],
             args.repeats,
         )
-        for (name, _, _), (times, cpu) in zip(runs, timed, strict=True):
-            best = times.min(axis=0)
-            print(
-                f"| {scene} | {name} | {np.median(times):.3f} | "
-                f"{np.percentile(times, 99):.3f} | {np.percentile(best, 99):.3f} | "
-                f"{times.max():.3f} | {np.median(cpu):.3f} | "
-                f"{np.percentile(cpu, 99):.3f} |"
-            )
+        first_frames = []
+        for (name, call, _, prepare), (times, cpu) in zip(runs, timed, strict=True):
+            if prepare is not None and prepare == getattr(call, "flight", None):
+                if call is runs[0][1]:
+                    first_frames = [(times[:, :1], cpu[:, :1])]
+                times, cpu = times[:, 1:], cpu[:, 1:]
+            print(_row(scene, name, times, cpu))
+        for times, cpu in first_frames:
+            print(_row(scene, "default, a flight's first frame", times, cpu))
+
+
+def _row(scene, name, times, cpu):
+    """One table row of ``(repeats, frames)`` wall and CPU times [ms]."""
+    best = times.min(axis=0)
+    return (
+        f"| {scene} | {name} | {np.median(times):.3f} | "
+        f"{np.percentile(times, 99):.3f} | {np.percentile(best, 99):.3f} | "
+        f"{times.max():.3f} | {np.median(cpu):.3f} | "
+        f"{np.percentile(cpu, 99):.3f} |"
+    )
 
 
 if __name__ == "__main__":
