@@ -25,7 +25,12 @@ Measures, in one process:
 4. the camera's frame along the default run's own flight (its logged
    poses, the evolving coastline at each frame's time): median, p99 and
    max of each frame's render time, flat and textured in turn frame by
-   frame.
+   frame;
+5. with ``--rounding-spread K``, how far the closed loop's errors move
+   under a perturbation at the level of rounding: the default and the slow
+   path re-run with the control weight ``R[0]`` scaled by ``1 + k 1e-13``,
+   ``k = +-1 .. +-K``. A 2 % band around the slow path's errors means
+   something only where the slow path itself stays inside it.
 
 Prints tables; ``bench/README.md`` keeps them.
 
@@ -150,7 +155,48 @@ def loop_speed(duration, repeats):
             f"| {_difference(default[name], numpy_horizon[name])} "
             f"| {_difference(default[name], previous[name])} |"
         )
-    return results[next(iter(PATHS))]
+    return results
+
+
+def rounding_spread(duration, k_max, results):
+    """The errors' ranges under ``R[0] (1 + k 1e-13)``, beside the
+    unperturbed runs' ``results`` of :func:`loop_speed`."""
+    from diagrams.scenario_io import LoadScenario, overrides_to_yaml
+
+    R = list(LoadScenario(data=overrides_to_yaml([])).mpc.R)
+    labels = [list(PATHS)[0], list(PATHS)[-1]]
+    scales = [k for k in range(-k_max, k_max + 1) if k != 0]
+    ranges = {}
+    for label in labels:
+        runs = []
+        for k in scales:
+            weights = [R[0] * (1 + k * 1e-13), *R[1:]]
+            _, _, result = _run([*PATHS[label], f"mpc.R={weights!r}"], duration)
+            runs.append(_tail_errors(result))
+        ranges[label] = {
+            name: (min(r[name] for r in runs), max(r[name] for r in runs))
+            for name in ERRORS
+        }
+    default, slow = (_tail_errors(results[label]) for label in labels)
+    print(
+        f"\n## The errors under rounding-level perturbations ({len(scales)} runs "
+        f"of each path, R[0] scaled by 1 + k 1e-13, |k| <= {k_max})\n"
+    )
+    print(
+        "| error (last third) | default | default perturbed (min-max) | slow "
+        "| slow perturbed (min-max) | slow perturbed vs slow (largest) "
+        "| default vs slow |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name in ERRORS:
+        (d_lo, d_hi), (s_lo, s_hi) = (ranges[label][name] for label in labels)
+        largest = max(abs(s_lo - slow[name]), abs(s_hi - slow[name]))
+        print(
+            f"| {name} | {default[name]:.4g} | {d_lo:.4g}-{d_hi:.4g} "
+            f"| {slow[name]:.4g} | {s_lo:.4g}-{s_hi:.4g} "
+            f"| {_difference(slow[name] + largest, slow[name])} "
+            f"| {_difference(default[name], slow[name])} |"
+        )
 
 
 def _profile_shares(overrides, duration):
@@ -384,11 +430,21 @@ def main(argv=None):
         default=300,
         help="frames of the camera table along the flight (300)",
     )
+    parser.add_argument(
+        "--rounding-spread",
+        type=int,
+        default=0,
+        metavar="K",
+        help="re-run the default and the slow path at R[0] (1 + k 1e-13), "
+        "|k| <= K (0: not)",
+    )
     args = parser.parse_args(argv)
-    default_run = loop_speed(args.duration, args.repeats)
+    results = loop_speed(args.duration, args.repeats)
     loop_profile(args.duration)
     parts()
-    camera_along_flight(default_run, args.camera_frames)
+    camera_along_flight(results[next(iter(PATHS))], args.camera_frames)
+    if args.rounding_spread > 0:
+        rounding_spread(args.duration, args.rounding_spread, results)
     return 0
 
 
