@@ -19,9 +19,9 @@ scene, for the default configuration and for variants side by side:
   as when the extractor follows the camera in a diagram);
 - the default after a jump: before each frame, outside the clock, the
   tracker sees the frame half the sequence away, so the region of interest
-  misses and the whole image is segmented after it (what the default pays
-  on a frame where the region left its box; in the default closed loop
-  that happened on 0 to 1 of about 750-850 boxed frames of seeds 0, 3, 10 and 20);
+  misses where the region has moved out of its box, and the whole image is
+  segmented after it (what the default pays on a frame where the region
+  left its box; the last column counts the misses);
 - the default without its region of interest (``region_of_interest``
   off: the whole image segmented every frame);
 - the coastline scenario's extractor (``diagrams.scenarios``, the level
@@ -36,6 +36,12 @@ scene, for the default configuration and for variants side by side:
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
   moment-based baseline computes.
 
+A last table (``--flight-duration``, 30 s; 0 for none) replays a default
+closed-loop coastline run: the scenario's own extractor (level window and
+window polygon) on every flat-camera frame of that flight in order, each
+just rendered as in the diagram, with its region of interest's tries and
+misses: the extractor as the closed loop drives it.
+
 The variants take turns, a pass over the frames each, so that a slow
 spell of a shared machine falls on all of them alike rather than on the
 variant that happened to be running.
@@ -49,6 +55,9 @@ its fastest is that frame's time with the least interference from the
 machine's other load, and the p99 over frames is the spread of the work
 itself (a quiet machine's p99, which the plain p99 approaches as the
 machine quiets).
+
+The last column counts, for the tracker rows, the timed calls that tried
+a region of interest and those where it missed.
 
 Goal: p99 under 0.5 ms a frame. Run: ``python bench/extractor_bench.py``.
 """
@@ -66,6 +75,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from vision.contours import CoastlineConfig, contour_at
 from vision.outline import region_outline
+from vision.rendering import GroundRenderer
 from vision.sample_frames import (
     TARGET_ALTITUDE,
     TARGET_YAW_RATE,
@@ -135,11 +145,15 @@ def time_interleaved(runs, passes: int):
 class TrackerCall:
     """A tracker timed on a scene's frames: ``call(sample, repeat)`` is one
     ``process``; :meth:`flight` and :meth:`after_jump` are the two ways to
-    ``prepare`` a call (see :func:`time_interleaved`)."""
+    ``prepare`` a call (see :func:`time_interleaved`), and count, outside
+    the clock, the calls that tried a region of interest and those where it
+    missed (the whole image segmented after it)."""
 
     def __init__(self, config: ExtractorConfig, samples=()):
         self.tracker = ContourFeatureTracker(config)
         self.samples = samples
+        self.tried = self.missed = 0
+        self._trying = None  # the next timed call will try a box
 
     def __call__(self, sample, repeat):
         image, roll, pitch, altitude, t, twist = sample
@@ -152,14 +166,25 @@ class TrackerCall:
             camera_twist=twist,
         )
 
+    def count(self):
+        """Adds the last timed call to the counts (its box, if it tried)."""
+        if self._trying:
+            self.tried += 1
+            self.missed += self.tracker.outliner.used_box is None
+        self._trying = None
+
     def flight(self, k, repeat):
         """Each pass a flight of its own: reset before its first frame."""
+        self.count()
         if k == 0:
             self.tracker.reset()
+        self._trying = self.tracker.outliner.roi() is not None
 
     def after_jump(self, k, repeat):
         """The tracker has just seen the frame half the sequence away."""
+        self.count()
         self(self.samples[(k + len(self.samples) // 2) % len(self.samples)], repeat)
+        self._trying = self.tracker.outliner.roi() is not None
 
 
 def moments_peer(sample, repeat):
@@ -171,10 +196,79 @@ def moments_peer(sample, repeat):
     return moments["m10"] / max(moments["m00"], 1.0), moments["m00"]
 
 
+def along_flight(duration: float):
+    """Each frame's time [ms] of the coastline scenario's own tracker on the
+    flat camera's frames of a default closed-loop run of ``duration`` s (its
+    logged poses and twists, the coastline at each frame's time), in the
+    run's order, each frame just rendered as in the diagram; with the
+    counts of its region of interest's tries and misses."""
+    from diagrams.coastline import MakeCoastlineTrackingDiagram
+    from diagrams.scenario_io import LoadScenario, overrides_to_yaml
+    from diagrams.simulation import RunScenario
+
+    scenario = LoadScenario(data=overrides_to_yaml([f"duration={duration!r}"]))
+    result = RunScenario(
+        MakeCoastlineTrackingDiagram(scenario, record_video=False),
+        scenario,
+        progress=False,
+    )
+    renderer = GroundRenderer(scenario.camera)
+    tracker = ContourFeatureTracker(scenario.extractor, scenario.believed_intrinsics())
+    intrinsics = scenario.camera.intrinsics
+    image = np.zeros((intrinsics.height, intrinsics.width, 4), np.uint8)
+    vehicle_times, twist_times = result.vehicle_times, result.times
+    frame_rate = scenario.camera.frame_rate
+    count = int(vehicle_times[-1] * frame_rate) + 1
+    times, tried, missed = np.empty(count), 0, 0
+    for k in range(count):
+        t = k / frame_rate
+        state = result.vehicle_state[
+            min(np.searchsorted(vehicle_times, t), len(vehicle_times) - 1)
+        ]
+        twist = result.camera_twist[
+            min(np.searchsorted(twist_times, t), len(twist_times) - 1)
+        ]
+        X_WB = RigidTransform(RollPitchYaw(state[3:6]), state[0:3])
+        renderer.render(X_WB, contour_at(scenario.coastline, t)[0], t, out=image)
+        trying = tracker.outliner.roi() is not None
+        start = time.perf_counter_ns()
+        tracker.process(
+            image,
+            roll=state[3],
+            pitch=state[4],
+            altitude=state[2],
+            time=t,
+            camera_twist=twist,
+        )
+        times[k] = 1e-6 * (time.perf_counter_ns() - start)
+        tried += trying
+        missed += trying and tracker.outliner.used_box is None
+    print(
+        f"\nThe coastline scenario's extractor along a default run's flight "
+        f"({duration:g} s, {count} frames)\n"
+    )
+    print(
+        "| frames | median ms | p99 ms | max ms | region of interest tried / missed |"
+    )
+    print("|---|---|---|---|---|")
+    for label, values in (("all", times), ("after the first", times[1:])):
+        print(
+            f"| {label} | {np.median(values):.3f} | {np.percentile(values, 99):.3f} "
+            f"| {values.max():.3f} | {tried} / {missed} |"
+        )
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=120, help="frames a scene")
     parser.add_argument("--repeats", type=int, default=10, help="passes over them")
+    parser.add_argument(
+        "--flight-duration",
+        type=float,
+        default=30.0,
+        help="the closed-loop run whose frames the last table replays [s] "
+        "(30; 0: none)",
+    )
     args = parser.parse_args(argv)
 
     default = ExtractorConfig()
@@ -219,7 +313,7 @@ def main(argv=None):
         runs.insert(
             2,
             (
-                "default, after a jump (region of interest misses)",
+                "default, after a jump of half the frames",
                 jump,
                 samples,
                 jump.after_jump,
@@ -235,9 +329,9 @@ def main(argv=None):
     )
     print(
         "| scene | variant | median ms | p99 ms | best pass p99 ms | max ms "
-        "| CPU median ms | CPU p99 ms |"
+        "| CPU median ms | CPU p99 ms | region of interest tried / missed |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for scene in ("coastline", "target"):
         samples = render_scene(scene, args.frames)
         runs = scene_runs(samples)
@@ -255,23 +349,29 @@ def main(argv=None):
         )
         first_frames = []
         for (name, call, _, prepare), (times, cpu) in zip(runs, timed, strict=True):
-            if prepare is not None and prepare == getattr(call, "flight", None):
+            boxes = "-"
+            if prepare is not None:
+                call.count()
+                boxes = f"{call.tried} / {call.missed}"
+            if prepare is not None and prepare == call.flight:
                 if call is runs[0][1]:
                     first_frames = [(times[:, :1], cpu[:, :1])]
                 times, cpu = times[:, 1:], cpu[:, 1:]
-            print(_row(scene, name, times, cpu))
+            print(_row(scene, name, times, cpu, boxes))
         for times, cpu in first_frames:
-            print(_row(scene, "default, a flight's first frame", times, cpu))
+            print(_row(scene, "default, a flight's first frame", times, cpu, "-"))
+    if args.flight_duration > 0:
+        along_flight(args.flight_duration)
 
 
-def _row(scene, name, times, cpu):
+def _row(scene, name, times, cpu, boxes):
     """One table row of ``(repeats, frames)`` wall and CPU times [ms]."""
     best = times.min(axis=0)
     return (
         f"| {scene} | {name} | {np.median(times):.3f} | "
         f"{np.percentile(times, 99):.3f} | {np.percentile(best, 99):.3f} | "
         f"{times.max():.3f} | {np.median(cpu):.3f} | "
-        f"{np.percentile(cpu, 99):.3f} |"
+        f"{np.percentile(cpu, 99):.3f} | {boxes} |"
     )
 
 

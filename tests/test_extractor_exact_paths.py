@@ -65,7 +65,7 @@ def test_window_polygon_equals_its_loop_form_bit_for_bit_on_coast_frames():
         roll, pitch = 0.08 * math.sin(t), 0.06 * math.cos(0.7 * t)
         X_WB = RigidTransform(RollPitchYaw(roll, pitch, 0.3 * t), [t, 0.3 * t, 15.0])
         image = renderer.render(X_WB, contour_at(config, t)[0], t)
-        status, outline, cut = tracker._outliner.find(image, roll, pitch)
+        status, outline, cut = tracker.outliner.find(image, roll, pitch)
         assert status.has_features and cut
         for N in (4, 6, 8, 12):
             _assert_same_polygon(
@@ -262,7 +262,7 @@ def test_window_check_equals_its_first_form_over_many_attitudes(rng):
     outcomes = set()
     attitudes = rng.uniform(-0.8, 0.8, (4000, 2)).tolist() + [[1.5, 0.0], [0, -1.6]]
     for roll, pitch in attitudes:
-        fast = tracker._outliner.window_in_view(roll, pitch)
+        fast = tracker.outliner.window_in_view(roll, pitch)
         slow = reference_window_in_view(
             CameraIntrinsics(), tracker._window, roll, pitch
         )

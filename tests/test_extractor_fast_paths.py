@@ -153,7 +153,7 @@ def test_window_check_equals_its_first_form(rng):
     outcomes = set()
     attitudes = rng.uniform(-0.5, 0.5, (300, 2)).tolist() + [[1.5, 0.0], [0.0, -1.6]]
     for roll, pitch in attitudes:
-        fast = tracker._outliner.window_in_view(roll, pitch)
+        fast = tracker.outliner.window_in_view(roll, pitch)
         slow = reference_window_in_view(intrinsics, tracker._window, roll, pitch)
         assert fast == slow, (roll, pitch)
         outcomes.add(fast)
@@ -196,7 +196,7 @@ def test_window_polygon_equals_its_loop_form_on_rendered_coast_frames():
     lower, upper = tracker._window
     tested = 0
     for image, roll, pitch in _coast_frames(12):
-        status, outline, cut = tracker._outliner.find(image, roll, pitch)
+        status, outline, cut = tracker.outliner.find(image, roll, pitch)
         assert status.has_features and cut
         for N in (4, 6, 8, 12):
             fast = window_polygon(outline.points, lower, upper, N)
@@ -359,11 +359,11 @@ def test_region_of_interest_gives_the_whole_images_features(scene):
     twist = np.array([0.1, 0.0, 0.0, 0.0, 0.0, -0.2])
     for k, (image, roll, pitch) in enumerate(frames):
         kwargs = {"roll": roll, "pitch": pitch, "altitude": 14.0, "time": k / 30.0}
-        had_roi = with_roi._outliner.roi() is not None
+        had_roi = with_roi.outliner.roi() is not None
         a = with_roi.process(image, camera_twist=twist, **kwargs)
         b = whole.process(image, camera_twist=twist, **kwargs)
-        used += with_roi._outliner.used_box is not None
-        fallbacks += had_roi and with_roi._outliner.used_box is None
+        used += with_roi.outliner.used_box is not None
+        fallbacks += had_roi and with_roi.outliner.used_box is None
         assert a.status == b.status and a.reanchored == b.reanchored
         np.testing.assert_array_equal(a.vertex_kinds, b.vertex_kinds)
         centroid, area, angle = _state_error(a.state, b.state)
@@ -376,7 +376,7 @@ def test_region_of_interest_gives_the_whole_images_features(scene):
 
 def test_region_of_interest_falls_back_on_clutter_and_lost_frames(rng):
     image = _target_frames(1)[0][0]
-    outliner = ContourFeatureTracker()._outliner
+    outliner = ContourFeatureTracker().outliner
     assert isinstance(outliner, FrameOutliner)
     assert outliner.find(image, 0.0, 0.0)[0].has_features
     noisy = image[:, :, :3].copy()

@@ -277,6 +277,14 @@ class ContourFeatureTracker:
         clone._outliner = _shallow_copy(self._outliner)
         return clone
 
+    @property
+    def outliner(self) -> FrameOutliner:
+        """The first three steps (vision/frame_outline.py): its ``roi()`` is
+        where the next frame will be segmented first, its ``used_box`` the
+        region of interest the last frame was found in (None: the whole
+        image)."""
+        return self._outliner
+
     def reset(self):
         """Forgets every frame: back to the placeholder polygon, lost."""
         vertices = regular_polygon(self.config.num_vertices)
