@@ -247,15 +247,12 @@ def along_flight(duration: float):
         f"\nThe coastline scenario's extractor along a default run's flight "
         f"({duration:g} s, {count} frames)\n"
     )
+    print("| median ms | p99 ms | max ms | region of interest tried / missed |")
+    print("|---|---|---|---|")
     print(
-        "| frames | median ms | p99 ms | max ms | region of interest tried / missed |"
+        f"| {np.median(times):.3f} | {np.percentile(times, 99):.3f} "
+        f"| {times.max():.3f} | {tried} / {missed} |"
     )
-    print("|---|---|---|---|---|")
-    for label, values in (("all", times), ("after the first", times[1:])):
-        print(
-            f"| {label} | {np.median(values):.3f} | {np.percentile(values, 99):.3f} "
-            f"| {values.max():.3f} | {tried} / {missed} |"
-        )
 
 
 def main(argv=None):
