@@ -29,9 +29,9 @@ scene, for the default configuration and for variants side by side:
   drives it;
 - ``downsample`` 1, 2 (default) and 4 (segmentation resolution);
 - ``outline_tolerance`` 0 (no ``approxPolyDP``);
-- the stages of the default pipeline: segmentation (``segment_region``),
-  outline (``region_outline``) and the rest (normalize, level, resample,
-  state, motion);
+- the stages of the default pipeline: segmentation (``segment_region``)
+  and outline (``region_outline``); the default's row less these is the
+  rest (normalize, level, resample, state, motion);
 - a peer: the image moments a plain OpenCV pipeline gives (full-resolution
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
   moment-based baseline computes.
@@ -40,7 +40,10 @@ A last table (``--flight-duration``, 30 s; 0 for none) replays a default
 closed-loop coastline run: the scenario's own extractor (level window and
 window polygon) on every flat-camera frame of that flight in order, each
 just rendered as in the diagram, with its region of interest's tries and
-misses: the extractor as the closed loop drives it.
+misses: the extractor as the closed loop drives it. Each frame is
+rendered from the logged pose and twist nearest after its time (the log
+is at the control rate, 20 Hz, the frames at 30 Hz), so the frames are
+the flight's to within a control step, not to the bit.
 
 The variants take turns, a pass over the frames each, so that a slow
 spell of a shared machine falls on all of them alike rather than on the
