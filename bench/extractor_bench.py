@@ -270,6 +270,8 @@ def main(argv=None):
         "(30; 0: none)",
     )
     args = parser.parse_args(argv)
+    if not args.flight_duration >= 0:
+        parser.error(f"--flight-duration must be 0 or more, got {args.flight_duration}")
 
     default = ExtractorConfig()
     segmentation = default.segmentation

@@ -439,6 +439,8 @@ def main(argv=None):
         "|k| <= K (0: not)",
     )
     args = parser.parse_args(argv)
+    if args.rounding_spread < 0:
+        parser.error(f"--rounding-spread must be 0 or more, got {args.rounding_spread}")
     results = loop_speed(args.duration, args.repeats)
     loop_profile(args.duration)
     parts()
