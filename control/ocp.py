@@ -406,14 +406,14 @@ class VisualServoOcp:
         (``model.fast_prediction.vertex_sensitivities``) through the increments'
         Jacobians, summed over the steps; ``(n dof, (n + 1) 4)``, column
         ``4 k + a`` the derivative of ``x~_k[a]``."""
-        n, m = self.horizon, self.dof
-        size = n * m
-        config = self.config
         s_traj, nus = evaluation.s_traj, evaluation.nus
         if self._horizon is not None:
             return horizon_state_jacobian(
                 s_traj, nus, data.depth, data.motion_map, self._horizon
             )
+        n, m = self.horizon, self.dof
+        size = n * m
+        config = self.config
         Phi = vertex_sensitivities(
             s_traj, nus, data.depth, config.dt, data.motion_map, self.free
         ).reshape(n + 1, size, -1)
