@@ -222,9 +222,10 @@ class MpcConfig:
     g_form: str = "exact"
     # How a plan's rollout, cost, state Jacobian and Gauss-Newton model are
     # evaluated: "compiled" (numba kernels, model.fast_horizon and
-    # model.fast_horizon_jacobian) or "numpy" (vectorised numpy, the
-    # reference they are tested against: the same model, agreeing to
-    # rounding). g_form "paper" is evaluated by numpy either way.
+    # model.fast_horizon_jacobian; the image-moment NMPC's model.fast_moments)
+    # or "numpy" (vectorised numpy, the reference they are tested against:
+    # the same model, agreeing to rounding). g_form "paper" is evaluated by
+    # numpy either way.
     evaluation: str = "compiled"
     # "tangent": Q_4 and P_4 weigh the tan(a) error, as the paper's; "angle":
     # they weigh the angle error (mod 180 degrees) in units of tan(a) at the

@@ -13,7 +13,9 @@ and the OCP over the twists ``nu_0 .. nu_{n-1}`` is the VS-NMPC's
 horizon, step, input limits and barrier, the same solvers
 (:mod:`control.rti`, :mod:`control.nlp`) and the same control step
 (:class:`control.mpc.PredictiveController`), so that a comparison measures
-the formulation, not the plumbing.
+the formulation, not the plumbing. Its horizon is compiled as the
+VS-NMPC's is (``MpcConfig.evaluation``: model/fast_moments.py, or this
+module's numpy form), so that their solve times compare like for like.
 
 **Interaction matrix: at the desired configuration, constant.** For a
 target plane parallel to the image the moments' interaction matrix over
@@ -78,6 +80,7 @@ from model.barriers import (
     state_barrier_curvature,
 )
 from model.camera import CameraIntrinsics
+from model.fast_moments import moments_hessian, moments_model, moments_terms
 from model.moments import moment_features, polygon_moments
 
 __all__ = [
@@ -214,8 +217,31 @@ class MomentsOcp:
                 f"the barrier constraints"
             )
         self._desired_barrier = (float(b[0]), db[0])
+        self._model = None  # the kernels' (model/fast_moments.py), if compiled
+        if config.evaluation == "compiled":
+            self._model = moments_model(
+                (self._B, self._desired, self._Q, self._P, self._R, self.nu_max),
+                self._R_delta,
+                barrier,
+                self._log_area_offset,
+                self._stage_weight,
+                self._desired_barrier,
+            )
         self.evaluations = 0
         self._memo = None
+
+    def _compiled_terms(self, U, data: MomentsOcpData):
+        """:func:`model.fast_moments.moments_terms` of a plan."""
+        previous = data.previous_twist
+        if previous is None:
+            previous = np.zeros(self.dof)
+        return moments_terms(
+            np.ascontiguousarray(U, dtype=float),
+            data.state,
+            np.ascontiguousarray(previous, dtype=float),
+            bool(data.relaxed),
+            self._model,
+        )
 
     # ------------------------------------------------------------ data
 
@@ -319,8 +345,11 @@ class MomentsOcp:
         if self._memo is not None and self._memo[0] == key:
             return self._memo[1], self._memo[2]
         self.evaluations += 1
-        x_traj = self._trajectory(U, data)
-        J = self._terms(U, x_traj, data)[0]
+        if self._model is not None:
+            J, x_traj = self._compiled_terms(U, data)[:2]
+        else:
+            x_traj = self._trajectory(U, data)
+            J = self._terms(U, x_traj, data)[0]
         if not math.isfinite(J):
             J, x_traj = math.inf, None
         self._memo = (key, J, x_traj)
@@ -349,6 +378,11 @@ class MomentsOcp:
         ``dJ/du_i = B' sum_{k>i} dJ/dx_k + dJ/du_i`` (partial).
         """
         self.evaluations += 1
+        if self._model is not None:
+            J, _, _, _, gradient = self._compiled_terms(U, data)
+            if not math.isfinite(J):
+                return math.inf, np.zeros_like(U)
+            return J, gradient
         x_traj = self._trajectory(U, data)
         J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
         if not math.isfinite(J):
@@ -366,6 +400,16 @@ class MomentsOcp:
         """
         n, m = U.shape
         self.evaluations += 1
+        if self._model is not None:
+            J, x_traj, _, _, gradient = self._compiled_terms(U, data)
+            H = moments_hessian(
+                np.ascontiguousarray(U, dtype=float),
+                x_traj,
+                bool(data.relaxed),
+                self._model,
+                self._delta_hessian,
+            )
+            return J, gradient.reshape(-1), H
         x_traj = self._trajectory(U, data)
         J, dJ_dx, dJ_dU = self._terms(U, x_traj, data)
         w = self._stage_weight

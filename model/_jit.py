@@ -6,10 +6,12 @@ is compiled by numba. Each kernel does its Python twin's floating-point
 operations in the same order, and numba emits them without fused
 multiply-adds or reassociation (``fastmath`` off), so a kernel's result
 is its twin's to the bit; each kernel's test checks that
-(tests/test_compiled_kernels.py). The NMPC's horizon
-(model/fast_horizon.py, model/fast_horizon_jacobian.py) is the exception:
-its numpy form goes through BLAS, which no loop reproduces, so its
-kernels agree with it to rounding (tests/test_fast_horizon.py).
+(tests/test_compiled_kernels.py). The NMPCs' horizons
+(model/fast_horizon.py, model/fast_horizon_jacobian.py, and the
+image-moment NMPC's model/fast_moments.py) are the exception: their numpy
+forms go through BLAS and pairwise sums, which no loop reproduces, so
+their kernels agree with them to rounding (tests/test_fast_horizon.py,
+tests/test_fast_moments.py).
 
 ``cache=True`` keeps the machine code beside the source (``__pycache__``),
 so only a process that finds no cached code compiles (about a second a

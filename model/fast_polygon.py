@@ -56,6 +56,7 @@ __all__ = [
     "fast_area_terms",
     "fast_centroid_of_terms",
     "fast_polygon_state",
+    "fast_is_simple_polygon",
     "level_rotation",
     "fast_camera_to_level_points",
     "fast_point_flow",
@@ -287,6 +288,13 @@ def _is_clearly_simple(points) -> bool:
     against the edge ``(a, b)`` is ``(bx - ax) (cy - ay) - (by - ay) (cx -
     ax)``, the edge's differences computed once."""
     return bool(_clearly_simple_kernel(np.asarray(points, dtype=float)))
+
+
+def fast_is_simple_polygon(s) -> bool:
+    """``model.polygon.is_simple_polygon`` of an ``(N, 2)`` float array:
+    the compiled test of :func:`_is_clearly_simple` first, the exact test
+    where that one cannot tell (the same answer)."""
+    return bool(_clearly_simple_kernel(s)) or _crossing_edges(s) is None
 
 
 def fast_polygon_state(s):

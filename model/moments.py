@@ -25,7 +25,8 @@ import numbers
 import numpy as np
 
 from model._validation import as_points, check_depth
-from model.polygon import area_tolerance, is_simple_polygon
+from model.fast_polygon import fast_is_simple_polygon
+from model.polygon import area_tolerance
 
 __all__ = ["polygon_moments", "moment_features"]
 
@@ -93,7 +94,7 @@ def moment_features(s, desired_depth: float, desired_area: float):
             f"the polygon is degenerate: its area {float(abs(m00))!r} is not "
             f"above {tolerance:.3g} (model.polygon.area_tolerance)"
         )
-    if not is_simple_polygon(s):
+    if not fast_is_simple_polygon(as_points(s, min_count=3)):
         raise ValueError("the polygon is degenerate: it is not simple")
     x_g, y_g = m10 / m00, m01 / m00
     mu20 = m20 / m00 - x_g * x_g
