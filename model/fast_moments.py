@@ -184,7 +184,6 @@ def _curvature(z, model, C):
     C[2, 2] = max(ddb2 * d_rho2 * d_rho2 + db2 * d_rho2, 0.0)
 
 
-@njit
 def moments_terms(U, state, previous, relaxed, model):
     """A plan's cost, predicted features and derivatives.
 
@@ -201,12 +200,26 @@ def moments_terms(U, state, previous, relaxed, model):
         ``dJ/dx`` and ``dJ/dU`` its partial derivatives, ``gradient`` its
         total derivative w.r.t. the plan.
     """
+    # The arrays come from numpy, so that tracemalloc (the paper's memory
+    # claim) sees them as it sees the numpy form's.
+    n, m = U.shape
+    x_traj, dJ_dx = np.empty((n + 1, 4)), np.empty((n + 1, 4))
+    dJ_dU, gradient = np.empty((n, m)), np.empty((n, m))
+    outputs = (x_traj, dJ_dx, dJ_dU, gradient, np.empty(28))
+    J = _terms(U, state, previous, relaxed, model, *outputs)
+    return J, x_traj, dJ_dx, dJ_dU, gradient
+
+
+@njit
+def _terms(U, state, previous, relaxed, model, x_traj, dJ_dx, dJ_dU, gradient, work):
+    """:func:`moments_terms` into its arrays, with ``work`` (28,) as
+    scratch; returns J."""
     n, m = U.shape
     B, desired, w = model.B, model.desired, model.stage_weight
+    work[:] = 0.0
+    moved, z, db, dz = work[:4], work[4:8], work[8:12], work[12:].reshape((4, 4))
     # x_{k+1} = x_0 + sum_{j <= k} B u_j, the sum running as numpy's cumsum.
-    x_traj = np.empty((n + 1, 4))
     x_traj[0] = state
-    moved = np.zeros(4)
     for k in range(n):
         for i in range(4):
             change = 0.0
@@ -214,10 +227,9 @@ def moments_terms(U, state, previous, relaxed, model):
                 change += U[k, p] * B[i, p]
             moved[i] += change
             x_traj[k + 1, i] = state[i] + moved[i]
-    dJ_dx = np.zeros((n + 1, 4))
-    dJ_dU = np.zeros((n, m))
-    gradient = np.zeros((n, m))
-    z, dz, db = np.empty(4), np.empty((4, 4)), np.empty(4)
+    dJ_dx[:] = 0.0
+    dJ_dU[:] = 0.0
+    gradient[:] = 0.0
     total = 0.0
     for k in range(n):
         stage = 0.0
@@ -229,7 +241,7 @@ def moments_terms(U, state, previous, relaxed, model):
             u = U[k, p]
             upper, lower = model.nu_max[p] - u, model.nu_max[p] + u
             if not (upper > 0.0 and lower > 0.0):
-                return math.inf, x_traj, dJ_dx, dJ_dU, gradient
+                return math.inf
             stage += model.R[p] * u * u + (
                 1.0 / upper + 1.0 / lower - 2.0 / model.nu_max[p]
             )
@@ -238,10 +250,10 @@ def moments_terms(U, state, previous, relaxed, model):
             )
         if not relaxed:
             if not _barrier_state(x_traj[k], model, z, dz):
-                return math.inf, x_traj, dJ_dx, dJ_dU, gradient
+                return math.inf
             b = _barrier(z, model, db)
             if not math.isfinite(b):
-                return math.inf, x_traj, dJ_dx, dJ_dU, gradient
+                return math.inf
             recentred = b - model.b_desired
             for i in range(4):
                 recentred -= (x_traj[k, i] - desired[i]) * model.db_desired[i]
@@ -270,7 +282,8 @@ def moments_terms(U, state, previous, relaxed, model):
                     dJ_dU[k - 1, p] -= 2.0 * weighted
     J = w * total + terminal + change
     # dJ/du_k = B' sum_{j > k} dJ/dx_j + dJ/du_k (partial).
-    later = np.zeros(4)
+    later = moved
+    later[:] = 0.0
     for k in range(n - 1, -1, -1):
         for i in range(4):
             later[i] += dJ_dx[k + 1, i]
@@ -279,10 +292,9 @@ def moments_terms(U, state, previous, relaxed, model):
             for i in range(4):
                 value += later[i] * B[i, p]
             gradient[k, p] = value
-    return J, x_traj, dJ_dx, dJ_dU, gradient
+    return J
 
 
-@njit
 def moments_hessian(U, x_traj, relaxed, model, delta_hessian):
     """The Gauss-Newton Hessian ``(n m, n m)`` of a plan inside the
     barriers, at its predicted features ``x_traj`` (of
@@ -291,15 +303,28 @@ def moments_hessian(U, x_traj, relaxed, model, delta_hessian):
     barrier's diagonal, plus ``delta_hessian`` (the ``R_delta`` term's
     constant Hessian, ``(0, 0)`` for none)."""
     n, m = U.shape
+    H = np.empty((n * m, n * m))  # from numpy, as in moments_terms
+    W, blocks = np.empty((n + 1, 4, 4)), np.empty((n, m, m))
+    _hessian(U, x_traj, relaxed, model, delta_hessian, H, W, blocks, np.empty(52))
+    return H
+
+
+@njit
+def _hessian(U, x_traj, relaxed, model, delta_hessian, H, W, blocks, work):
+    """:func:`moments_hessian` into ``H``, with ``W``, ``blocks`` and
+    ``work`` (52,) as scratch."""
+    n, m = U.shape
     B, w = model.B, model.stage_weight
+    work[:] = 0.0
+    z, dz = work[:4], work[4:20].reshape((4, 4))
+    C, later = work[20:36].reshape((4, 4)), work[36:52].reshape((4, 4))
     # W_k: the Hessian of the stage (and terminal) cost w.r.t. x_k.
-    W = np.zeros((n + 1, 4, 4))
+    W[:] = 0.0
     for i in range(4):
         for k in range(n):
             W[k, i, i] = 2.0 * w * model.Q[i]
         W[n, i, i] = 2.0 * model.P[i]
     if not relaxed:
-        z, dz, C = np.empty(4), np.empty((4, 4)), np.empty((4, 4))
         for k in range(n):
             if not _barrier_state(x_traj[k], model, z, dz):
                 continue
@@ -312,8 +337,6 @@ def moments_hessian(U, x_traj, relaxed, model, delta_hessian):
                             value += dz[a, i] * C[a, b] * dz[b, j]
                     W[k, i, j] += w * value
     # Block (i, j) is B' (sum_{k > max(i, j)} W_k) B.
-    blocks = np.zeros((n, m, m))
-    later = np.zeros((4, 4))
     for k in range(n - 1, -1, -1):
         later += W[k + 1]
         for p in range(m):
@@ -323,7 +346,6 @@ def moments_hessian(U, x_traj, relaxed, model, delta_hessian):
                     for b in range(4):
                         value += B[a, p] * later[a, b] * B[b, q]
                 blocks[k, p, q] = blocks[k, q, p] = value
-    H = np.empty((n * m, n * m))
     for i in range(n):
         for j in range(n):
             block = blocks[max(i, j)]
