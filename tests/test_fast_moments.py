@@ -3,9 +3,9 @@
 in control/moments_nmpc.py, written separately: the cost, the predicted
 features, the gradient and the Gauss-Newton Hessian agree to rounding in
 every form of the OCP; the plans the numpy form marks as undefined are
-undefined alike; the compiled gradient is that of the compiled cost by
-central differences; a control step gives the same twist; and the
-features' compiled simplicity test answers as the generic one."""
+undefined alike; a control step gives the same twist; and the features'
+compiled simplicity test answers as the generic one. Both forms' gradients
+are their costs' by central differences in tests/test_moments_nmpc.py."""
 
 import dataclasses
 
@@ -109,21 +109,6 @@ def test_undefined_plans_are_undefined_alike(rng, case):
         assert J == np.inf and x_traj is None
         J, gradient = ocp.cost_and_gradient(U, data)
         assert J == np.inf and not gradient.any()
-
-
-def test_compiled_gradient_is_the_cost_s_by_central_differences(rng):
-    ocp = _ocps({"R_delta": [1.0, 1.0, 2.0, 1.0]})[1]
-    (data,), U = _case(rng, [ocp], {**FORMS["near the barriers"][1], "previous": 1})
-    _, gradient = ocp.cost_and_gradient(U, data)
-    h = 1e-6
-    for i in range(U.size):
-        step = np.zeros(U.size)
-        step[i] = h
-        plus = ocp.cost(U + step.reshape(U.shape), data)
-        minus = ocp.cost(U - step.reshape(U.shape), data)
-        assert gradient.reshape(-1)[i] == pytest.approx(
-            (plus - minus) / (2 * h), rel=1e-5, abs=1e-7
-        )
 
 
 def test_a_control_step_gives_the_numpy_form_s_twist():

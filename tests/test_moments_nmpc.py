@@ -160,11 +160,20 @@ def test_rti_and_ipopt_agree():
     np.testing.assert_allclose(twists[0], twists[1], atol=0.02)
 
 
-def test_gradient_and_hessian_match_finite_differences(rng):
-    config = _config(R_delta=[1.0, 1.0, 2.0, 1.0])
+@pytest.mark.parametrize("evaluation", ["compiled", "numpy"])
+@pytest.mark.parametrize(
+    "region",
+    [
+        ((0.3, -0.2), 0.22, 0.14),
+        # Within the field of view's margin and the area bound's.
+        ((1.2, 0.7), 0.14, 0.12),
+    ],
+)
+def test_gradient_and_hessian_match_finite_differences(rng, evaluation, region):
+    config = _config(R_delta=[1.0, 1.0, 2.0, 1.0], evaluation=evaluation)
     mpc = MomentsNmpc(config, GOAL)
     ocp = mpc.ocp
-    data = ocp.make_data(rectangle((0.3, -0.2), 0.22, 0.14, 0.3))
+    data = ocp.make_data(rectangle(*region, 0.3))
     data.previous_twist = np.array([0.1, -0.1, 0.05, 0.02])
     U = rng.uniform(-0.2, 0.2, (config.horizon, 4))
     J, gradient = ocp.cost_and_gradient(U, data)
