@@ -68,11 +68,11 @@ Goal: p99 under 0.5 ms a frame. Run: ``python bench/extractor_bench.py``.
 import argparse
 import dataclasses
 import math
-import platform
 import time
 
 import cv2
 import numpy as np
+from _machine import machine_line
 from pydrake.math import RigidTransform, RollPitchYaw
 
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
@@ -326,8 +326,7 @@ def main(argv=None):
 
     print(
         f"extractor bench: {args.frames} frames x {args.repeats} passes, 720 x 480, "
-        f"{platform.processor() or platform.machine()}, Python "
-        f"{platform.python_version()}, OpenCV {cv2.__version__}"
+        f"{machine_line()}, OpenCV {cv2.__version__}"
     )
     print(
         "| scene | variant | median ms | p99 ms | best pass p99 ms | max ms "

@@ -47,6 +47,7 @@ import time
 import timeit
 
 import numpy as np
+from _machine import machine_line
 
 # cProfile parts: (file, function) pairs whose cumulative times add up.
 PARTS = {
@@ -441,6 +442,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.rounding_spread < 0:
         parser.error(f"--rounding-spread must be 0 or more, got {args.rounding_spread}")
+    print(f"loop bench: {machine_line()}\n")
     results = loop_speed(args.duration, args.repeats)
     loop_profile(args.duration)
     parts()

@@ -31,6 +31,7 @@ import json
 import sys
 
 import numpy as np
+from _machine import machine_line
 
 from studies.cli import HelpFormatter, RunStudyRows, add_study_arguments
 from studies.sessions import Session
@@ -146,6 +147,7 @@ def main(argv=None):
         parser.error(f"--duration must be positive, got {args.duration}")
     rows = RunStudyRows(Sessions(args.seeds, args.duration), args, "loop errors")
     errors = ErrorsBySeed(rows.reset_index(), args.duration)
+    print(f"loop errors: {machine_line()}\n")
     PrintTables(errors, args.seeds)
     return 0
 

@@ -48,6 +48,7 @@ import resource
 import time
 
 import numpy as np
+from _machine import machine_line
 
 __all__ = ["main"]
 
@@ -408,10 +409,7 @@ def main(argv=None):
     # The spawned processes inherit it before they import numpy.
     os.environ["OPENBLAS_NUM_THREADS"] = str(args.blas_threads)
     context = multiprocessing.get_context("spawn")
-    print(
-        f"# {platform.node()} {platform.processor() or platform.machine()}, "
-        f"{multiprocessing.cpu_count()} cores, python {platform.python_version()}"
-    )
+    print(f"# {platform.node()}: {machine_line()}")
     print(f"# steps {args.steps}, dt {DT} s, weights Q={Q}")
     print()
     print(
