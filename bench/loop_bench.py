@@ -77,15 +77,14 @@ ERROR_CONTROLLED = [
 ]
 # The NMPC's numpy evaluation the compiled horizon replaced.
 NUMPY_HORIZON = ["mpc.evaluation=numpy"]
+# The slow path: the textured camera, the error-controlled RK3 and the
+# numpy horizon.
+SLOW_PATH = ["camera.texture=true", *ERROR_CONTROLLED, *NUMPY_HORIZON]
 PATHS = {
     "default (flat camera, fixed-step RK3, compiled horizon)": [],
     "numpy horizon (the NMPC's previous arithmetic)": NUMPY_HORIZON,
     "error-controlled RK3 (previous integrator)": ERROR_CONTROLLED,
-    "slow (textured camera, error-controlled RK3, numpy horizon)": [
-        "camera.texture=true",
-        *ERROR_CONTROLLED,
-        *NUMPY_HORIZON,
-    ],
+    "slow (textured camera, error-controlled RK3, numpy horizon)": SLOW_PATH,
 }
 
 

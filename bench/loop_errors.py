@@ -32,21 +32,13 @@ import sys
 
 import numpy as np
 from _machine import machine_line
+from loop_bench import ERRORS as METRICS
+from loop_bench import NUMPY_HORIZON, SLOW_PATH
 
 from studies.cli import HelpFormatter, RunStudyRows, add_study_arguments
 from studies.sessions import Session
 
-METRICS = ("centroid_u", "centroid_v", "area", "angle")
-ERROR_CONTROLLED = [
-    "simulator.use_error_control=true",
-    "simulator.max_step_size=0.01",
-    "simulator.accuracy=0.001",
-]
-PATHS = {
-    "default": [],
-    "numpy horizon": ["mpc.evaluation=numpy"],
-    "slow": ["camera.texture=true", *ERROR_CONTROLLED, "mpc.evaluation=numpy"],
-}
+PATHS = {"default": [], "numpy horizon": NUMPY_HORIZON, "slow": SLOW_PATH}
 SLOW = "slow"
 
 

@@ -324,7 +324,7 @@ def fast_polygon_state(s):
     # model.polygon._area_tolerance.
     if not abs(A) > MIN_AREA * max(1.0, largest) ** 2:
         return polygon_state(s)  # raises
-    if not _clearly_simple_kernel(s) and _crossing_edges(s) is not None:
+    if not fast_is_simple_polygon(s):
         return polygon_state(s)  # raises
     E1 = points[0][0] + points[1][0] - 2.0 * mean_x
     E2 = points[0][1] + points[1][1] - 2.0 * mean_y
