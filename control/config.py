@@ -202,8 +202,12 @@ class MpcConfig:
     dof: int = 4
     # "ipopt" (reference), "snopt", or "rti" (real-time Gauss-Newton SQP).
     solver: str = "ipopt"
-    # Iteration cap of IPOPT / SNOPT [iterations].
-    max_iterations: int = 200
+    # Iteration cap of IPOPT / SNOPT [iterations]: a safety net, not the
+    # stopping rule (the tolerance is). A cold first solve of the coastline
+    # flight took 201 IPOPT iterations on one CPU and fewer on another (its
+    # cost flat from about 140 on, its dual infeasibility settling to the
+    # acceptable level), so the cap sits well above that.
+    max_iterations: int = 1000
     # Wall-time cap of the IPOPT / SNOPT solve when not deterministic [s].
     max_solve_time: float = 0.04
     # IPOPT / SNOPT stop by max_iterations alone, so that a seed reproduces
