@@ -28,9 +28,11 @@ scene, for the default configuration and for variants side by side:
   window inset [0.5, 0.3] and its window polygon), as the closed loop
   drives it;
 - ``downsample`` 1, 2 (default) and 4 (segmentation resolution);
-- ``outline_tolerance`` 0 (no ``approxPolyDP``);
+- the pixel outline (``subpixel`` off: the contour's ``approxPolyDP``
+  vertices at 1 px, the previous default) and the same with every vertex
+  (``outline_tolerance`` 0);
 - the stages of the default pipeline: segmentation (``segment_region``)
-  and outline (``region_outline``); the default's row less these is the
+  and outline (``subpixel_outline``); the default's row less these is the
   rest (normalize, level, resample, state, motion);
 - a peer: the image moments a plain OpenCV pipeline gives (full-resolution
   ``inRange``-style threshold and ``cv2.moments``), what the paper's
@@ -77,7 +79,7 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from diagrams.scenarios import COASTLINE_WINDOW_INSET
 from vision.contours import CoastlineConfig, contour_at
-from vision.outline import region_outline
+from vision.outline import largest_contour, subpixel_outline
 from vision.rendering import GroundRenderer
 from vision.sample_frames import (
     TARGET_ALTITUDE,
@@ -258,6 +260,15 @@ def along_flight(duration: float):
     )
 
 
+def _outline(image, segmentation):
+    """The default's first two stages: the mask and its sub-pixel outline."""
+    mask = segment_region(image, segmentation)
+    contour = largest_contour(mask)
+    if contour is None:
+        return None
+    return subpixel_outline(contour, image, segmentation, mask.shape)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=120, help="frames a scene")
@@ -276,7 +287,7 @@ def main(argv=None):
     default = ExtractorConfig()
     segmentation = default.segmentation
     trackers = {
-        "default (downsample 2, approxPolyDP 1 px)": default,
+        "default (downsample 2, sub-pixel edges)": default,
         "no region of interest": dataclasses.replace(default, region_of_interest=False),
         "coastline scenario's (level window, window polygon)": ExtractorConfig(
             level_window_inset=list(COASTLINE_WINDOW_INSET)
@@ -287,18 +298,19 @@ def main(argv=None):
         "downsample 4": dataclasses.replace(
             default, segmentation=SegmentationConfig(downsample=4, opening_size=1)
         ),
-        "no approxPolyDP": dataclasses.replace(
+        "pixel outline (approxPolyDP 1 px)": dataclasses.replace(
+            default, segmentation=dataclasses.replace(segmentation, subpixel=False)
+        ),
+        "pixel outline, every vertex": dataclasses.replace(
             default,
-            segmentation=dataclasses.replace(segmentation, outline_tolerance=0.0),
+            segmentation=dataclasses.replace(
+                segmentation, subpixel=False, outline_tolerance=0.0
+            ),
         ),
     }
     stages = {
         "stage: segmentation": lambda s, r: segment_region(s[0], segmentation),
-        "stage: segmentation + outline": lambda s, r: region_outline(
-            segment_region(s[0], segmentation),
-            segmentation.downsample,
-            segmentation.outline_tolerance,
-        ),
+        "stage: segmentation + outline": lambda s, r: _outline(s[0], segmentation),
         "peer: full-res threshold + cv2.moments": moments_peer,
     }
 

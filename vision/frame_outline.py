@@ -29,7 +29,12 @@ from model.camera import CameraIntrinsics
 from model.clipping import fast_clip_polygon_to_box
 from model.fast_polygon import fast_camera_to_level_points, level_rotation
 from model.status import FeatureStatus
-from vision.outline import Outline, contour_outline, largest_contour
+from vision.outline import (
+    Outline,
+    contour_outline,
+    largest_contour,
+    subpixel_outline,
+)
 from vision.quality import contour_quality
 from vision.segmentation import SegmentationConfig, segment_region
 
@@ -125,10 +130,16 @@ class FrameOutliner:
         self.box = None
         if status is not None:
             return status, None, False
-        d = self.segmentation.downsample
-        outlined = contour_outline(
-            contour, self._shape, d, self.segmentation.outline_tolerance
-        )
+        segmentation = self.segmentation
+        if segmentation.subpixel:
+            outlined = subpixel_outline(contour, image, segmentation, self._shape)
+        else:
+            outlined = contour_outline(
+                contour,
+                self._shape,
+                segmentation.downsample,
+                segmentation.outline_tolerance,
+            )
         if outlined is None:
             return FeatureStatus.LOST, None, False
         status, outline, cut = self._level(outlined, roll, pitch)

@@ -1,10 +1,24 @@
 """The region's outline: from a binary mask to a closed polygon.
 
-:func:`region_outline` takes the largest outer contour of the mask
-(``cv2.findContours``, ``RETR_EXTERNAL``). Contour points are the centres
-of the region's boundary pixels, inside the true edge by half a pixel along
-the axis closest to the edge normal; each is moved out by ``0.5 max(|n_x|,
-|n_y|)`` mask pixels (a miter offset), which removes that bias.
+:func:`largest_contour` takes the largest outer contour of the mask
+(``cv2.findContours``, ``RETR_EXTERNAL``): the centres of the region's
+boundary pixels. Two outlines are made of it:
+
+- **Sub-pixel** (:func:`subpixel_outline`, the default): each boundary
+  pixel's edge point is where the segmentation score crosses its threshold
+  between that pixel and its neighbour outside, along the axis closest to
+  the contour's normal, by linear interpolation of the two pixels' scores
+  (the edge crossings of marching squares). The image's anti-aliasing
+  puts the edge between pixels, so the outline moves continuously with
+  the scene: a shift of a hundredth of a pixel moves it by about that,
+  where a pixel outline jumps by a pixel here and there, and its vertex
+  choices with it. One edge point is kept every ``outline_spacing``
+  rows (where the edge runs up the image) or columns (across it), and the
+  ends of each stretch along the image border.
+- **Pixel** (:func:`region_outline`, :func:`contour_outline`): the
+  contour's ``cv2.approxPolyDP`` vertices, moved out by ``0.5 max(|n_x|,
+  |n_y|)`` mask pixels (a miter offset), which removes the half-pixel bias
+  of pixel centres.
 
 :class:`Outline` holds a closed outline, oriented to positive signed area,
 with its area, and its arc lengths and area centroid computed on first use
@@ -28,6 +42,7 @@ __all__ = [
     "contour_outline",
     "largest_contour",
     "region_outline",
+    "subpixel_outline",
 ]
 
 
@@ -204,3 +219,129 @@ def region_outline(mask, downsample: int = 1, approximation: float = 1.0):
     if contour is None:
         return None
     return contour_outline(contour, mask.shape, downsample, approximation)
+
+
+@njit
+def _block_score(pixels, i, j, d, plus, minus):
+    """The mean of ``pixels[..., plus] - pixels[..., minus]`` over the
+    ``d x d`` block of mask pixel ``(row i, column j)``."""
+    total = 0
+    for y in range(d * i, d * i + d):
+        for x in range(d * j, d * j + d):
+            total += np.int32(pixels[y, x, plus]) - np.int32(pixels[y, x, minus])
+    return total / (d * d)
+
+
+@njit
+def _subpixel_points(contour, pixels, d, plus, minus, level, height, width, spacing):
+    """The sub-pixel edge points of a ``(K, 2)`` int32 ``CHAIN_APPROX_SIMPLE``
+    contour in an ``(height, width)`` mask of ``pixels`` at ``1/d``
+    resolution, in continuous pixels of the full image (see
+    :func:`subpixel_outline`)."""
+    K = contour.shape[0]
+    # Every boundary pixel: the compressed runs are rows, columns and
+    # diagonals, one pixel a step.
+    count = 0
+    for k in range(K):
+        a, b = contour[k], contour[(k + 1) % K]
+        count += max(max(abs(b[0] - a[0]), abs(b[1] - a[1])), 1)
+    dense = np.empty((count, 2), np.int64)
+    n = 0
+    for k in range(K):
+        a, b = contour[k], contour[(k + 1) % K]
+        steps = max(max(abs(b[0] - a[0]), abs(b[1] - a[1])), 1)
+        sx, sy = np.sign(b[0] - a[0]), np.sign(b[1] - a[1])
+        for i in range(steps):
+            dense[n, 0], dense[n, 1] = a[0] + sx * i, a[1] + sy * i
+            n += 1
+    twice_area = 0
+    for k in range(count):
+        p, q = dense[k], dense[(k + 1) % count]
+        twice_area += p[0] * q[1] - q[0] * p[1]
+    orientation = 1 if twice_area >= 0 else -1
+    points = np.empty((count, 2))
+    keep = np.zeros(count, np.bool_)
+    border = np.zeros(count, np.bool_)
+    for k in range(count):
+        x, y = dense[k, 0], dense[k, 1]
+        before, after = dense[k - 1], dense[(k + 1) % count]
+        # The outward normal of a positive-area outline is (t_y, -t_x).
+        nx = orientation * (after[1] - before[1])
+        ny = -orientation * (after[0] - before[0])
+        sx, sy = 0, 0
+        if abs(nx) >= abs(ny) and nx != 0:
+            sx = 1 if nx > 0 else -1
+        elif ny != 0:
+            sy = 1 if ny > 0 else -1
+        t = 0.0
+        if sx != 0 or sy != 0:
+            qx, qy = x + sx, y + sy
+            if qx < 0 or qy < 0 or qx >= width or qy >= height:
+                border[k] = True
+            else:
+                inside = _block_score(pixels, y, x, d, plus, minus)
+                outside = _block_score(pixels, qy, qx, d, plus, minus)
+                t = 0.5
+                if inside > outside:
+                    t = min(max((inside - level) / (inside - outside), 0.0), 1.0)
+        if border[k]:
+            # On the image border: on its lines, a corner on both.
+            ex = x + 1.0 if x == width - 1 else x + 0.5
+            ey = y + 1.0 if y == height - 1 else y + 0.5
+            points[k, 0] = 0.0 if x == 0 else d * ex
+            points[k, 1] = 0.0 if y == 0 else d * ey
+            continue
+        points[k, 0] = d * (x + 0.5 + t * sx)
+        points[k, 1] = d * (y + 0.5 + t * sy)
+        keep[k] = (y % spacing == 0) if sx != 0 else (x % spacing == 0)
+    # Of the border, the image's corners and the ends of each stretch.
+    for k in range(count):
+        if border[k]:
+            x, y = dense[k, 0], dense[k, 1]
+            corner = (x == 0 or x == width - 1) and (y == 0 or y == height - 1)
+            keep[k] = corner or not (border[k - 1] and border[(k + 1) % count])
+    kept = 0
+    for k in range(count):
+        kept += keep[k]
+    if kept < 3:
+        return points
+    out = np.empty((kept, 2))
+    n = 0
+    for k in range(count):
+        if keep[k]:
+            out[n] = points[k]
+            n += 1
+    return out
+
+
+def subpixel_outline(contour, image, segmentation, shape):
+    """A contour's sub-pixel outline (the module's first form).
+
+    Args:
+        contour: ``(K, 1, 2)`` int32 contour of :func:`largest_contour` in
+            the whole mask.
+        image: the ``(h, w, 3|4)`` uint8 image the mask was segmented from.
+        segmentation: its ``vision.segmentation.SegmentationConfig``.
+        shape: ``(h, w)`` of the whole mask.
+
+    Returns:
+        As :func:`region_outline`: ``(outline, touches)`` or None.
+    """
+    height, width = shape
+    x, y, w, h = cv2.boundingRect(contour)
+    touches = x == 0 or y == 0 or x + w == width or y + h == height
+    points = _subpixel_points(
+        np.ascontiguousarray(contour[:, 0, :]),
+        image,
+        int(segmentation.downsample),
+        int(segmentation.channel_plus),
+        int(segmentation.channel_minus),
+        # The mask's integer test score > threshold, continued.
+        float(segmentation.threshold) + 0.5,
+        height,
+        width,
+        int(segmentation.outline_spacing),
+    )
+    if points.shape[0] < 3:
+        return None
+    return points, touches

@@ -43,7 +43,13 @@ class SegmentationConfig:
     threshold: int = 40  # score threshold [0-255 levels]
     downsample: int = 2  # segment at 1/downsample of the resolution [-]
     opening_size: int = 3  # square opening kernel, 1 for none [segmentation px]
-    outline_tolerance: float = 1.0  # approxPolyDP tolerance, 0 for none [seg. px]
+    # The outline: edges between pixels (vision/outline.py), one edge point
+    # every outline_spacing rows or columns [seg. px]; or, with subpixel
+    # false, the pixel contour's approxPolyDP vertices at outline_tolerance
+    # (0 for all of them) [seg. px].
+    subpixel: bool = True
+    outline_spacing: int = 2
+    outline_tolerance: float = 1.0
 
     def __post_init__(self):
         owner = "SegmentationConfig"
@@ -71,7 +77,7 @@ class SegmentationConfig:
             self.outline_tolerance,
             "non-negative",
         )
-        for name in ("downsample", "opening_size"):
+        for name in ("downsample", "opening_size", "outline_spacing"):
             value = getattr(self, name)
             require(
                 int(value) == value and 1 <= value <= 16,
