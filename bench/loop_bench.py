@@ -110,8 +110,13 @@ def _tail_errors(result):
     }
 
 
+# Errors below this are rounding (the centroid's v on the coastline is
+# 4e-15 px): a difference is relative to at least it.
+ROUNDING_FLOOR = 1e-9
+
+
 def _difference(value, peer):
-    return f"{100 * abs(value - peer) / max(abs(peer), 1e-12):.1f} %"
+    return f"{100 * abs(value - peer) / max(abs(peer), ROUNDING_FLOOR):.1f} %"
 
 
 def loop_speed(duration, repeats):

@@ -33,18 +33,13 @@ import sys
 import numpy as np
 from _machine import machine_line
 from loop_bench import ERRORS as METRICS
-from loop_bench import NUMPY_HORIZON, SLOW_PATH
+from loop_bench import NUMPY_HORIZON, ROUNDING_FLOOR, SLOW_PATH
 
 from studies.cli import HelpFormatter, RunStudyRows, add_study_arguments
 from studies.sessions import Session
 
 PATHS = {"default": [], "numpy horizon": NUMPY_HORIZON, "slow": SLOW_PATH}
 SLOW = "slow"
-
-
-# Errors below this are rounding (the centroid's v on the coastline is
-# 4e-15 px): a difference is relative to at least it.
-ROUNDING_FLOOR = 1e-9
 
 
 def _difference(value, peer):

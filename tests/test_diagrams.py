@@ -364,6 +364,10 @@ def test_every_scenario_file_loads_and_round_trips(path, tmp_path):
         # Sizes beyond their caps, with the reason.
         ("mpc.horizon=10000", "mpc.horizon must be at most 200, got 10000: one"),
         ("extractor.num_vertices=500", "num_vertices must be at most 64"),
+        (
+            "extractor.segmentation.outline_spacing=0",
+            "outline_spacing must be an integer in",
+        ),
         ("camera.intrinsics.width=20000", "width must be at most 4096"),
         # One-line messages that say what is wrong.
         ("mpc.horizon=true", "mpc.horizon must be an integer, got True"),

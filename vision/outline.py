@@ -315,7 +315,7 @@ def _subpixel_points(contour, pixels, d, plus, minus, level, height, width, spac
 
 
 def subpixel_outline(contour, image, segmentation, shape):
-    """A contour's sub-pixel outline (the module's first form).
+    """A contour's sub-pixel outline (see the module's docstring).
 
     Args:
         contour: ``(K, 1, 2)`` int32 contour of :func:`largest_contour` in

@@ -71,6 +71,13 @@ class SegmentationConfig:
             "an integer in [0, 255)",
         )
         require(
+            isinstance(self.subpixel, bool),
+            owner,
+            "subpixel",
+            self.subpixel,
+            "true or false",
+        )
+        require(
             math.isfinite(self.outline_tolerance) and self.outline_tolerance >= 0,
             owner,
             "outline_tolerance",
