@@ -3,15 +3,18 @@ its numpy form to the bit, its edge points against the true contour's
 projection, and its continuity under a shift of a fraction of a pixel.
 """
 
-import dataclasses
-
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RotationMatrix
 
 from model.frames import R_BC
 from vision.contours import CoastlineConfig, contour_at, deformable_target_preset
-from vision.outline import _subpixel_points, largest_contour, subpixel_outline
+from vision.outline import (
+    _subpixel_points,
+    contour_outline,
+    largest_contour,
+    subpixel_outline,
+)
 from vision.projection import project_ground_polygon
 from vision.rendering import DownwardCameraConfig, GroundRenderer
 from vision.segmentation import SegmentationConfig, segment_region
@@ -96,16 +99,28 @@ def _frames(scene, count):
         yield renderer.render(X_WB, p_WP, t), p_WP, X_WC, renderer
 
 
-@pytest.mark.parametrize("spacing", [1, 2, 5])
+@pytest.mark.parametrize(
+    "spacing, downsample, channels",
+    [(1, 2, 4), (2, 2, 4), (5, 2, 4), (2, 1, 3), (3, 3, 3)],
+)
 @pytest.mark.parametrize("scene", ["coastline", "target"])
-def test_the_kernel_is_its_numpy_form_to_the_bit(scene, spacing):
-    segmentation = SegmentationConfig(outline_spacing=spacing)
+def test_the_kernel_is_its_numpy_form_to_the_bit(scene, spacing, downsample, channels):
+    segmentation = SegmentationConfig(outline_spacing=spacing, downsample=downsample)
     for image, *_ in _frames(scene, 6):
+        image = np.ascontiguousarray(image[..., :channels])
         mask = segment_region(image, segmentation)
         contour = largest_contour(mask)[:, 0, :]
         fast = _subpixel_points(
-            np.ascontiguousarray(contour), image, 2, 2, 0, 40.5, *mask.shape, spacing
+            np.ascontiguousarray(contour),
+            image,
+            downsample,
+            segmentation.channel_plus,
+            segmentation.channel_minus,
+            segmentation.threshold + 0.5,
+            *mask.shape,
+            spacing,
         )
+        assert fast.shape[0] >= 3
         assert np.array_equal(
             fast, _numpy_subpixel_points(contour, image, segmentation, mask.shape)
         )
@@ -146,10 +161,9 @@ def test_edge_points_lie_on_the_projected_contour(scene):
             & (points[:, 1] > 1) & (points[:, 1] < h - 1)
         )  # fmt: skip
         errors.append(_distances_to_polygon(points[interior], uv))
-        pixel = dataclasses.replace(segmentation, subpixel=False)
-        from vision.outline import contour_outline
-
-        outline, _ = contour_outline(contour, mask.shape, 2, pixel.outline_tolerance)
+        outline, _ = contour_outline(
+            contour, mask.shape, 2, segmentation.outline_tolerance
+        )
         inner = (
             (outline[:, 0] > 1) & (outline[:, 0] < w - 1)
             & (outline[:, 1] > 1) & (outline[:, 1] < h - 1)
