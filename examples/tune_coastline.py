@@ -52,7 +52,7 @@ AUTHORS = [
     "mpc.recovery=false",
     "mpc.angle_error=tangent",
 ]
-Q_SCALES = (0.5, 1.0, 2.0)
+Q_SCALES = (0.5, 1.0, 2.0, 4.0)
 HORIZONS = (10, 20)
 CHANGE_PENALTIES = (0.0, 5.0)
 METRICS = (
