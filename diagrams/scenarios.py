@@ -179,9 +179,8 @@ def _coastline_mpc():
     # with room on both sides; the field of view of the barrier is the level
     # window (SensingAndControlConfig.controller_field_of_view). The NMPC
     # runs on the level camera with the drone's 4 DoF. The weights are per
-    # unit time, chosen by examples/tune_coastline.py (its q2_n10_rd0, since
-    # the extractor's sub-pixel edges; docs/design.md, "Weights per unit
-    # time"); R_vy, on the along-shore twist, is 10 times
+    # unit time, chosen by examples/tune_coastline.py (docs/design.md,
+    # "Weights per unit time"); R_vy, on the along-shore twist, is 10 times
     # R_vx so that the NMPC steers the waterline across the image rather
     # than braking the flight along it. The prediction includes the
     # autopilot's lag (the PID's shaping, 0.4 s, and its velocity loop); an
@@ -189,8 +188,8 @@ def _coastline_mpc():
     # error is the angle's (docs/design.md, "The orientation error").
     # scenarios/coastline_authors.yaml keeps the paper's numbers and model.
     return MpcConfig(
-        Q=[104000.0, 2000.0, 4000.0, 14400.0],
-        P=[10400.0, 200.0, 400.0, 1440.0],
+        Q=[52000.0, 1000.0, 2000.0, 7200.0],
+        P=[5200.0, 100.0, 200.0, 720.0],
         R=[50.0, 1000.0, 2000.0, 50.0],
         angle_error="angle",
         weighting="per_time",
