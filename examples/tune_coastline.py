@@ -13,13 +13,21 @@ over the seeds (mean |error| over each run's second half). The knobs: a
 scale of the state weights Q and P, the horizon (at the same step, so a
 longer horizon time) and the penalty on the twist's change. The authors'
 weights (summed per step, no actuation model) are run alongside as the
-reference. Runs on the study runner (studies/), so a re-run in the same
+reference.
+
+With ``--calibration`` each candidate also flies with the extractor's
+focal length 10 % short and 10 % long (the fault matrix's
+``focal_error``), and the ranking is by the mean of the three conditions'
+scores: a gain that holds nominally but not under a calibration error
+of 10 % ranks below one that holds under both (docs/design.md, "Weights
+per unit time"). Runs on the study runner (studies/), so a re-run in the same
 folder runs nothing again; writes ``tuning.csv`` (one row per candidate),
 ``tuning.md`` and ``tuning.png``.
 
 Examples:
     python examples/tune_coastline.py
     python examples/tune_coastline.py --seeds 0 1 2 3 --duration 30
+    python examples/tune_coastline.py --calibration
 """
 
 import argparse
@@ -55,6 +63,12 @@ AUTHORS = [
 Q_SCALES = (0.5, 1.0, 2.0, 4.0)
 HORIZONS = (10, 20)
 CHANGE_PENALTIES = (0.0, 5.0)
+# The calibration errors of --calibration: the extractor's focal length
+# scaled (faults.calibration.focal_scale, as the fault matrix's focal_error).
+CALIBRATION = {
+    "focal -10 %": ["faults.calibration.focal_scale=[0.9, 0.9]"],
+    "focal +10 %": ["faults.calibration.focal_scale=[1.1, 1.1]"],
+}
 METRICS = (
     "centroid_u",
     "centroid_v",
@@ -99,6 +113,12 @@ def main(argv=None):
     parser.add_argument(
         "--duration", type=float, default=20.0, help="simulated time a run [s]"
     )
+    parser.add_argument(
+        "--calibration",
+        action="store_true",
+        help="also fly each candidate with the focal length 10 %% short and "
+        "long, and rank by the mean of the three conditions' scores",
+    )
     add_study_arguments(parser, "output/tuning", "the study folder")
     args = parser.parse_args(argv)
     import pandas as pd
@@ -107,38 +127,65 @@ def main(argv=None):
 
     forward_speed = CoastlineTrackingScenario().forward_speed
     grid = list(candidates())
+    conditions = {"nominal": []} | (CALIBRATION if args.calibration else {})
     sessions = {
-        (name, seed): Session(overrides=overrides, seed=seed, duration=args.duration)
+        (name, condition, seed): Session(
+            overrides=overrides + extra, seed=seed, duration=args.duration
+        )
         for name, overrides in grid
+        for condition, extra in conditions.items()
         for seed in args.seeds
     }
     rows = RunStudyRows(sessions.values(), args, "tuning")
-    table = []
-    for name, overrides in grid:
-        ids = [PrepareSession(sessions[(name, s)]).session_id for s in args.seeds]
+
+    def condition_entry(name, condition):
+        ids = [
+            PrepareSession(sessions[(name, condition, s)]).session_id
+            for s in args.seeds
+        ]
         mine = rows.loc[[i for i in ids if i in rows.index]]
         mine = mine[mine["status"] == "ok"]
-        entry = {"candidate": name, "runs": len(mine)}
-        entry |= {m: float(mine[m].mean()) for m in METRICS}
-        entry["score"] = score(entry, forward_speed)
+        entry = {"runs": len(mine)} | {m: float(mine[m].mean()) for m in METRICS}
+        return entry | {"score": score(entry, forward_speed)}
+
+    table = []
+    for name, overrides in grid:
+        entry = {"candidate": name} | condition_entry(name, "nominal")
+        if args.calibration:
+            scores = [entry["score"]]
+            for condition in CALIBRATION:
+                other = condition_entry(name, condition)
+                entry[f"score, {condition}"] = other["score"]
+                entry[f"u, {condition}"] = other["centroid_u"]
+                scores.append(other["score"])
+            entry["nominal score"] = entry["score"]
+            entry["score"] = float(np.mean(scores))
         entry["overrides"] = " ".join(overrides)
         table.append(entry)
     frame = pd.DataFrame(table).sort_values("score")
     frame.to_csv(args.output_dir / "tuning.csv", index=False)
+    # With --calibration: each condition's score and u after the nominal
+    # errors; the ranking's score is their mean.
+    extra = [
+        f"{kind}, {condition}" for condition in CALIBRATION for kind in ("score", "u")
+    ]
+    extra = extra if args.calibration else []
+    ranked_by = "the mean of the three conditions' scores" if extra else "score"
     lines = [
         f"# Coastline tuning study: {len(args.seeds)} seeds x "
-        f"{args.duration:g} s, ranked by score (lower is better)",
+        f"{args.duration:g} s, ranked by {ranked_by} (lower is better)",
         "",
         "| candidate | score | u [px] | v [px] | area | angle [deg] | "
-        "altitude [m] | speed [m/s] | hovers |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "altitude [m] | speed [m/s] | hovers |"
+        + "".join(f" {name} |" for name in extra),
+        "|---|---|---|---|---|---|---|---|---|" + "---|" * len(extra),
     ]
     for _, r in frame.iterrows():
         lines.append(
             f"| {r['candidate']} | {r['score']:.2f} | {r['centroid_u']:.2f} | "
             f"{r['centroid_v']:.2f} | {r['area']:.3f} | {r['angle']:.2f} | "
             f"{r['altitude_error']:.3f} | {r['along_shore_speed']:.2f} | "
-            f"{r['hovers']:.1f} |"
+            f"{r['hovers']:.1f} |" + "".join(f" {r[name]:.2f} |" for name in extra)
         )
     best = frame.iloc[0]
     lines += ["", f"Best: `{best['candidate']}`: `{best['overrides']}`"]
