@@ -22,12 +22,13 @@ TUTORIALS = sorted((ROOT / "tutorials").glob("[0-9][0-9]_*.py"))
 CELL_TIMEOUT = 600
 
 
-def test_the_four_tutorials_are_there():
+def test_the_five_tutorials_are_there():
     assert [path.stem for path in TUTORIALS] == [
         "01_image_features",
         "02_composing_a_diagram",
         "03_nmpc_and_barriers",
         "04_verification_study",
+        "05_pixels_to_polygon",
     ]
 
 
