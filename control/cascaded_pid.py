@@ -30,6 +30,8 @@ import math
 
 import numpy as np
 from pydrake.math import RollPitchYaw_
+from pydrake.math import max as scalar_max
+from pydrake.math import min as scalar_min
 
 from model._validation import require_number_fields
 from model.frames import rotation_z, scalar_type
@@ -87,7 +89,14 @@ class CascadedPidGains:
       ~3.3 m/s^2 vertically, clear of the rotor limits;
     - limits: 30 deg tilt in roll and in pitch (ArduPilot ANGLE_MAX),
       200 deg/s roll and pitch rate, 90 deg/s yaw rate, integral terms
-      at 5 m/s^2 and 10 rad/s^2 (ArduPilot's IMAX).
+      at 5 m/s^2 and 10 rad/s^2 (ArduPilot's IMAX);
+    - optionally a region the desired roll and pitch stay in together,
+      ``(|roll| / tilt_region_roll)^q + (|pitch| / tilt_region_pitch)^q
+      <= 1`` with ``q = tilt_region_exponent``, made by cutting the pitch:
+      the roll holds the vehicle against a lateral force and turns it,
+      the pitch only changes its speed along its heading (for a camera
+      whose view tolerates less tilt in both axes at once than in either;
+      infinite by default: no region).
 
     Raises:
         ValueError: naming the field, if a value is not finite, a gain is
@@ -117,6 +126,11 @@ class CascadedPidGains:
     rate_kd_yaw: float = 0.0  # [-]
     rate_derivative_filter_time_constant: float = 0.02  # [s]
     rate_integral_limit: float = 10.0  # |integral term| [rad/s^2]
+    # The joint roll-pitch region (see above): the roll at which no pitch
+    # is left [rad], the pitch allowed at zero roll [rad], the exponent [-].
+    tilt_region_roll: float = math.inf
+    tilt_region_pitch: float = math.inf
+    tilt_region_exponent: float = 2.0
 
     def __post_init__(self):
         self.validate()
@@ -127,13 +141,16 @@ class CascadedPidGains:
         Raises:
             ValueError: naming the first bad field.
         """
-        require_number_fields(self, "CascadedPidGains")
+        require_number_fields(
+            self, "CascadedPidGains", ("tilt_region_roll", "tilt_region_pitch")
+        )
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             strictly = (
                 "time_constant" in field.name
                 or "limit" in field.name
                 or field.name.startswith("max_")
+                or field.name.startswith("tilt_region")
                 or field.name.endswith("_kp")
                 or "_kp_" in field.name
             )
@@ -146,6 +163,11 @@ class CascadedPidGains:
         if self.max_tilt >= math.pi / 2:
             raise ValueError(
                 f"CascadedPidGains.max_tilt must be below pi/2, got {self.max_tilt!r}"
+            )
+        if self.tilt_region_exponent < 1.0:
+            raise ValueError(
+                "CascadedPidGains.tilt_region_exponent must be at least 1, got "
+                f"{self.tilt_region_exponent!r}"
             )
 
 
@@ -245,6 +267,11 @@ def float_cascaded_pid_outputs(controller_state, command, plant_state, g, params
     max_tilt = g.max_tilt
     pitch_des = _clip(math.atan2(f0, f2), -max_tilt, max_tilt)
     roll_des = _clip(math.atan2(-f1, math.sqrt(f0 * f0 + f2 * f2)), -max_tilt, max_tilt)
+    if g.tilt_region_pitch < math.inf:
+        q = g.tilt_region_exponent
+        rest = 1.0 - (abs(roll_des) / g.tilt_region_roll) ** q
+        limit = g.tilt_region_pitch * rest ** (1.0 / q) if rest > 0.0 else 0.0
+        pitch_des = _clip(pitch_des, -limit, limit)
     thrust = mass * f2 / _clip(cr * cp, math.cos(max_tilt) ** 2, 1.0)
     r_des = g.attitude_kp * (roll_des - roll)
     p_des = g.attitude_kp * (pitch_des - pitch)
@@ -355,6 +382,12 @@ def _generic_cascaded_pid_outputs(
     pitch_des = np.arctan2(f_H[0], f_H[2])
     roll_des = np.arctan2(-f_H[1], np.sqrt(f_H[0] ** 2 + f_H[2] ** 2))
     roll_des, pitch_des = saturate([roll_des, pitch_des], -g.max_tilt, g.max_tilt)
+    if g.tilt_region_pitch < math.inf:
+        # The joint region, by the pitch: the limit the roll leaves it.
+        q = g.tilt_region_exponent
+        rest = 1.0 - (abs(roll_des) / g.tilt_region_roll) ** q
+        limit = g.tilt_region_pitch * scalar_max(rest, 0.0) ** (1.0 / q)
+        pitch_des = scalar_min(scalar_max(pitch_des, -limit), limit)
     # Collective thrust, boosted by the actual tilt (ArduPilot's angle
     # boost), floored at the boost of the tilt limit in both axes.
     cos_tilt = saturate([np.cos(roll) * np.cos(pitch)], math.cos(g.max_tilt) ** 2, 1.0)[

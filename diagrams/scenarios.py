@@ -43,6 +43,8 @@ __all__ = [
     "CONTROLLERS",
     "CLOSED_LOOP_SOLVER",
     "COASTLINE_WINDOW_INSET",
+    "COASTLINE_TILT_REGION",
+    "COASTLINE_TILT_SHARE",
     "MeshcatAndVideoConfig",
     "SensingAndControlConfig",
     "CoastlineTrackingScenario",
@@ -209,12 +211,29 @@ def _coastline_ibvs():
     return MomentsIbvsConfig(nu_max=[2.0, 2.0, 1.0, 0.5, 0.5, 0.5])
 
 
+# The roll-pitch region the coastline's level window tolerates, fitted
+# through its 17 degrees of roll, 14.6 of pitch and 9.7 of both at once
+# ((|roll| / 17)^1.5 + (|pitch| / 14.6)^1.5 = 0.97 there), and the share of
+# it the autopilot's desired tilt may use.
+COASTLINE_TILT_REGION = (math.radians(17.0), math.radians(14.6), 1.5)
+COASTLINE_TILT_SHARE = 0.95
+
+
 def _coastline_pid():
-    # The autopilot's tilt limit inside what the level window tolerates
-    # (17 degrees of roll, 14.6 of pitch at the coastline's inset): a hard
-    # turn saturates the tilt instead of turning the frames DEGENERATE. 3 N
-    # of wind takes 11.5 degrees of roll to hold.
-    return CascadedPidGains(max_tilt=math.radians(13.75))
+    # The autopilot's tilt limit inside what the level window tolerates: a
+    # hard turn saturates the tilt instead of turning the frames
+    # DEGENERATE. 3 N of wind takes 11.5 degrees of roll to hold, and
+    # braking or speeding up along the shore on top of it took the frames
+    # out (docs/design.md, "The tilt the window tolerates"), so roll and
+    # pitch together stay in 95 % of the window's region, the pitch cut
+    # first.
+    roll, pitch, exponent = COASTLINE_TILT_REGION
+    return CascadedPidGains(
+        max_tilt=math.radians(13.75),
+        tilt_region_roll=COASTLINE_TILT_SHARE * roll,
+        tilt_region_pitch=COASTLINE_TILT_SHARE * pitch,
+        tilt_region_exponent=exponent,
+    )
 
 
 def _quadrotor_simulator():

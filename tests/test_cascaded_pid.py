@@ -359,6 +359,9 @@ def test_gust_is_rejected_with_integral_action():
         ({"rate_derivative_filter_time_constant": 0.0},
          "rate_derivative_filter_time_constant"),
         ({"max_tilt": 2.0}, "max_tilt"),
+        ({"tilt_region_roll": 0.0}, "tilt_region_roll"),
+        ({"tilt_region_pitch": math.nan}, "tilt_region_pitch"),
+        ({"tilt_region_exponent": 0.5}, "tilt_region_exponent"),
     ],
 )  # fmt: skip
 def test_bad_gains_raise(changes, field):
@@ -378,10 +381,11 @@ def test_bad_plant_parameters_raise():
         CascadedPidController(params)
 
 
-def test_float_fast_path_equals_the_generic_controller():
+@pytest.mark.parametrize("region", [False, True])
+def test_float_fast_path_equals_the_generic_controller(region):
     """The closed loop's scalar-Python path against the generic one, at
-    random controller and plant states (saturations included), to
-    rounding."""
+    random controller and plant states (saturations included, and the
+    joint roll-pitch region where it binds), to rounding."""
     from control.cascaded_pid import (
         _generic_cascaded_pid_outputs,
         float_cascaded_pid_outputs,
@@ -390,6 +394,13 @@ def test_float_fast_path_equals_the_generic_controller():
     rng = np.random.default_rng(8)
     params = QuadrotorParams(inertia_xy=0.001, inertia_xz=-0.0005, drag_x=0.3)
     gains = CascadedPidGains()
+    if region:
+        gains = dataclasses.replace(
+            gains,
+            tilt_region_roll=0.35,
+            tilt_region_pitch=0.3,
+            tilt_region_exponent=1.5,
+        )
     for _ in range(300):
         controller_state = rng.normal(0.0, 3.0, 12)
         command = rng.normal(0.0, 2.0, 4)
@@ -403,3 +414,36 @@ def test_float_fast_path_equals_the_generic_controller():
         )
         for a, b in zip(fast, generic, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+def _desired_tilt(gains, a_des_H):
+    """The desired (roll, pitch) the controller makes of a horizontal
+    acceleration demand ``a_des_H``, read back from its attitude targets
+    (hover state, zero rates: ``r_des = kp (roll_des - 0)``)."""
+    from control.cascaded_pid import float_cascaded_pid_outputs
+
+    controller_state = np.zeros(12)
+    controller_state[3:5] = a_des_H  # the velocity integrals
+    outputs = float_cascaded_pid_outputs(
+        controller_state, np.zeros(4), np.zeros(12), gains, IRIS
+    )
+    rates = np.asarray(outputs[1])[6:8] / gains.rate_ki_roll_pitch  # rate errors
+    return rates / gains.attitude_kp
+
+
+def test_the_joint_region_cuts_the_pitch_and_keeps_the_roll():
+    free = CascadedPidGains(max_tilt=0.3)
+    region = dataclasses.replace(
+        free, tilt_region_roll=0.35, tilt_region_pitch=0.25, tilt_region_exponent=1.5
+    )
+    for demand in ([2.0, 0.0], [0.0, -2.0], [2.0, -2.0], [-3.0, 1.5], [0.5, 0.5]):
+        roll_free, pitch_free = _desired_tilt(free, demand)
+        roll, pitch = _desired_tilt(region, demand)
+        assert roll == pytest.approx(roll_free, abs=1e-12)  # the roll holds
+        inside = (abs(roll_free) / 0.35) ** 1.5 + (abs(pitch_free) / 0.25) ** 1.5
+        if inside <= 1.0:
+            assert pitch == pytest.approx(pitch_free, abs=1e-12)
+        else:  # on the boundary, the pitch's sign kept
+            bound = (abs(roll) / 0.35) ** 1.5 + (abs(pitch) / 0.25) ** 1.5
+            assert bound == pytest.approx(1.0, abs=1e-9)
+            assert np.sign(pitch) == np.sign(pitch_free)
