@@ -198,8 +198,8 @@ assert roughness["sub-pixel outline"][1] < roughness["pixel outline"][1]
 # vertices. The controller takes every step for a motion of the scene and
 # answers it. In the closed loop the jumps made a flight's errors depend on
 # the rounding of the arithmetic: one weight changed by a part in 1e13
-# moved its mean errors by up to 3.6 %; with the sub-pixel edges, by up to
-# 1.6 % (`bench/loop_bench.py --rounding-spread`; docs/design.md,
+# moved its mean errors by up to 3.6 %; with the sub-pixel edges, by about
+# 1 % (`bench/loop_bench.py --rounding-spread`; docs/design.md,
 # "Sub-pixel edges").
 #
 # Things to try: a textured ground (`camera.texture = True`: the texture
