@@ -133,7 +133,7 @@ assert errors["sub-pixel outline"].mean() < 0.4 * errors["pixel outline"].mean()
 # %% [markdown]
 # The pixel outline is off by most of a pixel: its points are pixel
 # centres, and `approxPolyDP` keeps some and drops others. The sub-pixel
-# points sit within a fifth of a pixel of the edge (the threshold is not
+# points sit a fifth of a pixel from the edge on average (the threshold is not
 # quite the midpoint of the two colours, which puts them a little inside).
 # Nothing in the extractor knows the true edge: the difference is all in
 # where the outline is put between the pixels the segmentation gives.
